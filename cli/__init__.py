@@ -1,0 +1,1 @@
+"""The ``jra`` command line (installed as :mod:`jra_jax.cli`)."""

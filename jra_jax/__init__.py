@@ -1,0 +1,7 @@
+"""jra-jax: a solver for the Joint Routing-Assignment problem."""
+from .errors import InputError, JRAError, SolverError, TourError
+from .instance import Instance, generate
+from .tour import Tour, validate
+
+__all__ = ["Instance", "Tour", "generate", "validate", "JRAError", "InputError", "TourError", "SolverError"]
+__version__ = "0.1.0"

@@ -1,0 +1,149 @@
+"""Vectorised JAX kernels: distance matrices and merge-cost evaluation.
+
+Everything here is a pure function of arrays, jitted, and written so that
+``jax.vmap`` maps it over a batch of same-size instances. Costs are compared
+with tolerances of 1e-9 relative downstream, so the package switches JAX to
+64-bit floats when it is imported.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import jax.numpy as jnp  # noqa: E402  (x64 must be set before arrays exist)
+
+
+@jax.jit
+def distance_matrix(a: jax.Array, b: jax.Array) -> jax.Array:
+    """Euclidean distances between the rows of ``a`` (p, 2) and ``b`` (q, 2)."""
+    diff = a[:, None, :] - b[None, :, :]
+    return jnp.sqrt(jnp.sum(diff * diff, axis=-1))
+
+
+#: Distance matrices of a batch: (B, p, 2) x (B, q, 2) -> (B, p, q).
+batch_distance_matrix = jax.jit(jax.vmap(distance_matrix))
+
+
+def merge_deltas(costs: jax.Array, ei: jax.Array, ep: jax.Array,
+                 label: jax.Array, movable: jax.Array) -> jax.Array:
+    """Cost change of every two-edge exchange that joins two cycles.
+
+    Edge ``a`` is ``(ei[a], ep[a])`` (local item, local placeholder) and lies
+    on cycle ``label[a]``. Exchanging edges ``a`` and ``b`` of different cycles
+    for ``(ei[a], ep[b])`` and ``(ei[b], ep[a])`` joins the two cycles into one;
+    on a bipartite graph it is the only exchange of two edges that keeps every
+    edge between an item and a placeholder. Pairs on the same cycle, or with
+    an edge that may not move (the fixed start/goal pair), get ``+inf``.
+    """
+    own = costs[ei, ep]
+    cross = costs[ei[:, None], ep[None, :]]
+    delta = cross + cross.T - own[:, None] - own[None, :]
+    allowed = (label[:, None] != label[None, :]) & movable[:, None] & movable[None, :]
+    return jnp.where(allowed, delta, jnp.inf)
+
+
+@jax.jit
+def greedy_merge(costs: jax.Array, ei: jax.Array, ep: jax.Array,
+                 label: jax.Array, movable: jax.Array):
+    """Merge all cycles greedily, cheapest exchange first (paper Algorithm 1).
+
+    Parameters
+    ----------
+    costs : (m, m) array
+        Item-to-placeholder costs.
+    ei, ep : (E,) int arrays
+        The edges of the disjoint cycles.
+    label : (E,) int array
+        The cycle each edge lies on.
+    movable : (E,) bool array
+        False for edges that must stay (the fixed pair).
+
+    Returns
+    -------
+    ei, ep : (E,) int arrays
+        The edges of the single merged cycle.
+    log : (E // 2, 4) int array
+        Row k holds the local nodes ``(i_a, p_a, i_b, p_b)`` of the two edges
+        broken by merge k, or -1 past the last merge; they make up N_clc.
+    n_merges : int
+        Number of merges done.
+    """
+    n_slots = ei.shape[0]
+    log = jnp.full((n_slots // 2, 4), -1, dtype=ei.dtype)
+
+    def not_done(state):
+        _, _, lab, _, k = state
+        return jnp.any(lab != lab[0])
+
+    def step(state):
+        ei, ep, lab, log, k = state
+        flat = jnp.argmin(merge_deltas(costs, ei, ep, lab, movable))
+        a, b = flat // n_slots, flat % n_slots
+        log = log.at[k].set(jnp.stack([ei[a], ep[a], ei[b], ep[b]]))
+        ep_a, ep_b = ep[a], ep[b]
+        ep = ep.at[a].set(ep_b).at[b].set(ep_a)
+        lab = jnp.where(lab == lab[b], lab[a], lab)
+        return ei, ep, lab, log, k + 1
+
+    ei, ep, _, log, k = jax.lax.while_loop(not_done, step, (ei, ep, label, log, 0))
+    return ei, ep, log, k
+
+
+def _pos_cost(costs: jax.Array, seq: jax.Array, p: jax.Array, q: jax.Array) -> jax.Array:
+    """Cost between the nodes at tour positions p and q of opposite parity.
+
+    Even positions of ``seq`` hold items, odd ones placeholders.
+    """
+    even = p % 2 == 0
+    return costs[jnp.where(even, seq[p], seq[q]), jnp.where(even, seq[q], seq[p])]
+
+
+def two_opt_deltas(costs: jax.Array, seq: jax.Array) -> jax.Array:
+    """Cost change of every parity-aware 2-opt move on an interleaved tour.
+
+    ``seq`` is ``q_I[0], q_P[0], q_I[1], q_P[1], ...`` (length L = 2m) and edge
+    k joins positions k and k+1. Removing edges a < b and reversing positions
+    a+1..b adds edges (a, b) and (a+1, b+1); both stay item-placeholder only
+    when a and b differ in parity. Edge 0 is the fixed pair and never moves.
+    """
+    L = seq.shape[0]
+    pos = jnp.arange(L)
+    nxt = (pos + 1) % L
+    edge = _pos_cost(costs, seq, pos, nxt)
+    A, B = pos[:, None], pos[None, :]
+    delta = (_pos_cost(costs, seq, A, B) + _pos_cost(costs, seq, nxt[:, None], nxt[None, :])
+             - edge[:, None] - edge[None, :])
+    ok = (A < B) & ((A + B) % 2 == 1) & (A >= 1)
+    return jnp.where(ok, delta, jnp.inf)
+
+
+@partial(jax.jit, static_argnames="max_moves")
+def two_opt(costs: jax.Array, seq: jax.Array, max_moves: int = 100_000, tol: float = 1e-12):
+    """Best-improvement parity-aware 2-opt until no move gains more than ``tol``.
+
+    Returns the improved interleaved sequence and the number of moves made.
+    """
+    L = seq.shape[0]
+    pos = jnp.arange(L)
+
+    def cond(state):
+        _, k, gain = state
+        return (gain < -tol) & (k < max_moves)
+
+    def body(state):
+        seq, k, _ = state
+        d = two_opt_deltas(costs, seq)
+        flat = jnp.argmin(d)
+        a, b = flat // L, flat % L
+        gain = d[a, b]
+        inside = (pos > a) & (pos <= b)
+        moved = jnp.where(inside, seq[a + 1 + b - pos], seq)
+        seq = jnp.where(gain < -tol, moved, seq)
+        return seq, k + 1, gain
+
+    seq, k, _ = jax.lax.while_loop(cond, body, (seq, 0, -jnp.inf))
+    return seq, k - 1

@@ -1,0 +1,100 @@
+"""The solver's entry point: ``solve(instance, method, stop, seed) -> Result``.
+
+A method is a function that takes the instance and a :class:`SolveContext`
+and returns the best tour; it records its stages on the context as it goes.
+``solve`` times the whole call, validates the tour and builds the
+:class:`~jra_jax.result.Result`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from .errors import InputError, TourError
+from .instance import Instance
+from .merge import initial_tour
+from .moves import two_opt_tour
+from .result import Result, Stage
+from .stop import NoLimit, StoppingCriterion
+from .tour import Tour, validate
+
+
+@dataclass
+class SolveContext:
+    """What a method may use and record: stop criterion, seed, options, stages."""
+
+    stop: StoppingCriterion
+    seed: int
+    options: dict
+    stages: list[Stage] = field(default_factory=list)
+    lower_bound: float | None = None
+    status: str = "feasible"
+    stats: dict = field(default_factory=dict)
+
+    def stage(self, name: str, instance: Instance, tour: Tour, t0: float) -> None:
+        """Record that stage ``name`` started at ``t0`` and produced ``tour``."""
+        self.stages.append(Stage(name, tour.cost(instance), time.perf_counter() - t0))
+
+
+Method = Callable[[Instance, SolveContext], Tour]
+
+
+def _merge_method(instance: Instance, ctx: SolveContext) -> Tour:
+    t0 = time.perf_counter()
+    merged = initial_tour(instance)
+    ctx.stage("merge", instance, merged.tour, t0)
+    ctx.stats.update(n_cycles=merged.n_cycles, n_clc=int(len(merged.n_clc)))
+    tour = merged.tour
+    if ctx.options.get("two_opt", True) and not ctx.stop():
+        t0 = time.perf_counter()
+        tour, moves = two_opt_tour(instance, tour)
+        ctx.stage("2-opt", instance, tour, t0)
+        ctx.stats["two_opt_moves"] = moves
+    return tour
+
+
+METHODS: dict[str, Method] = {"merge": _merge_method}
+
+
+def solve(instance: Instance, method: str = "merge", stop: StoppingCriterion | None = None,
+          seed: int = 0, **options) -> Result:
+    """Solve one JRA instance.
+
+    Parameters
+    ----------
+    instance : Instance
+        The problem data.
+    method : str
+        ``"merge"``: two-way assignment, greedy cycle merging (paper
+        Algorithm 1), then parity-aware 2-opt (``two_opt=False`` skips it).
+    stop : StoppingCriterion, optional
+        When to give up and return the best tour so far (default: no limit).
+    seed : int
+        Seed for any randomised choice; equal seeds give equal results.
+    **options
+        Method options (see each method).
+
+    Returns
+    -------
+    Result
+        The validated best tour, its cost, bound, status and stages.
+    """
+    if method not in METHODS:
+        raise InputError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+    stop = stop if stop is not None else NoLimit()
+    ctx = SolveContext(stop=stop, seed=int(seed), options=options)
+    t0 = time.perf_counter()
+    stop.start()
+    tour = METHODS[method](instance, ctx)
+    seconds = time.perf_counter() - t0
+    validate(tour, instance)
+    cost = tour.cost(instance)
+    if ctx.lower_bound is not None and ctx.lower_bound > cost * (1 + 1e-9) + 1e-12:
+        raise TourError(f"bug: lower bound {ctx.lower_bound} exceeds the tour's cost {cost}")
+    return Result(instance=instance, method=method, tour=tour, cost=cost, seconds=seconds,
+                  stages=tuple(ctx.stages), lower_bound=ctx.lower_bound, status=ctx.status,
+                  stats=dict(ctx.stats))

@@ -1,0 +1,162 @@
+"""A JRA solution: the alternating Hamiltonian cycle as q_I, q_P (paper eq. 1).
+
+Item ``q_I[k]`` is joined to placeholders ``q_P[k-1]`` and ``q_P[k]`` (indices
+mod m). Tours are kept in one canonical orientation: ``q_I[0]`` is the goal
+and ``q_P[0]`` the start, so the fixed pair is the edge ``(q_I[0], q_P[0])``
+and the arm's visiting order reads start, ``q_I[1]``, ``q_P[1]``, ...,
+``q_I[n]``, ``q_P[n]``, goal: item ``q_I[k]`` is put into placeholder
+``q_P[k]``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import TourError
+from .instance import Instance
+
+
+@dataclass(frozen=True, eq=False)
+class Tour:
+    """An alternating tour in local indices (``0..n`` on each side).
+
+    Build one with :meth:`from_edges` (CyclePath in the paper) or
+    :meth:`from_sequences`; both check and canonicalise.
+    """
+
+    q_I: np.ndarray
+    q_P: np.ndarray
+
+    @property
+    def m(self) -> int:
+        return len(self.q_I)
+
+    @property
+    def n(self) -> int:
+        return len(self.q_I) - 1
+
+    @classmethod
+    def from_sequences(cls, q_I: np.ndarray, q_P: np.ndarray) -> "Tour":
+        """Make a tour from q_I, q_P in any rotation or direction."""
+        q_I = np.asarray(q_I, dtype=np.int64)
+        q_P = np.asarray(q_P, dtype=np.int64)
+        m = len(q_I)
+        if q_I.shape != (m,) or q_P.shape != (m,):
+            raise TourError(f"q_I and q_P must be two sequences of one length, got {q_I.shape} and {q_P.shape}")
+        _check_permutation(q_I, m, "q_I")
+        _check_permutation(q_P, m, "q_P")
+        n = m - 1
+        k = int(np.flatnonzero(q_I == n)[0])
+        if q_P[k] == n:  # goal -> start as written: rotate so both lead
+            q_I, q_P = np.roll(q_I, -k), np.roll(q_P, -k)
+        elif q_P[k - 1] == n:  # the cycle runs the other way: reverse it
+            rev_I = q_I[::-1]
+            rev_P = np.roll(q_P[::-1], -1)
+            j = int(np.flatnonzero(rev_I == n)[0])
+            q_I, q_P = np.roll(rev_I, -j), np.roll(rev_P, -j)
+        else:
+            raise TourError("the tour does not contain the fixed start/goal pair")
+        q_I.setflags(write=False)
+        q_P.setflags(write=False)
+        return cls(q_I, q_P)
+
+    @classmethod
+    def from_edges(cls, m: int, edges: np.ndarray) -> "Tour":
+        """CyclePath: order an edge set of one alternating cycle (paper eq. 4).
+
+        ``edges`` is a (2m, 2) array of local ``(item, placeholder)`` pairs.
+        Raises :class:`TourError` unless the edges form exactly one
+        Hamiltonian cycle through the fixed pair.
+        """
+        edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+        if len(edges) != 2 * m:
+            raise TourError(f"a tour on m={m} pairs has {2 * m} edges, got {len(edges)}")
+        if edges.min(initial=0) < 0 or edges.max(initial=0) >= m:
+            raise TourError(f"edge endpoints must lie in 0..{m - 1}")
+        adj_I = _two_neighbours(edges[:, 0], edges[:, 1], m, "item")
+        adj_P = _two_neighbours(edges[:, 1], edges[:, 0], m, "placeholder")
+        n = m - 1
+        if n not in adj_I[n]:
+            raise TourError("the edges do not contain the fixed start/goal pair")
+        q_I = np.empty(m, dtype=np.int64)
+        q_P = np.empty(m, dtype=np.int64)
+        item, place = n, n
+        for k in range(m):
+            q_I[k], q_P[k] = item, place
+            nxt = adj_P[place]
+            item = nxt[1] if nxt[0] == item else nxt[0]
+            if item == n and k < m - 1:
+                raise TourError(f"the edges form a subtour of {k + 1} pairs, not one cycle of {m}")
+            nxt = adj_I[item]
+            place = nxt[1] if nxt[0] == place else nxt[0]
+        return cls.from_sequences(q_I, q_P)
+
+    def edges(self) -> np.ndarray:
+        """(2m, 2) local ``(item, placeholder)`` pairs, the fixed pair first."""
+        nxt_I = np.roll(self.q_I, -1)
+        return np.concatenate([np.stack([self.q_I, self.q_P], 1),
+                               np.stack([nxt_I, self.q_P], 1)])
+
+    def global_edges(self) -> np.ndarray:
+        """(2m, 2) ``[item, placeholder]`` pairs in the dataset's node numbering."""
+        e = self.edges().copy()
+        e[:, 1] += self.m
+        return e
+
+    def sequence(self) -> np.ndarray:
+        """The visiting order in node numbering: start, item, placeholder, ..., goal."""
+        m = self.m
+        inner = np.stack([self.q_I[1:], self.q_P[1:] + m], 1).ravel()
+        return np.concatenate([[2 * m - 1], inner, [m - 1]])
+
+    def cost(self, instance: Instance) -> float:
+        """Total Euclidean length of the tour on ``instance``."""
+        c = instance.costs
+        return float(c[self.q_I, self.q_P].sum() + c[np.roll(self.q_I, -1), self.q_P].sum())
+
+
+def validate(tour: Tour, instance: Instance) -> None:
+    """Raise :class:`TourError` unless ``tour`` is a valid tour of ``instance``.
+
+    Checks the size, that both sides are permutations, and that the fixed pair
+    is an edge; the result leaves the solver only after this check.
+    """
+    if tour.m != instance.m:
+        raise TourError(f"tour has {tour.m} pairs, instance needs {instance.m}")
+    _check_permutation(tour.q_I, tour.m, "q_I")
+    _check_permutation(tour.q_P, tour.m, "q_P")
+    n = instance.n
+    if not (tour.q_I[0] == n and tour.q_P[0] == n):
+        raise TourError("tour is not canonical: it must start with the fixed goal/start pair")
+
+
+def tour_from_global_edges(instance: Instance, edges) -> Tour:
+    """A tour from ``[item, placeholder]`` pairs in node numbering (e.g. an optimal file)."""
+    e = np.asarray(edges, dtype=np.int64).reshape(-1, 2).copy()
+    m = instance.m
+    if e.size and (e[:, 0].min() < 0 or e[:, 0].max() >= m):
+        raise TourError(f"item ids must lie in 0..{m - 1}")
+    if e.size and ((e[:, 1] < m) | (e[:, 1] >= 2 * m)).any():
+        raise TourError(f"placeholder ids must lie in {m}..{2 * m - 1}")
+    e[:, 1] -= m
+    return Tour.from_edges(m, e)
+
+
+def _check_permutation(q: np.ndarray, m: int, name: str) -> None:
+    if len(q) != m or not np.array_equal(np.sort(q), np.arange(m)):
+        raise TourError(f"{name} is not a permutation of 0..{m - 1}")
+
+
+def _two_neighbours(a: np.ndarray, b: np.ndarray, m: int, side: str) -> np.ndarray:
+    order = np.argsort(a, kind="stable")
+    counts = np.bincount(a, minlength=m)
+    if (counts != 2).any():
+        v = int(np.flatnonzero(counts != 2)[0])
+        raise TourError(f"{side} {v} has {counts[v]} tour edges, needs exactly 2")
+    nb = b[order].reshape(m, 2)
+    if (nb[:, 0] == nb[:, 1]).any():
+        v = int(np.flatnonzero(nb[:, 0] == nb[:, 1])[0])
+        raise TourError(f"{side} {v} uses the same edge twice")
+    return nb
