@@ -139,7 +139,7 @@ def write_dataset(path: str | os.PathLike, instances: list[Instance]) -> None:
                 raise InputError("the dataset CSV format has start and goal at the origin; use JSON")
             exp = inst.experiment if inst.experiment is not None else EXPERIMENT_OFFSET + k
             for i in range(inst.n):
-                w.writerow([exp, i, *map(repr, inst.items[i]), *map(repr, inst.placeholders[i])])
+                w.writerow([exp, i, *(repr(float(v)) for v in (*inst.items[i], *inst.placeholders[i]))])
 
 
 def read_optimal(path: str | os.PathLike) -> dict[int, KnownOptimum]:
@@ -234,6 +234,8 @@ def _field_points(path: Path, value, key: str, single: bool = False) -> np.ndarr
         arr = np.array(value, dtype=np.float64)
     except (TypeError, ValueError):
         raise InputError(f"{path}: field {key}: not a list of [x, y] numbers") from None
+    if not single and arr.size == 0:
+        arr = arr.reshape(0, 2)  # an empty list: let Instance say n = 0
     shape_ok = arr.shape == (2,) if single else (arr.ndim == 2 and arr.shape[1] == 2)
     if not shape_ok:
         raise InputError(f"{path}: field {key}: expected {'[x, y]' if single else 'a list of [x, y]'}, got shape {arr.shape}")

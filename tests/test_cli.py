@@ -1,0 +1,48 @@
+import json
+import subprocess
+import sys
+
+import pytest
+
+from jra_jax.cli.main import main
+from jra_jax.io import demo_instance
+from jra_jax.result import result_from_dict
+
+
+def test_solve_demo_json_and_plot(tmp_path, capsys):
+    out, png = tmp_path / "r.json", tmp_path / "t.png"
+    assert main(["solve", "--json", str(out), "--plot", str(png)]) == 0
+    text = capsys.readouterr().out
+    assert "n=50" in text and "merge" in text
+    doc = json.loads(out.read_text())
+    for key in ("instance", "method", "cost", "lower_bound", "gap", "status", "seconds", "stages", "sequence", "edges"):
+        assert key in doc
+    assert doc["status"] == "feasible" and doc["lower_bound"] is None
+    assert doc["instance"] == {"source": "demo", "experiment": None, "n": 50}
+    assert [50, 101] in doc["edges"] and len(doc["edges"]) == 102
+    assert doc["sequence"][0] == 101 and doc["sequence"][-1] == 50
+    back = result_from_dict(doc, demo_instance())
+    assert back.cost == pytest.approx(doc["cost"]) and back.tour.cost(demo_instance()) == pytest.approx(doc["cost"])
+    assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_solve_dataset_experiment(data_dir, capsys, tmp_path):
+    out = tmp_path / "r.json"
+    assert main(["solve", str(data_dir / "n10_data.csv"), "--experiment", "1002", "--json", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["instance"]["experiment"] == 1002 and doc["instance"]["n"] == 10
+
+
+def test_bad_input_exits_2_with_one_line(data_dir, capsys):
+    assert main(["solve", str(data_dir / "nope.csv")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "nope.csv" in err
+    assert main(["solve", str(data_dir / "n10_data.csv"), "--experiment", "5"]) == 2
+    assert "no experiment 5" in capsys.readouterr().err
+
+
+def test_console_script_runs():
+    proc = subprocess.run([sys.executable, "-m", "jra_jax.cli.main", "solve", "--time-limit", "30"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "cost" in proc.stdout

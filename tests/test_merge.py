@@ -1,0 +1,115 @@
+import numpy as np
+import pytest
+
+from jra_jax import Instance, generate, validate
+from jra_jax.io import read_dataset
+from jra_jax.kernels import merge_deltas, two_opt_deltas
+from jra_jax.merge import initial_tour, label_cycles, two_way_assignment
+from jra_jax.moves import interleave, two_opt_tour
+from jra_jax.solve import solve
+
+from conftest import brute_force_optimum
+
+
+def test_two_way_assignment_gives_disjoint_cycles():
+    inst = generate(40, 1)
+    fw, bw = two_way_assignment(inst.costs)
+    m = inst.m
+    assert fw[m - 1] == m - 1  # the fixed pair is a forward edge
+    assert sorted(fw) == list(range(m)) and sorted(bw) == list(range(m))
+    forward = set(zip(range(m), fw))
+    backward = set(zip(bw, range(m)))
+    assert not forward & backward  # no edge used twice, so every cycle has >= 4 nodes
+    ei = np.concatenate([np.arange(m), bw])
+    ep = np.concatenate([fw, np.arange(m)])
+    labels = label_cycles(ei, ep, m)
+    # each cycle alternates and uses no edge twice: at least 2 items, so 4 edges
+    assert np.bincount(labels)[np.unique(labels)].min() >= 4
+
+
+def test_merge_deltas_match_direct_exchange():
+    inst = generate(8, 4)
+    fw, bw = two_way_assignment(inst.costs)
+    m = inst.m
+    ei = np.concatenate([np.arange(m), bw])
+    ep = np.concatenate([fw, np.arange(m)])
+    lab = label_cycles(ei, ep, m)
+    mov = np.ones(2 * m, bool)
+    mov[m - 1] = False
+    d = np.asarray(merge_deltas(inst.costs, ei, ep, lab, mov))
+    C = inst.costs
+    for a in range(2 * m):
+        for b in range(2 * m):
+            if lab[a] == lab[b] or not (mov[a] and mov[b]):
+                assert d[a, b] == np.inf
+            else:
+                ref = C[ei[a], ep[b]] + C[ei[b], ep[a]] - C[ei[a], ep[a]] - C[ei[b], ep[b]]
+                assert d[a, b] == pytest.approx(ref, abs=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(10))
+@pytest.mark.parametrize("n", [1, 2, 3, 17, 60])
+def test_merge_valid_on_random(n, seed):
+    inst = generate(n, seed)
+    res = initial_tour(inst)
+    validate(res.tour, inst)
+    assert res.n_clc.min(initial=0) >= 0 and res.n_clc.max(initial=0) <= 2 * n + 1
+    if res.n_cycles == 1:
+        assert len(res.n_clc) == 0
+
+
+def test_merge_valid_on_dataset(data_dir):
+    for inst in list(read_dataset(data_dir / "n10_data.csv").values()) + list(
+            read_dataset(data_dir / "n100_data.csv").values()):
+        res = solve(inst, "merge")
+        validate(res.tour, inst)
+        assert res.stages[-1].cost <= res.stages[0].cost + 1e-12
+        assert res.cost == pytest.approx(res.tour.cost(inst))
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 5])
+def test_merge_is_feasible_and_no_better_than_exhaustive(n):
+    for seed in range(3 if n == 5 else 6):
+        inst = generate(n, 100 + seed)
+        best, _ = brute_force_optimum(inst)
+        for two_opt in (False, True):
+            res = solve(inst, "merge", two_opt=two_opt)
+            validate(res.tour, inst)
+            assert res.cost >= best - 1e-9
+
+
+def test_two_opt_deltas_are_true_cost_changes():
+    inst = generate(9, 7)
+    res = initial_tour(inst)
+    seq = interleave(res.tour)
+    d = np.asarray(two_opt_deltas(inst.costs, seq))
+    base = res.tour.cost(inst)
+    from jra_jax.tour import Tour
+    L = len(seq)
+    checked = 0
+    for a in range(L):
+        for b in range(L):
+            if np.isfinite(d[a, b]):
+                new = seq.copy()
+                new[a + 1:b + 1] = seq[a + 1:b + 1][::-1]
+                t = Tour.from_sequences(new[0::2], new[1::2])
+                assert t.cost(inst) - base == pytest.approx(d[a, b], abs=1e-12)
+                checked += 1
+    assert checked > 0
+
+
+def test_two_opt_never_worsens():
+    for seed in range(5):
+        inst = generate(30, seed)
+        res = initial_tour(inst)
+        tour, moves = two_opt_tour(inst, res.tour)
+        validate(tour, inst)
+        assert tour.cost(inst) <= res.tour.cost(inst) + 1e-12
+
+
+def test_degenerate_geometry():
+    pts = np.zeros((4, 2))
+    for inst in (Instance(pts, pts), Instance(np.c_[np.arange(5.0), np.zeros(5)], np.c_[np.arange(5.0), np.zeros(5)])):
+        res = solve(inst)
+        validate(res.tour, inst)
+    assert solve(Instance(pts, pts)).cost == 0.0
