@@ -1,0 +1,119 @@
+"""Run a method over a dataset file and print a markdown table like the paper's.
+
+Per experiment: the known optimum, the cost and deviation after every stage
+of the method, its seconds, and the peers (LKH-3 via elkai, OR-Tools routing)
+in the same run. Example::
+
+    python benchmarks/bench_methods.py --n 300 --first 1000 --last 1009 --peers lkh,ortools
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from jra_jax.io import check_optimum, read_dataset, read_optimal  # noqa: E402
+from jra_jax.solve import METHODS, solve  # noqa: E402
+from jra_jax.stop import MaxRuntime  # noqa: E402
+from jra_jax.tour import validate  # noqa: E402
+
+DEFAULT_DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
+
+
+def dev(cost: float, opt: float) -> float:
+    return 100.0 * (cost / opt - 1.0)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", type=Path, default=DEFAULT_DATA, help="folder with experimental_n_*_{data,optimal}.csv")
+    ap.add_argument("--n", type=int, default=300)
+    ap.add_argument("--first", type=int, default=1000)
+    ap.add_argument("--last", type=int, default=1009)
+    ap.add_argument("--method", default="merge", choices=sorted(METHODS))
+    ap.add_argument("--time-limit", type=float, default=None)
+    ap.add_argument("--peers", default="", help="comma list of: lkh, ortools")
+    ap.add_argument("--ortools-seconds", type=float, default=30.0)
+    ap.add_argument("--lkh-runs", type=int, default=1)
+    args = ap.parse_args(argv)
+
+    data = read_dataset(args.data / f"experimental_n_{args.n}_data.csv")
+    opt_path = args.data / f"experimental_n_{args.n}_optimal.csv"
+    optima = read_optimal(opt_path) if opt_path.exists() else {}
+    peers = [p for p in args.peers.split(",") if p]
+    if peers:
+        from peers import PEERS
+        unknown = set(peers) - set(PEERS)
+        if unknown:
+            ap.error(f"unknown peer(s): {', '.join(sorted(unknown))}")
+    exps = [e for e in range(args.first, args.last + 1) if e in data]
+    if not exps:
+        ap.error(f"no experiments {args.first}..{args.last} in the n={args.n} file")
+
+    # One solve before timing: the one-shot figure (JIT included) is reported apart.
+    t0 = time.perf_counter()
+    first = solve(data[exps[0]], args.method)
+    one_shot = time.perf_counter() - t0
+
+    rows, stage_names = [], None
+    for e in exps:
+        inst = data[e]
+        stop = MaxRuntime(args.time_limit) if args.time_limit else None
+        res = solve(inst, args.method, stop=stop)
+        stage_names = stage_names or [s.name for s in res.stages]
+        opt = optima[e].cost if e in optima else None
+        if e in optima:
+            check_optimum(inst, optima[e])
+        row = {"exp": e, "opt": opt, "stages": [s.cost for s in res.stages], "cost": res.cost,
+               "seconds": res.seconds, "peers": {}}
+        for p in peers:
+            t = time.perf_counter()
+            tour = PEERS[p](inst, args.ortools_seconds) if p == "ortools" else PEERS[p](inst, args.lkh_runs)
+            secs = time.perf_counter() - t
+            validate(tour, inst)
+            row["peers"][p] = (tour.cost(inst), secs)
+        rows.append(row)
+        print(f"  done {e}: {res.cost:.6f} in {res.seconds:.2f} s", file=sys.stderr, flush=True)
+
+    have_opt = all(r["opt"] is not None for r in rows)
+    head = ["Exp", "optimal"] + [f"{s} dev%" for s in stage_names] + ["cost", "s"]
+    for p in peers:
+        head += [f"{p} dev%", f"{p} s"]
+    print(f"\nmethod `{args.method}`, n={args.n}, experiments {exps[0]}-{exps[-1]}"
+          f" (one-shot first solve incl. JIT: {one_shot:.2f} s)\n")
+    print("| " + " | ".join(head) + " |")
+    print("|" + "---|" * len(head))
+    for r in rows:
+        ref = r["opt"] if have_opt else None
+        cells = [str(r["exp"]), f"{r['opt']:.6f}" if r["opt"] else "-"]
+        cells += [f"{dev(c, ref):+.3f}" if ref else f"{c:.6f}" for c in r["stages"]]
+        cells += [f"{r['cost']:.6f}", f"{r['seconds']:.2f}"]
+        for p in peers:
+            c, s = r["peers"][p]
+            cells += [f"{dev(c, ref):+.4f}" if ref else f"{c:.6f}", f"{s:.1f}"]
+        print("| " + " | ".join(cells) + " |")
+    if have_opt:
+        mean = lambda xs: sum(xs) / len(xs)  # noqa: E731
+        cells = ["mean", ""]
+        cells += [f"{mean([dev(r['stages'][k], r['opt']) for r in rows]):+.3f}" for k in range(len(stage_names))]
+        cells += ["", f"{mean([r['seconds'] for r in rows]):.2f}"]
+        for p in peers:
+            cells += [f"{mean([dev(r['peers'][p][0], r['opt']) for r in rows]):+.4f}",
+                      f"{statistics.median([r['peers'][p][1] for r in rows]):.1f} (median)"]
+        print("| " + " | ".join(cells) + " |")
+        n_opt = sum(abs(r["cost"] - r["opt"]) <= 1e-6 * r["opt"] for r in rows)
+        print(f"\n{args.method}: {n_opt}/{len(rows)} within 1e-6 of the optimum; "
+              f"median {statistics.median([r['seconds'] for r in rows]):.3f} s per instance after warm-up")
+        for p in peers:
+            k = sum(abs(r["peers"][p][0] - r["opt"]) <= 1e-6 * r["opt"] for r in rows)
+            print(f"{p}: {k}/{len(rows)} within 1e-6 of the optimum")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,85 @@
+"""Peer solvers for side-by-side benchmarks: LKH-3 (elkai) and OR-Tools routing.
+
+The JRA becomes a symmetric TSP on 2n+1 nodes: the fixed start/goal pair
+collapses into one depot (exact: that edge is in every tour), same-side edges
+cost a penalty no valid tour pays, and every other edge is the Euclidean
+cost scaled to integers.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from jra_jax.instance import Instance
+from jra_jax.tour import Tour
+
+SCALE = 1_000_000  # integer costs in micro-units: ties below 1e-6 are lost
+
+
+def tsp_matrix(instance: Instance) -> np.ndarray:
+    """Integer (2n+1, 2n+1) TSP matrix: node 0 the depot, 1..n items, n+1..2n placeholders."""
+    n = instance.n
+    C = instance.costs
+    N = 2 * n + 1
+    # Large enough that no tour takes a same-side edge, small enough that LKH,
+    # which multiplies costs by its PRECISION (100), stays inside 32-bit ints.
+    big = int(3 * SCALE * (C.max() + 1e-3))
+    M = np.full((N, N), big, dtype=np.int64)
+    np.fill_diagonal(M, 0)
+    cross = np.rint(C[:n, :n] * SCALE).astype(np.int64)
+    M[1:n + 1, n + 1:] = cross
+    M[n + 1:, 1:n + 1] = cross.T
+    M[0, 1:n + 1] = M[1:n + 1, 0] = np.rint(C[:n, n] * SCALE)  # start placeholder to item i
+    M[0, n + 1:] = M[n + 1:, 0] = np.rint(C[n, :n] * SCALE)  # placeholder j to goal
+    return M
+
+
+def tour_from_tsp(instance: Instance, order: list[int]) -> Tour:
+    """Our tour from a TSP node order starting at the depot (either direction)."""
+    n = instance.n
+    order = [v for v in order if v != 0]
+    if len(order) != 2 * n:
+        raise ValueError(f"TSP tour visits {len(order)} nodes, expected {2 * n}")
+    if order[0] > n:  # first move is to a placeholder: read it the other way
+        order = order[::-1]
+    items = np.array(order[0::2]) - 1
+    places = np.array(order[1::2]) - n - 1
+    if (items < 0).any() or (items >= n).any() or (places < 0).any() or (places >= n).any():
+        raise ValueError("TSP tour uses a same-side edge")
+    return Tour.from_sequences(np.concatenate([[n], items]), np.concatenate([[n], places]))
+
+
+def lkh(instance: Instance, runs: int = 1) -> Tour:
+    """LKH-3 through elkai with default parameters."""
+    import elkai
+
+    M = tsp_matrix(instance)
+    return tour_from_tsp(instance, elkai.DistanceMatrix(M.tolist()).solve_tsp(runs=runs))
+
+
+def ortools_routing(instance: Instance, seconds: float = 30.0) -> Tour:
+    """OR-Tools routing: cheapest-arc start, guided local search for ``seconds``."""
+    from ortools.constraint_solver import pywrapcp, routing_enums_pb2
+
+    M = tsp_matrix(instance)
+    manager = pywrapcp.RoutingIndexManager(len(M), 1, 0)
+    routing = pywrapcp.RoutingModel(manager)
+    Ml = M.tolist()
+    cb = routing.RegisterTransitCallback(
+        lambda a, b: Ml[manager.IndexToNode(a)][manager.IndexToNode(b)])
+    routing.SetArcCostEvaluatorOfAllVehicles(cb)
+    params = pywrapcp.DefaultRoutingSearchParameters()
+    params.first_solution_strategy = routing_enums_pb2.FirstSolutionStrategy.PATH_CHEAPEST_ARC
+    params.local_search_metaheuristic = routing_enums_pb2.LocalSearchMetaheuristic.GUIDED_LOCAL_SEARCH
+    params.time_limit.FromMilliseconds(int(seconds * 1000))
+    sol = routing.SolveWithParameters(params)
+    if sol is None:
+        raise RuntimeError("OR-Tools routing found no solution")
+    idx, order = routing.Start(0), []
+    while not routing.IsEnd(idx):
+        order.append(manager.IndexToNode(idx))
+        idx = sol.Value(routing.NextVar(idx))
+    return tour_from_tsp(instance, order)
+
+
+PEERS = {"lkh": lkh, "ortools": ortools_routing}
