@@ -57,7 +57,30 @@ def _merge_method(instance: Instance, ctx: SolveContext) -> Tour:
     return tour
 
 
-METHODS: dict[str, Method] = {"merge": _merge_method}
+def _exact_method(instance: Instance, ctx: SolveContext) -> Tour:
+    from .exact.model import expand, reconnection_problem
+    from .exact.solver import OPTIMAL, solve_reconnection
+
+    tour = _merge_method(instance, ctx)
+    t0 = time.perf_counter()
+    problem = reconnection_problem(instance, tour)
+    left = ctx.stop.remaining()
+    res = solve_reconnection(problem, time_limit=None if left == float("inf") else left,
+                             threads=int(ctx.options.get("threads", 1)))
+    if res.chosen is not None:
+        candidate = expand(problem, res.chosen, instance.m)
+        if candidate.cost(instance) <= tour.cost(instance):
+            tour = candidate
+    if res.bound is not None:
+        ctx.lower_bound = min(problem.base_cost + res.bound, tour.cost(instance))
+    if res.status == OPTIMAL:
+        ctx.status = "optimal"
+    ctx.stage("exact", instance, tour, t0)
+    ctx.stats.update(exact_status=res.status, lp_rounds=res.lp_rounds, mip_rounds=res.mip_rounds, cuts=res.cuts)
+    return tour
+
+
+METHODS: dict[str, Method] = {"merge": _merge_method, "exact": _exact_method}
 
 
 def solve(instance: Instance, method: str = "merge", stop: StoppingCriterion | None = None,
@@ -71,6 +94,9 @@ def solve(instance: Instance, method: str = "merge", stop: StoppingCriterion | N
     method : str
         ``"merge"``: two-way assignment, greedy cycle merging (paper
         Algorithm 1), then parity-aware 2-opt (``two_opt=False`` skips it).
+        ``"exact"``: merge, then the whole instance on the exact layer
+        (:mod:`jra_jax.exact`) warm-started from it; status ``optimal`` when
+        proven within the stop criterion's time.
     stop : StoppingCriterion, optional
         When to give up and return the best tour so far (default: no limit).
     seed : int

@@ -1,0 +1,99 @@
+import itertools
+
+import numpy as np
+import pytest
+
+from jra_jax import generate, validate
+from jra_jax.exact.model import expand, large_alpha_min_kept, reconnection_problem
+from jra_jax.exact.solver import OPTIMAL, solve_reconnection
+from jra_jax.io import check_optimum, read_dataset, read_optimal
+from jra_jax.solve import solve
+from jra_jax.tour import Tour
+
+from conftest import brute_force_optimum
+
+
+def all_tours(m):
+    n = m - 1
+    for qi in itertools.permutations(range(n)):
+        for qp in itertools.permutations(range(n)):
+            yield Tour.from_sequences([n, *qi], [n, *qp])
+
+
+def edge_set(t):
+    return {tuple(e) for e in t.edges()}
+
+
+def constrained_optimum(inst, tour, free, alpha=None):
+    """Cheapest tour keeping every tour edge not incident to `free` (and the fixed pair)."""
+    m = inst.m
+    is_free = np.zeros(2 * m, bool)
+    is_free[free] = True
+    keep = {(i, p) for i, p in tour.edges() if not (is_free[i] or is_free[p + m])} | {(m - 1, m - 1)}
+    cur = edge_set(tour)
+    need = large_alpha_min_kept(m, alpha) if alpha is not None else 0
+    best = np.inf
+    for t in all_tours(m):
+        es = edge_set(t)
+        if keep <= es and len(es & cur) >= need:
+            best = min(best, t.cost(inst))
+    return best
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 5])
+def test_whole_instance_equals_exhaustive(n):
+    for seed in range(2 if n == 5 else 4):
+        inst = generate(n, 10 + seed)
+        best, _ = brute_force_optimum(inst)
+        res = solve(inst, "exact")
+        validate(res.tour, inst)
+        assert res.status == "optimal"
+        assert res.cost == pytest.approx(best, rel=1e-9, abs=1e-12)
+        assert res.lower_bound <= res.cost + 1e-12
+        assert res.lower_bound == pytest.approx(best, rel=1e-7, abs=1e-9)
+
+
+def test_contraction_equals_constrained_exhaustive():
+    rng = np.random.default_rng(0)
+    link_kinds = set()
+    cases = 0
+    for trial in range(40):
+        n = int(rng.integers(3, 6))
+        inst = generate(n, 200 + trial)
+        m = inst.m
+        start = solve(inst, "merge", two_opt=False).tour
+        k = int(rng.integers(1, 2 * m - 1))
+        free = rng.choice(2 * m, size=k, replace=False)
+        alpha = [None, 0.3, 0.6][trial % 3]
+        prob = reconnection_problem(inst, start, free, alpha=alpha)
+        for a, b in prob.links:
+            link_kinds.add(("same" if (a < prob.n_items) == (b < prob.n_items) else "mixed"))
+        res = solve_reconnection(prob, time_limit=30)
+        ref = constrained_optimum(inst, start, free, alpha)
+        assert res.status == OPTIMAL
+        tour = expand(prob, res.chosen, m)
+        validate(tour, inst)
+        assert tour.cost(inst) == pytest.approx(ref, rel=1e-9, abs=1e-12)
+        assert prob.base_cost + res.bound <= tour.cost(inst) + 1e-9
+        assert tour.cost(inst) <= start.cost(inst) + 1e-12
+        kept = {tuple(e) for e in prob.kept_edges}
+        assert kept <= edge_set(tour)
+        if alpha is not None:
+            assert len(edge_set(tour) & edge_set(start)) >= large_alpha_min_kept(m, alpha)
+        cases += 1
+    assert link_kinds == {"same", "mixed"} and cases == 40
+
+
+def test_exact_reproduces_known_optima(data_dir):
+    data = read_dataset(data_dir / "n100_data.csv")
+    for exp, known in read_optimal(data_dir / "n100_optimal.csv").items():
+        check_optimum(data[exp], known)
+        res = solve(data[exp], "exact")
+        assert res.status == "optimal"
+        assert res.cost == pytest.approx(known.cost, rel=1e-6)
+        assert res.lower_bound <= known.cost * (1 + 1e-9)
+
+
+def test_large_alpha_count():
+    assert large_alpha_min_kept(301, 0.0) == 602
+    assert large_alpha_min_kept(301, 0.015) == int(np.ceil(602 * 0.985))
