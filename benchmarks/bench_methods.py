@@ -70,7 +70,7 @@ def main(argv=None) -> int:
         if e in optima:
             check_optimum(inst, optima[e])
         row = {"exp": e, "opt": opt, "stages": [s.cost for s in res.stages], "cost": res.cost,
-               "seconds": res.seconds, "peers": {}}
+               "seconds": res.seconds, "status": res.status, "bound": res.lower_bound, "peers": {}}
         for p in peers:
             t = time.perf_counter()
             tour = PEERS[p](inst, args.ortools_seconds) if p == "ortools" else PEERS[p](inst, args.lkh_runs)
@@ -81,7 +81,7 @@ def main(argv=None) -> int:
         print(f"  done {e}: {res.cost:.6f} in {res.seconds:.2f} s", file=sys.stderr, flush=True)
 
     have_opt = all(r["opt"] is not None for r in rows)
-    head = ["Exp", "optimal"] + [f"{s} dev%" for s in stage_names] + ["cost", "s"]
+    head = ["Exp", "optimal"] + [f"{s} dev%" for s in stage_names] + ["cost", "status", "bound gap%", "s"]
     for p in peers:
         head += [f"{p} dev%", f"{p} s"]
     print(f"\nmethod `{args.method}`, n={args.n}, experiments {exps[0]}-{exps[-1]}"
@@ -92,7 +92,8 @@ def main(argv=None) -> int:
         ref = r["opt"] if have_opt else None
         cells = [str(r["exp"]), f"{r['opt']:.6f}" if r["opt"] else "-"]
         cells += [f"{dev(c, ref):+.3f}" if ref else f"{c:.6f}" for c in r["stages"]]
-        cells += [f"{r['cost']:.6f}", f"{r['seconds']:.2f}"]
+        gap = "-" if r["bound"] is None else f"{100 * (r['cost'] - r['bound']) / r['cost']:.2e}"
+        cells += [f"{r['cost']:.6f}", r["status"], gap, f"{r['seconds']:.2f}"]
         for p in peers:
             c, s = r["peers"][p]
             cells += [f"{dev(c, ref):+.4f}" if ref else f"{c:.6f}", f"{s:.1f}"]
@@ -101,7 +102,8 @@ def main(argv=None) -> int:
         mean = lambda xs: sum(xs) / len(xs)  # noqa: E731
         cells = ["mean", ""]
         cells += [f"{mean([dev(r['stages'][k], r['opt']) for r in rows]):+.3f}" for k in range(len(stage_names))]
-        cells += ["", f"{mean([r['seconds'] for r in rows]):.2f}"]
+        cells += ["", f"{sum(r['status'] == 'optimal' for r in rows)} optimal", "",
+                  f"{mean([r['seconds'] for r in rows]):.2f}"]
         for p in peers:
             cells += [f"{mean([dev(r['peers'][p][0], r['opt']) for r in rows]):+.4f}",
                       f"{statistics.median([r['peers'][p][1] for r in rows]):.1f} (median)"]
