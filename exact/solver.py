@@ -80,7 +80,6 @@ class _Model:
         self.x = [s.IntVar(0, 1, "") if integer else s.NumVar(0, 1, "") for _ in range(E)]
         for e in np.flatnonzero(problem.fixed):
             self.x[e].SetLb(1)
-        deg_link = np.bincount(problem.links.ravel(), minlength=problem.n_nodes) if len(problem.links) else 0
         inc: list[list[int]] = [[] for _ in range(problem.n_nodes)]
         for e, (u, v) in enumerate(problem.edges):
             inc[u].append(e)
@@ -88,7 +87,6 @@ class _Model:
         for v in range(problem.n_nodes):
             need = int(problem.degree[v])
             s.Add(sum(self.x[e] for e in inc[v]) == need)
-        del deg_link
         if problem.min_kept > 0:
             s.Add(sum(self.x[e] for e in np.flatnonzero(problem.tour_edge)) >= problem.min_kept)
         obj = s.Objective()
