@@ -47,7 +47,8 @@ class ReconnectionProblem:
     links : (L, 2) int array
         L_t: the two ends of each kept path (unified numbering).
     fixed : (E,) bool array
-        Edges that must be chosen (the start/goal pair when it is free).
+        Candidates that must be chosen. The builder sets none: the start/goal
+        pair is always in L_r, never a candidate.
     tour_edge : (E,) bool array
         Candidates that are edges of the current tour (for Large-α and the hint).
     min_kept : int
@@ -98,7 +99,7 @@ def reconnection_problem(instance: Instance, tour: Tour | None = None, free: np.
     instance : Instance
     tour : Tour, optional
         The current tour. Without it, the whole instance is the problem (every
-        node free, the fixed pair fixed).
+        node free, only the fixed pair kept).
     free : array of node ids, optional
         V_S in node numbering (items ``0..n``, placeholders ``m..2m-1``);
         default every node. Edges incident to V_S are broken, except the fixed
@@ -129,12 +130,9 @@ def reconnection_problem(instance: Instance, tour: Tour | None = None, free: np.
                 raise InputError(f"free node ids must lie in 0..{2 * m - 1}")
             free_mask[free] = True
     # L_r: tour edges not touching V_S; the fixed pair always stays.
-    if len(tour_edges):
-        touch = free_mask[tour_edges[:, 0]] | free_mask[tour_edges[:, 1] + m]
-        is_fixed = (tour_edges[:, 0] == n) & (tour_edges[:, 1] == n)
-        kept = tour_edges[~touch | is_fixed]
-    else:
-        kept = np.zeros((0, 2), np.int64)
+    touch = free_mask[tour_edges[:, 0]] | free_mask[tour_edges[:, 1] + m]
+    is_fixed = (tour_edges[:, 0] == n) & (tour_edges[:, 1] == n)
+    kept = tour_edges[~touch | is_fixed]
     kept_deg = np.bincount(np.concatenate([kept[:, 0], kept[:, 1] + m]), minlength=2 * m)
     need = 2 - kept_deg
     active = np.flatnonzero(need > 0)
@@ -154,8 +152,7 @@ def reconnection_problem(instance: Instance, tour: Tour | None = None, free: np.
     if forbidden is not None:
         allowed &= ~np.asarray(forbidden, bool)[ii, pp]
     in_tour = np.zeros((m, m), bool)
-    if len(tour_edges):
-        in_tour[tour_edges[:, 0], tour_edges[:, 1]] = True
+    in_tour[tour_edges[:, 0], tour_edges[:, 1]] = True
     if candidates is not None:
         allowed &= np.asarray(candidates, bool)[ii, pp] | in_tour[ii, pp]
     # A kept edge between two active nodes would only close its own path.
@@ -167,19 +164,16 @@ def reconnection_problem(instance: Instance, tour: Tour | None = None, free: np.
     edges = np.stack([uid[ii], uid[pp + m]], 1)
     fixed = np.zeros(len(ii), bool)  # the fixed pair is in L_r, never a candidate
     min_kept = 0
-    if alpha is not None:
-        n_kept_tour = len(kept)
-        min_kept = max(0, large_alpha_min_kept(m, alpha) - n_kept_tour)
+    if alpha is not None:  # kept edges are tour edges that stay by construction
+        min_kept = max(0, large_alpha_min_kept(m, alpha) - len(kept))
     hint = is_tour.copy() if tour is not None else None
-    if tour is None:
-        is_tour[:] = False
     degree = np.concatenate([need[items], need[places + m]])
     return ReconnectionProblem(
         n_items=ni, n_places=npl, degree=degree, edges=edges, cost=instance.costs[ii, pp].copy(),
         links=np.array([[uid[a], uid[b]] for a, b in links], dtype=np.int64).reshape(-1, 2),
         fixed=fixed, tour_edge=is_tour, min_kept=min_kept, hint=hint,
         node_ids=np.concatenate([items, places + m]), kept_edges=kept,
-        base_cost=float(instance.costs[kept[:, 0], kept[:, 1]].sum()) if len(kept) else 0.0)
+        base_cost=float(instance.costs[kept[:, 0], kept[:, 1]].sum()))
 
 
 def _kept_path_ends(kept: np.ndarray, kept_deg: np.ndarray, m: int) -> list[tuple[int, int]]:

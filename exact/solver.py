@@ -57,7 +57,8 @@ def _lift(chosen: np.ndarray | None, keep: np.ndarray) -> np.ndarray | None:
     return out
 
 
-def _single_cycle(problem: ReconnectionProblem, x: np.ndarray) -> list[np.ndarray]:
+def _subtours(problem: ReconnectionProblem, x: np.ndarray) -> list[np.ndarray]:
+    """Components of the support of ``x``; empty when it is one connected piece."""
     return component_cuts(problem.n_nodes, problem.edges, x, problem.links)
 
 
@@ -124,16 +125,19 @@ def solve_reconnection(problem: ReconnectionProblem, time_limit: float | None = 
     cuts: list[np.ndarray] = []
     # LP phase: cuts on fractional points.
     lp = _Model(p, lp_backend, integer=False, threads=threads)
-    lp_rounds, lp_bound = 0, None
+    lp_rounds, lp_bound, lp_optimal = 0, None, False
     while left() > 0:
         status, x = lp.solve(left())
         lp_rounds += 1
-        if x is None:
-            if status == lp.pywraplp.Solver.INFEASIBLE:
-                return ExactResult(INFEASIBLE, None, None, None, time.perf_counter() - t0, lp_rounds)
+        if status == lp.pywraplp.Solver.INFEASIBLE:
+            return ExactResult(INFEASIBLE, None, None, None, time.perf_counter() - t0, lp_rounds)
+        # Only an optimal LP gives a bound and valid reduced costs; a primal
+        # point cut short by the time limit gives neither.
+        lp_optimal = status == lp.pywraplp.Solver.OPTIMAL
+        if not lp_optimal:
             break
         lp_bound = lp.s.Objective().Value()
-        new = _single_cycle(p, x)
+        new = _subtours(p, x)
         if not new:
             value, side = min_cut(p.n_nodes, p.edges, x, p.links)
             if value < 2 - 1e-6:
@@ -146,7 +150,7 @@ def solve_reconnection(problem: ReconnectionProblem, time_limit: float | None = 
     # Reduced-cost fixing: with the LP bound L and the hint's cost U, an edge
     # whose reduced cost exceeds U - L is in no solution cheaper than the hint.
     keep = np.ones(len(p.edges), bool)
-    if hint_obj is not None and lp_bound is not None and lp_rounds and x is not None:
+    if hint_obj is not None and lp_optimal:
         rc = np.array([v.reduced_cost() for v in lp.x])
         slack = hint_obj - lp_bound + 1e-7 * max(1.0, abs(hint_obj))
         keep = (rc <= slack) | p.hint | p.fixed
@@ -170,9 +174,8 @@ def solve_reconnection(problem: ReconnectionProblem, time_limit: float | None = 
         x = x > 0.5
         proven = status == pw.Solver.OPTIMAL
         mip_bound = mip.s.Objective().BestBound() if not proven else mip.s.Objective().Value()
-        if proven or mip_bound > (bound if bound is not None else -np.inf):
-            bound = max(mip_bound, bound) if bound is not None else mip_bound
-        parts = _single_cycle(p, x.astype(float))
+        bound = mip_bound if bound is None else max(bound, mip_bound)
+        parts = _subtours(p, x.astype(float))
         if not parts:
             obj = float(p.cost[x].sum())
             if best_obj is None or obj < best_obj:
