@@ -29,6 +29,19 @@ def dev(cost: float, opt: float) -> float:
     return 100.0 * (cost / opt - 1.0)
 
 
+def parse_option(text: str, ap: argparse.ArgumentParser) -> tuple[str, object]:
+    """``key=value`` with the value read as int, float, bool or else str."""
+    if "=" not in text:
+        ap.error(f"option {text!r} is not KEY=VALUE")
+    key, raw = text.split("=", 1)
+    for cast in (int, float):
+        try:
+            return key, cast(raw)
+        except ValueError:
+            pass
+    return key, {"true": True, "false": False}.get(raw.lower(), raw)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data", type=Path, default=DEFAULT_DATA, help="folder with experimental_n_*_{data,optimal}.csv")
@@ -40,7 +53,10 @@ def main(argv=None) -> int:
     ap.add_argument("--peers", default="", help="comma list of: lkh, ortools")
     ap.add_argument("--ortools-seconds", type=float, default=30.0)
     ap.add_argument("--lkh-runs", type=int, default=1)
+    ap.add_argument("-o", "--option", action="append", default=[], metavar="KEY=VALUE",
+                    help="method option passed to solve(), e.g. -o backend=cpsat -o threads=2")
     args = ap.parse_args(argv)
+    options = dict(parse_option(o, ap) for o in args.option)
 
     data = read_dataset(args.data / f"experimental_n_{args.n}_data.csv")
     opt_path = args.data / f"experimental_n_{args.n}_optimal.csv"
@@ -55,16 +71,17 @@ def main(argv=None) -> int:
     if not exps:
         ap.error(f"no experiments {args.first}..{args.last} in the n={args.n} file")
 
-    # One solve before timing: the one-shot figure (JIT included) is reported apart.
+    # One merge solve before timing compiles the JAX kernels every method
+    # starts from; its time (JIT included) is reported apart.
     t0 = time.perf_counter()
-    first = solve(data[exps[0]], args.method)
+    solve(data[exps[0]], "merge")
     one_shot = time.perf_counter() - t0
 
     rows, stage_names = [], None
     for e in exps:
         inst = data[e]
         stop = MaxRuntime(args.time_limit) if args.time_limit else None
-        res = solve(inst, args.method, stop=stop)
+        res = solve(inst, args.method, stop=stop, **options)
         stage_names = stage_names or [s.name for s in res.stages]
         opt = optima[e].cost if e in optima else None
         if e in optima:
@@ -84,8 +101,9 @@ def main(argv=None) -> int:
     head = ["Exp", "optimal"] + [f"{s} dev%" for s in stage_names] + ["cost", "status", "bound gap%", "s"]
     for p in peers:
         head += [f"{p} dev%", f"{p} s"]
-    print(f"\nmethod `{args.method}`, n={args.n}, experiments {exps[0]}-{exps[-1]}"
-          f" (one-shot first solve incl. JIT: {one_shot:.2f} s)\n")
+    opts = "".join(f" {k}={v}" for k, v in options.items())
+    print(f"\nmethod `{args.method}`{opts}, n={args.n}, experiments {exps[0]}-{exps[-1]}"
+          f" (warm-up merge solve incl. JIT: {one_shot:.2f} s)\n")
     print("| " + " | ".join(head) + " |")
     print("|" + "---|" * len(head))
     for r in rows:

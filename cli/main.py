@@ -23,6 +23,16 @@ def _positive_float(text: str) -> float:
     return value
 
 
+def _alpha_list(text: str) -> tuple[float, ...]:
+    try:
+        values = tuple(float(a) for a in text.split(","))
+    except ValueError:
+        raise InputError(f"--alpha: {text!r} is not a comma list of numbers") from None
+    if not all(0 <= a <= 1 for a in values):
+        raise InputError(f"--alpha: every value must lie in [0, 1], got {text!r}")
+    return values
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="jra", description="Joint Routing-Assignment solver")
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
@@ -39,6 +49,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", metavar="PATH", help="write a PNG of the tour")
     p.add_argument("--time-limit", type=_positive_float, metavar="S", help="wall-time limit in seconds")
     p.add_argument("--seed", type=int, default=0, help="random seed")
+    g = p.add_argument_group("paper method (--method paper)")
+    r = g.add_mutually_exclusive_group()
+    r.add_argument("--radius", type=_positive_float, help="SLPPR circle radius r_r (default 0.2)")
+    r.add_argument("--n-in", type=_positive_float, help="adaptive radius for about N_IN items per circle (eq. 7)")
+    g.add_argument("--step", type=int, help="n_stp: pairs between waypoints (default 3)")
+    g.add_argument("--polish-rounds", type=int, help="SLPPR passes (default 2)")
+    g.add_argument("--alpha", help="Large-α fraction(s), comma list run in turn (default 0.15; 'none' skips)")
+    g.add_argument("--k", type=int, help="candidate neighbours per node for Large-α (default 10)")
+    p.add_argument("--backend", choices=["mip", "cpsat"], help="exact-layer backend (default mip)")
+    p.add_argument("--threads", type=int, help="threads for the exact layer (default 1)")
     p.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
     return parser
 
@@ -55,7 +75,19 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     else:
         instance = read_instance(args.instance, args.experiment)
     stop = MaxRuntime(args.time_limit) if args.time_limit is not None else None
-    options = {"two_opt": not args.no_two_opt}
+    options = {}
+    if args.method in ("merge", "exact") and args.no_two_opt:
+        options["two_opt"] = False
+    for name in ("radius", "n_in", "step", "polish_rounds", "k", "backend", "threads"):
+        value = getattr(args, name)
+        if value is not None:
+            if args.method != "paper" and name not in ("backend", "threads"):
+                raise InputError(f"--{name.replace('_', '-')} applies to --method paper only")
+            options[name] = value
+    if args.alpha is not None:
+        if args.method != "paper":
+            raise InputError("--alpha applies to --method paper only")
+        options["alpha"] = None if args.alpha.lower() == "none" else _alpha_list(args.alpha)
     result = solve(instance, method=args.method, stop=stop, seed=args.seed, **options)
     print(result.summary())
     if args.json:

@@ -23,7 +23,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..errors import SolverError
+from ..errors import InputError, SolverError
+from scipy.sparse import coo_matrix, csr_matrix, vstack
+
 from .cuts import component_cuts, cut_coefficients, min_cut
 from .model import ReconnectionProblem
 
@@ -63,80 +65,112 @@ def _subtours(problem: ReconnectionProblem, x: np.ndarray) -> list[np.ndarray]:
 
 
 class _Model:
-    """Degree, fixed, Large-α rows and cuts on one pywraplp solver."""
+    """Degree, fixed and Large-α rows plus subtour cuts, assembled as one sparse matrix.
 
-    def __init__(self, problem: ReconnectionProblem, backend: str, integer: bool, threads: int):
-        from ortools.linear_solver import pywraplp
+    Built through OR-Tools' model_builder from scipy sparse data: a Python
+    loop per term (pywraplp) took seconds on a 90k-edge instance, this takes
+    milliseconds. Each solve hands the current rows to a fresh solver.
+    """
 
-        self.pywraplp = pywraplp
-        s = pywraplp.Solver.CreateSolver(backend)
-        if s is None:
-            raise SolverError(f"OR-Tools has no {backend} backend here")
-        s.SetNumThreads(threads)
-        s.SuppressOutput()
-        if backend.startswith("HIGHS"):
-            s.SetSolverSpecificParametersAsString("output_flag=false\nlog_to_console=false\n")
-        self.s, self.p = s, problem
-        E = len(problem.edges)
-        self.x = [s.IntVar(0, 1, "") if integer else s.NumVar(0, 1, "") for _ in range(E)]
-        for e in np.flatnonzero(problem.fixed):
-            self.x[e].SetLb(1)
-        inc: list[list[int]] = [[] for _ in range(problem.n_nodes)]
-        for e, (u, v) in enumerate(problem.edges):
-            inc[u].append(e)
-            inc[v].append(e)
-        for v in range(problem.n_nodes):
-            need = int(problem.degree[v])
-            s.Add(sum(self.x[e] for e in inc[v]) == need)
+    def __init__(self, problem: ReconnectionProblem):
+        self.p = problem
+        E, N = len(problem.edges), problem.n_nodes
+        cols = np.arange(E)
+        self.rows = [coo_matrix((np.ones(2 * E), (np.concatenate([problem.edges[:, 0], problem.edges[:, 1]]),
+                                                  np.concatenate([cols, cols]))), shape=(N, E)).tocsr()]
+        self.lb = [problem.degree.astype(float)]
+        self.ub = [problem.degree.astype(float)]
         if problem.min_kept > 0:
-            s.Add(sum(self.x[e] for e in np.flatnonzero(problem.tour_edge)) >= problem.min_kept)
-        obj = s.Objective()
-        for e, c in enumerate(problem.cost):
-            obj.SetCoefficient(self.x[e], float(c))
-        obj.SetMinimization()
+            on = np.flatnonzero(problem.tour_edge)
+            self._add_row(on, problem.min_kept, np.inf)
+
+    def _add_row(self, cols: np.ndarray, lb: float, ub: float) -> None:
+        row = csr_matrix((np.ones(len(cols)), (np.zeros(len(cols), np.int64), cols)), shape=(1, len(self.p.edges)))
+        self.rows.append(row)
+        self.lb.append(np.array([lb], float))
+        self.ub.append(np.array([ub], float))
 
     def add_cut(self, S: np.ndarray) -> None:
         cross, k = cut_coefficients(S, self.p.n_nodes, self.p.edges, self.p.links)
-        self.s.Add(sum(self.x[e] for e in cross) >= 2 - k)
+        self._add_row(cross, 2 - k, np.inf)
 
-    def solve(self, seconds: float, gap: float | None = None) -> tuple[int, np.ndarray | None]:
-        pw = self.pywraplp
-        self.s.SetTimeLimit(max(1, int(seconds * 1000)))
-        params = pw.MPSolverParameters()
-        if gap is not None:
-            params.SetDoubleParam(pw.MPSolverParameters.RELATIVE_MIP_GAP, gap)
-        status = self.s.Solve(params)
-        if status in (pw.Solver.OPTIMAL, pw.Solver.FEASIBLE):
-            return status, np.array([v.solution_value() for v in self.x])
-        return status, None
+    def solve(self, backend: str, seconds: float, threads: int, integer: bool = False,
+              gap: float | None = None) -> dict:
+        """Solve; returns status, x, objective, bound and (LPs) reduced costs.
+
+        No MIP start: model_builder's HiGHS wrapper crashes on hints
+        (OR-Tools 9.15); the hint still serves reduced-cost fixing and the
+        early exit when the LP bound meets it.
+        """
+        from ortools.linear_solver.python import model_builder_helper as mbh
+
+        p = self.p
+        E = len(p.edges)
+        model = mbh.ModelBuilderHelper()
+        lo = p.fixed.astype(float)
+        model.fill_model_from_sparse_data(lo, np.ones(E), p.cost.astype(float), np.concatenate(self.lb),
+                                          np.concatenate(self.ub), vstack(self.rows).tocsr())
+        if integer:
+            for e in range(E):
+                model.set_var_integrality(e, True)
+        solver = mbh.ModelSolverHelper(backend)
+        if not solver.solver_is_supported():
+            raise SolverError(f"OR-Tools has no {backend} backend here")
+        params = []
+        if backend.startswith("highs"):
+            params += ["output_flag=false", f"threads={threads}"]
+            if gap is not None:
+                params.append(f"mip_rel_gap={gap}")
+        if params:
+            solver.set_solver_specific_parameters("\n".join(params))
+        solver.set_time_limit_in_seconds(max(0.01, float(seconds)))
+        solver.solve(model)
+        status = solver.status()
+        out = {"status": status, "x": None, "objective": None, "bound": None, "rc": None}
+        if status in (mbh.SolveStatus.OPTIMAL, mbh.SolveStatus.FEASIBLE) and solver.has_solution():
+            out["x"] = np.asarray(solver.variable_values(), float)
+            out["objective"] = float(solver.objective_value())
+            if integer:
+                out["bound"] = float(solver.best_objective_bound())
+            elif status == mbh.SolveStatus.OPTIMAL:
+                out["bound"] = out["objective"]
+                out["rc"] = np.asarray(solver.reduced_costs(), float)
+        return out
+
+
+def _done(status, chosen, obj, bound, t0, *counts) -> ExactResult:
+    return ExactResult(status, chosen, obj, bound, time.perf_counter() - t0, *counts)
 
 
 def solve_reconnection(problem: ReconnectionProblem, time_limit: float | None = None,
-                       threads: int = 1, mip_backend: str = "HIGHS", lp_backend: str = "GLOP",
+                       threads: int = 1, mip_backend: str = "highs", lp_backend: str = "glop",
                        max_cuts_per_round: int = 50) -> ExactResult:
     """Solve ``problem`` to proven optimality within ``time_limit`` seconds."""
+    from ortools.linear_solver.python.model_builder_helper import SolveStatus
+
     t0 = time.perf_counter()
     deadline = t0 + (time_limit if time_limit is not None else 1e9)
     left = lambda: deadline - time.perf_counter()  # noqa: E731
     p = problem
     if len(p.edges) == 0:
-        return ExactResult(INFEASIBLE, None, None, None, time.perf_counter() - t0)
+        return _done(INFEASIBLE, None, None, None, t0)
     hint_obj = float(p.cost[p.hint].sum()) if p.hint is not None else None
+    tol = lambda v: 1e-9 * max(1.0, abs(v))  # noqa: E731
     cuts: list[np.ndarray] = []
     # LP phase: cuts on fractional points.
-    lp = _Model(p, lp_backend, integer=False, threads=threads)
-    lp_rounds, lp_bound, lp_optimal = 0, None, False
+    lp = _Model(p)
+    lp_rounds, lp_bound, rc = 0, None, None
     while left() > 0:
-        status, x = lp.solve(left())
+        out = lp.solve(lp_backend, left(), threads)
         lp_rounds += 1
-        if status == lp.pywraplp.Solver.INFEASIBLE:
-            return ExactResult(INFEASIBLE, None, None, None, time.perf_counter() - t0, lp_rounds)
+        if out["status"] == SolveStatus.INFEASIBLE:
+            return _done(INFEASIBLE, None, None, None, t0, lp_rounds)
         # Only an optimal LP gives a bound and valid reduced costs; a primal
         # point cut short by the time limit gives neither.
-        lp_optimal = status == lp.pywraplp.Solver.OPTIMAL
-        if not lp_optimal:
+        if out["bound"] is None:
+            rc = None
             break
-        lp_bound = lp.s.Objective().Value()
+        x, lp_bound, rc = out["x"], out["bound"], out["rc"]
         new = _subtours(p, x)
         if not new:
             value, side = min_cut(p.n_nodes, p.edges, x, p.links)
@@ -147,50 +181,73 @@ def solve_reconnection(problem: ReconnectionProblem, time_limit: float | None = 
         for S in new[:max_cuts_per_round]:
             lp.add_cut(S)
             cuts.append(S)
+    counts = lambda: (lp_rounds, mip_rounds, len(cuts))  # noqa: E731
+    mip_rounds = 0
+    # The hint already meets the LP bound: nothing cheaper exists (the usual
+    # outcome when polishing a good tour).
+    if hint_obj is not None and lp_bound is not None and hint_obj <= lp_bound + tol(lp_bound):
+        return _done(OPTIMAL, p.hint.copy(), hint_obj, min(lp_bound, hint_obj), t0, *counts())
     # Reduced-cost fixing: with the LP bound L and the hint's cost U, an edge
     # whose reduced cost exceeds U - L is in no solution cheaper than the hint.
     keep = np.ones(len(p.edges), bool)
-    if hint_obj is not None and lp_optimal:
-        rc = np.array([v.reduced_cost() for v in lp.x])
+    if hint_obj is not None and rc is not None:
         slack = hint_obj - lp_bound + 1e-7 * max(1.0, abs(hint_obj))
         keep = (rc <= slack) | p.hint | p.fixed
         p = replace(p, edges=p.edges[keep], cost=p.cost[keep], fixed=p.fixed[keep],
                     tour_edge=p.tour_edge[keep], hint=p.hint[keep])
     # MIP phase.
-    mip = _Model(p, mip_backend, integer=True, threads=threads)
+    mip = _Model(p)
     for S in cuts:
         mip.add_cut(S)
-    mip_rounds, bound, best, best_obj = 0, lp_bound, None, None
+    bound, best, best_obj = lp_bound, None, None
     if p.hint is not None:
         best, best_obj = p.hint.copy(), hint_obj
     while left() > 0:
-        status, x = mip.solve(left(), gap=1e-9)
+        out = mip.solve(mip_backend, left(), threads, integer=True, gap=1e-9)
         mip_rounds += 1
-        pw = mip.pywraplp
-        if x is None:
-            if status == pw.Solver.INFEASIBLE:
-                return ExactResult(INFEASIBLE, None, None, bound, time.perf_counter() - t0, lp_rounds, mip_rounds, len(cuts))
+        if out["x"] is None:
+            if out["status"] == SolveStatus.INFEASIBLE:
+                return _done(INFEASIBLE, None, None, bound, t0, *counts())
             break
-        x = x > 0.5
-        proven = status == pw.Solver.OPTIMAL
-        mip_bound = mip.s.Objective().BestBound() if not proven else mip.s.Objective().Value()
-        bound = mip_bound if bound is None else max(bound, mip_bound)
+        x = out["x"] > 0.5
+        proven = out["status"] == SolveStatus.OPTIMAL
+        mip_bound = out["objective"] if proven else out["bound"]
+        if mip_bound is not None and np.isfinite(mip_bound):
+            bound = mip_bound if bound is None else max(bound, mip_bound)
         parts = _subtours(p, x.astype(float))
         if not parts:
             obj = float(p.cost[x].sum())
             if best_obj is None or obj < best_obj:
                 best, best_obj = x, obj
             if proven:
-                return ExactResult(OPTIMAL, _lift(best, keep), best_obj, min(bound, best_obj),
-                                   time.perf_counter() - t0, lp_rounds, mip_rounds, len(cuts))
+                return _done(OPTIMAL, _lift(best, keep), best_obj, min(bound, best_obj), t0, *counts())
             break
         for S in parts:
             mip.add_cut(S)
             cuts.append(S)
-    seconds = time.perf_counter() - t0
     best = _lift(best, keep)
     if best is None:
-        return ExactResult(NO_SOLUTION, None, None, bound, seconds, lp_rounds, mip_rounds, len(cuts))
-    if bound is not None and best_obj <= bound + 1e-9 * max(1.0, abs(bound)):
-        return ExactResult(OPTIMAL, best, best_obj, bound, seconds, lp_rounds, mip_rounds, len(cuts))
-    return ExactResult(FEASIBLE, best, best_obj, bound, seconds, lp_rounds, mip_rounds, len(cuts))
+        return _done(NO_SOLUTION, None, None, bound, t0, *counts())
+    if bound is not None and best_obj <= bound + tol(bound):
+        return _done(OPTIMAL, best, best_obj, bound, t0, *counts())
+    return _done(FEASIBLE, best, best_obj, bound, t0, *counts())
+
+
+BACKENDS = ("mip", "cpsat")
+
+
+def solve_problem(problem: ReconnectionProblem, time_limit: float | None = None,
+                  backend: str = "mip", threads: int = 1) -> ExactResult:
+    """Solve ``problem`` on the chosen backend.
+
+    ``"mip"`` is the LP/MIP cutting-plane loop above (the default: it proves
+    whole n=100 instances in seconds); ``"cpsat"`` is CP-SAT ``AddCircuit``
+    (:mod:`jra_jax.exact.cpsat`), competitive only on small sub-problems.
+    """
+    if backend == "mip":
+        return solve_reconnection(problem, time_limit=time_limit, threads=threads)
+    if backend == "cpsat":
+        from .cpsat import solve_reconnection_cpsat
+
+        return solve_reconnection_cpsat(problem, time_limit=time_limit, workers=threads)
+    raise InputError(f"unknown exact backend {backend!r}; choose one of {', '.join(BACKENDS)}")

@@ -147,3 +147,33 @@ def two_opt(costs: jax.Array, seq: jax.Array, max_moves: int = 100_000, tol: flo
 
     seq, k, _ = jax.lax.while_loop(cond, body, (seq, 0, -jnp.inf))
     return seq, k - 1
+
+
+@jax.jit
+def circle_members(centres: jax.Array, points: jax.Array, radius: jax.Array) -> jax.Array:
+    """Which of ``points`` (p, 2) lie within ``radius`` of each of ``centres`` (w, 2): (w, p) bool.
+
+    SLPPR's circular filter for every waypoint of a pass at once.
+    """
+    diff = centres[:, None, :] - points[None, :, :]
+    return jnp.sum(diff * diff, axis=-1) <= radius * radius
+
+
+#: Circle membership for a batch of same-size instances: (B, w, 2) x (B, p, 2) x (B,) -> (B, w, p).
+batch_circle_members = jax.jit(jax.vmap(circle_members))
+
+
+@partial(jax.jit, static_argnames="k")
+def nearest_candidates(costs: jax.Array, k: int) -> jax.Array:
+    """(m, m) bool: pair (i, j) is among the k cheapest of item i's row or of placeholder j's column.
+
+    The candidate edge set of Large-α and of the sparse LP: k nearest of the
+    other side, seen from both sides.
+    """
+    m = costs.shape[0]
+    k = min(k, m)
+    _, rows = jax.lax.top_k(-costs, k)      # per item: k nearest placeholders
+    _, cols = jax.lax.top_k(-costs.T, k)    # per placeholder: k nearest items
+    mask = jnp.zeros((m, m), bool)
+    mask = mask.at[jnp.arange(m)[:, None], rows].set(True)
+    return mask.at[cols, jnp.arange(m)[:, None]].set(True)

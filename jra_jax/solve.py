@@ -59,14 +59,14 @@ def _merge_method(instance: Instance, ctx: SolveContext) -> Tour:
 
 def _exact_method(instance: Instance, ctx: SolveContext) -> Tour:
     from .exact.model import expand, reconnection_problem
-    from .exact.solver import OPTIMAL, solve_reconnection
+    from .exact.solver import OPTIMAL, solve_problem
 
     tour = _merge_method(instance, ctx)
     t0 = time.perf_counter()
     problem = reconnection_problem(instance, tour)
     left = ctx.stop.remaining()
-    res = solve_reconnection(problem, time_limit=None if left == float("inf") else left,
-                             threads=int(ctx.options.get("threads", 1)))
+    res = solve_problem(problem, time_limit=None if left == float("inf") else left,
+                        backend=ctx.options.get("backend", "mip"), threads=int(ctx.options.get("threads", 1)))
     if res.chosen is not None:
         candidate = expand(problem, res.chosen, instance.m)
         if candidate.cost(instance) <= tour.cost(instance):
@@ -80,7 +80,67 @@ def _exact_method(instance: Instance, ctx: SolveContext) -> Tour:
     return tour
 
 
-METHODS: dict[str, Method] = {"merge": _merge_method, "exact": _exact_method}
+PAPER_DEFAULTS = {"radius": 0.2, "n_in": None, "step": 3, "polish_rounds": 2, "alpha": (0.15,), "k": 10,
+                  "circle_time_limit": 10.0, "backend": "mip", "threads": 1}
+
+
+def _alphas(value) -> tuple[float, ...]:
+    if value is None:
+        return ()
+    if isinstance(value, (int, float)):
+        return (float(value),)
+    if isinstance(value, str):
+        return tuple(float(a) for a in value.split(",") if a.strip())
+    return tuple(float(a) for a in value)
+
+
+def _paper_method(instance: Instance, ctx: SolveContext) -> Tour:
+    """Merge → JAR-merge → SLPPR passes → Large-α, each stage recorded."""
+    from .large_alpha import large_alpha
+    from .polish import adaptive_radius, slppr_pass
+    from .ppr import jar_merge
+
+    opt = {**PAPER_DEFAULTS, **ctx.options}
+    unknown = set(ctx.options) - set(PAPER_DEFAULTS)
+    if unknown:
+        raise InputError(f"unknown option(s) for method 'paper': {', '.join(sorted(unknown))}")
+    backend, threads = opt["backend"], int(opt["threads"])
+    left = lambda: None if ctx.stop.remaining() == float("inf") else ctx.stop.remaining()  # noqa: E731
+    t0 = time.perf_counter()
+    merged = initial_tour(instance)
+    ctx.stage("merge", instance, merged.tour, t0)
+    ctx.stats.update(n_cycles=merged.n_cycles, n_clc=int(len(merged.n_clc)))
+    tour = merged.tour
+    if not ctx.stop():
+        t0 = time.perf_counter()
+        res = jar_merge(instance, merged, time_limit=left(), backend=backend, threads=threads)
+        tour = res.tour
+        ctx.stage("JAR-merge", instance, tour, t0)
+        ctx.stats["jar_merge_status"] = res.status
+    radius = opt["radius"] if opt["n_in"] is None else adaptive_radius(instance.n, float(opt["n_in"]))
+    ctx.stats["radius"] = radius
+    for r in range(int(opt["polish_rounds"])):
+        if ctx.stop():
+            break
+        t0 = time.perf_counter()
+        tour, info = slppr_pass(instance, tour, radius, int(opt["step"]), stop=ctx.stop,
+                                circle_time_limit=opt["circle_time_limit"], backend=backend, threads=threads)
+        ctx.stage(f"polish {r + 1}", instance, tour, t0)
+        ctx.stats[f"polish_{r + 1}"] = {"circles": info.circles, "improved": info.improved,
+                                        "not_proven": info.not_proven}
+    for alpha in _alphas(opt["alpha"]):
+        if ctx.stop():
+            break
+        t0 = time.perf_counter()
+        res = large_alpha(instance, tour, alpha, k=int(opt["k"]), time_limit=left(),
+                          backend=backend, threads=threads)
+        tour = res.tour
+        ctx.stage(f"large α={alpha:g}", instance, tour, t0)
+        ctx.stats[f"large_alpha_{alpha:g}_status"] = res.status
+    return tour
+
+
+METHODS: dict[str, Method] = {"merge": _merge_method, "exact": _exact_method, "paper": _paper_method}
 
 
 def solve(instance: Instance, method: str = "merge", stop: StoppingCriterion | None = None,
@@ -97,6 +157,12 @@ def solve(instance: Instance, method: str = "merge", stop: StoppingCriterion | N
         ``"exact"``: merge, then the whole instance on the exact layer
         (:mod:`jra_jax.exact`) warm-started from it; status ``optimal`` when
         proven within the stop criterion's time.
+        ``"paper"``: the paper's pipeline — merge, JAR-merge, SLPPR polishing
+        passes, Large-α — with options ``radius`` (r_r, default 0.2) or
+        ``n_in`` (adaptive radius, eq. 7), ``step`` (n_stp, 3),
+        ``polish_rounds`` (2), ``alpha`` (a float or a sequence run in turn,
+        default 0.15), ``k`` (candidate neighbours for Large-α, 10),
+        ``circle_time_limit`` (10 s), ``backend`` and ``threads``.
     stop : StoppingCriterion, optional
         When to give up and return the best tour so far (default: no limit).
     seed : int

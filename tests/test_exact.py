@@ -5,7 +5,7 @@ import pytest
 
 from jra_jax import generate, validate
 from jra_jax.exact.model import expand, large_alpha_min_kept, reconnection_problem
-from jra_jax.exact.solver import OPTIMAL, solve_reconnection
+from jra_jax.exact.solver import OPTIMAL, solve_problem, solve_reconnection
 from jra_jax.io import check_optimum, read_dataset, read_optimal
 from jra_jax.solve import solve
 from jra_jax.tour import Tour
@@ -53,7 +53,8 @@ def test_whole_instance_equals_exhaustive(n):
         assert res.lower_bound == pytest.approx(best, rel=1e-7, abs=1e-9)
 
 
-def test_contraction_equals_constrained_exhaustive():
+@pytest.mark.parametrize("backend", ["mip", "cpsat"])
+def test_contraction_equals_constrained_exhaustive(backend):
     rng = np.random.default_rng(0)
     link_kinds = set()
     cases = 0
@@ -68,7 +69,7 @@ def test_contraction_equals_constrained_exhaustive():
         prob = reconnection_problem(inst, start, free, alpha=alpha)
         for a, b in prob.links:
             link_kinds.add(("same" if (a < prob.n_items) == (b < prob.n_items) else "mixed"))
-        res = solve_reconnection(prob, time_limit=30)
+        res = solve_problem(prob, time_limit=30, backend=backend)
         ref = constrained_optimum(inst, start, free, alpha)
         assert res.status == OPTIMAL
         tour = expand(prob, res.chosen, m)

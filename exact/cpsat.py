@@ -1,0 +1,109 @@
+"""A second backend for :class:`ReconnectionProblem`: CP-SAT ``AddCircuit``.
+
+Kept next to the LP-based solver (:mod:`jra_jax.exact.solver`) so the two can
+be measured on the same problems (``benchmarks/bench_backends.py``); the
+figures are in ``docs/benchmarks.md``. The circuit is directed, so an
+undirected candidate edge becomes two arcs of which at most one is used, and
+each L_t link (same-side or mixed ends alike) becomes two arcs of which
+exactly one is used: the circuit needs no separate linking constraint.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .model import ReconnectionProblem
+from .solver import FEASIBLE, INFEASIBLE, NO_SOLUTION, OPTIMAL, ExactResult
+
+# CP-SAT needs integer costs; 1e-7 relative resolution on unit-square
+# distances keeps the rounding far below the 1e-6 agreement we test for.
+COST_SCALE = 1e7
+
+
+def _oriented_hint(problem: ReconnectionProblem) -> dict[tuple[int, int], int] | None:
+    """Orient the hint's edges plus the links into one directed cycle."""
+    if problem.hint is None:
+        return None
+    adj: dict[int, list[tuple[int, tuple[str, int]]]] = {v: [] for v in range(problem.n_nodes)}
+    for e in np.flatnonzero(problem.hint):
+        u, v = map(int, problem.edges[e])
+        adj[u].append((v, ("e", int(e))))
+        adj[v].append((u, ("e", int(e))))
+    for k, (u, v) in enumerate(problem.links):
+        adj[int(u)].append((int(v), ("l", k)))
+        adj[int(v)].append((int(u), ("l", k)))
+    if any(len(a) != 2 for a in adj.values()):
+        return None
+    out: dict[tuple[int, int], int] = {}
+    cur, key = 0, None
+    for _ in range(problem.n_nodes):
+        # Leave by the incidence we did not arrive on.
+        nxt, key = adj[cur][0] if adj[cur][0][1] != key else adj[cur][1]
+        out[(cur, nxt)] = 1
+        cur = nxt
+    return out
+
+
+def solve_reconnection_cpsat(problem: ReconnectionProblem, time_limit: float | None = None,
+                             workers: int = 1) -> ExactResult:
+    """Solve ``problem`` with CP-SAT's circuit constraint.
+
+    Parameters
+    ----------
+    problem : ReconnectionProblem
+    time_limit : float, optional
+        Seconds for CP-SAT (model building is not counted by CP-SAT but is
+        in the returned ``seconds``).
+    workers : int
+        CP-SAT search workers (pin to the cores you mean to use).
+    """
+    from ortools.sat.python import cp_model
+
+    t0 = time.perf_counter()
+    p = problem
+    N = p.n_nodes
+    if len(p.edges) == 0 and len(p.links) == 0:
+        return ExactResult(INFEASIBLE, None, None, None, time.perf_counter() - t0)
+    model = cp_model.CpModel()
+    arcs, fwd, bwd = [], [], []
+    for e, (u, v) in enumerate(p.edges):
+        a, b = model.NewBoolVar(""), model.NewBoolVar("")
+        arcs += [(int(u), int(v), a), (int(v), int(u), b)]
+        fwd.append(a)
+        bwd.append(b)
+        model.AddBoolOr([a.Not(), b.Not()])
+        if p.fixed[e]:
+            model.AddBoolOr([a, b])
+    for u, v in p.links:
+        a, b = model.NewBoolVar(""), model.NewBoolVar("")
+        arcs += [(int(u), int(v), a), (int(v), int(u), b)]
+        model.AddExactlyOne([a, b])
+    model.AddCircuit(arcs)
+    if p.min_kept > 0:
+        on = np.flatnonzero(p.tour_edge)
+        model.Add(sum(fwd[e] + bwd[e] for e in on) >= p.min_kept)
+    icost = np.rint(p.cost * COST_SCALE).astype(np.int64)
+    model.Minimize(sum(int(c) * (fwd[e] + bwd[e]) for e, c in enumerate(icost)))
+    hint = _oriented_hint(p)
+    if hint is not None:
+        for u, v, lit in arcs:
+            model.AddHint(lit, hint.get((u, v), 0))
+    solver = cp_model.CpSolver()
+    solver.parameters.num_workers = int(workers)
+    if time_limit is not None:
+        solver.parameters.max_time_in_seconds = max(0.01, float(time_limit))
+    status = solver.Solve(model)
+    seconds = time.perf_counter() - t0
+    if status == cp_model.INFEASIBLE:
+        return ExactResult(INFEASIBLE, None, None, None, seconds)
+    if status not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
+        return ExactResult(NO_SOLUTION, None, None, None, seconds)
+    chosen = np.array([bool(solver.Value(a)) or bool(solver.Value(b)) for a, b in zip(fwd, bwd)], bool)
+    objective = float(p.cost[chosen].sum())
+    # The integer bound is on rounded costs; widen it by the worst rounding.
+    slack = 0.5 / COST_SCALE * N
+    bound = min(objective, solver.BestObjectiveBound() / COST_SCALE - slack)
+    return ExactResult(OPTIMAL if status == cp_model.OPTIMAL else FEASIBLE, chosen, objective,
+                       bound, seconds)

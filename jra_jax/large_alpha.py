@@ -1,0 +1,48 @@
+"""Large-α (paper 2.6): the whole instance on the exact layer, near the current tour.
+
+The Large-α row Σ_{(i,j) ∈ L_s} x_ij ≥ ⌈2m(1-α)⌉ (paper eq. 5) keeps all but
+a fraction α of the current tour's edges: it is local branching (Fischetti &
+Lodi 2003) around the tour, so the search covers every exchange of up to
+2mα edges at once. New edges are restricted to a candidate set, the k
+nearest of the other side seen from either end plus the tour's own edges,
+which keeps the model small; the result is optimal *within that
+neighbourhood*, not for the instance.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+import numpy as np
+
+from .errors import InputError
+from .instance import Instance
+from .kernels import nearest_candidates
+from .ppr import PPRResult, ppr
+from .tour import Tour
+
+
+def candidate_edges(instance: Instance, k: int) -> np.ndarray:
+    """(m, m) bool: the k-nearest candidate set (see :func:`jra_jax.kernels.nearest_candidates`)."""
+    if k < 1:
+        raise InputError(f"k (candidate neighbours) must be at least 1, got {k}")
+    return np.asarray(nearest_candidates(jnp.asarray(instance.costs), int(k)))
+
+
+def large_alpha(instance: Instance, tour: Tour, alpha: float, *, k: int = 10,
+                time_limit: float | None = None, backend: str = "mip", threads: int = 1) -> PPRResult:
+    """Improve ``tour`` by the best tour sharing at least ⌈2m(1-α)⌉ of its edges.
+
+    Parameters
+    ----------
+    alpha : float
+        Fraction of the tour's 2m edges that may change (the paper: 0.015, 0.05, 0.15).
+    k : int
+        Candidate neighbours per node; ``k >= m`` allows every edge.
+    time_limit : float, optional
+        Seconds for the exact layer; on a time-out the best tour found (never
+        worse than ``tour``) comes back with status ``feasible``.
+    """
+    m = instance.m
+    candidates = None if k >= m else candidate_edges(instance, k)
+    return ppr(instance, tour, np.arange(2 * m), time_limit=time_limit, alpha=alpha,
+               candidates=candidates, backend=backend, threads=threads)

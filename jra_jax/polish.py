@@ -1,0 +1,101 @@
+"""SLPPR polishing (paper 2.5): PPR in circles centred on waypoints along the tour.
+
+One pass takes waypoints every ``step`` pairs along the current tour (the
+item at positions 0, step, 2·step, … of q_I), puts a circle of radius r_r
+around each, and runs PPR with V_S = every item and placeholder inside,
+accepting a reconnection only when it is cheaper. Circle membership for all
+waypoints of a pass is one JAX call (:func:`jra_jax.kernels.circle_members`).
+Waypoints are fixed at the start of a pass; the tour they act on is the
+current one, so each circle sees every earlier improvement.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import jax.numpy as jnp
+import numpy as np
+
+from .errors import InputError
+from .instance import Instance
+from .kernels import circle_members
+from .ppr import ppr
+from .stop import NoLimit, StoppingCriterion
+from .tour import Tour
+
+
+def adaptive_radius(n: int, n_in: float, area: float = 1.0) -> float:
+    """Paper eq. 7: r_r = sqrt(n_in · S / (π n)), for about ``n_in`` items per circle."""
+    if n < 1 or not n_in > 0 or not area > 0:
+        raise InputError(f"adaptive radius needs n >= 1, n_in > 0 and area > 0 (got {n}, {n_in}, {area})")
+    return math.sqrt(n_in * area / (math.pi * n))
+
+
+def waypoints(instance: Instance, tour: Tour, step: int) -> np.ndarray:
+    """Centres of one pass: positions of the items at q_I[0], q_I[step], … (w, 2)."""
+    if step < 1:
+        raise InputError(f"step must be a positive number of pairs, got {step}")
+    return instance.item_xy[tour.q_I[::step]]
+
+
+def circles(instance: Instance, centres: np.ndarray, radius: float) -> list[np.ndarray]:
+    """V_S of each circle in node numbering (items ``0..n``, placeholders ``m..2m-1``)."""
+    points = np.concatenate([instance.item_xy, instance.place_xy])
+    inside = np.asarray(circle_members(jnp.asarray(centres), jnp.asarray(points), float(radius)))
+    return [np.flatnonzero(row) for row in inside]
+
+
+@dataclass(frozen=True)
+class PolishPass:
+    """What one pass did: cost after it, seconds, circles solved and improved."""
+
+    cost: float
+    seconds: float
+    circles: int
+    improved: int
+    not_proven: int
+
+
+def slppr_pass(instance: Instance, tour: Tour, radius: float, step: int = 3, *,
+               stop: StoppingCriterion | None = None, circle_time_limit: float | None = 10.0,
+               backend: str = "mip", threads: int = 1,
+               progress: Callable[[int, int, float], None] | None = None) -> tuple[Tour, PolishPass]:
+    """One SLPPR pass along ``tour``; returns the polished tour and its statistics.
+
+    Parameters
+    ----------
+    radius : float
+        r_r, in the instance's length unit (the paper: 0.2 in the unit square).
+    step : int
+        n_stp, pairs between waypoints (the paper: 3).
+    stop : StoppingCriterion, optional
+        Checked before every circle; the pass ends early when it fires.
+    circle_time_limit : float, optional
+        Seconds per sub-problem (also capped by ``stop``).
+    progress : callable, optional
+        Called as ``progress(done, total, cost)`` after each circle.
+    """
+    if not radius > 0:
+        raise InputError(f"radius must be positive, got {radius!r}")
+    stop = stop if stop is not None else NoLimit()
+    t0 = time.perf_counter()
+    members = circles(instance, waypoints(instance, tour, step), radius)
+    solved = improved = not_proven = 0
+    for k, free in enumerate(members):
+        if stop():
+            break
+        if free.size == 0:
+            continue
+        limit = min(circle_time_limit or math.inf, stop.remaining())
+        res = ppr(instance, tour, free, time_limit=None if limit == math.inf else limit,
+                  backend=backend, threads=threads)
+        solved += 1
+        improved += res.improved
+        not_proven += res.status != "optimal"
+        tour = res.tour
+        if progress is not None:
+            progress(k + 1, len(members), tour.cost(instance))
+    return tour, PolishPass(tour.cost(instance), time.perf_counter() - t0, solved, improved, not_proven)

@@ -1,0 +1,94 @@
+"""Partial Path Reconstruction (paper 2.2, 2.4): break the tour around V_S and rejoin it optimally.
+
+``ppr`` is G_PPR(tour, V_S) on the exact layer followed by the rebuild
+L* = (L_n \\ L_t) ∪ L_r and CyclePath (paper eqs. 2-4). It never returns a
+worse tour than it was given: if the exact layer runs out of time without an
+improvement, the input tour comes back unchanged. ``jar_merge`` is PPR with
+V_S = N_clc, the nodes the cycle merging touched.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .exact.model import expand, reconnection_problem
+from .exact.solver import OPTIMAL, solve_problem
+from .instance import Instance
+from .merge import MergeResult
+from .tour import Tour
+
+
+@dataclass(frozen=True)
+class PPRResult:
+    """One PPR step.
+
+    Attributes
+    ----------
+    tour : Tour
+        The better of the reconnected tour and the input tour.
+    improved : bool
+        Whether ``tour`` is strictly cheaper than the input.
+    status : str
+        The exact layer's status (``optimal``: no cheaper reconnection exists).
+    lower_bound : float or None
+        Bound on the cost of any tour that keeps L_r (full-tour terms).
+    seconds : float
+    n_nodes, n_edges : int
+        Size of the reduced problem.
+    """
+
+    tour: Tour
+    improved: bool
+    status: str
+    lower_bound: float | None
+    seconds: float
+    n_nodes: int = 0
+    n_edges: int = 0
+
+
+def ppr(instance: Instance, tour: Tour, free: np.ndarray, *, time_limit: float | None = None,
+        alpha: float | None = None, candidates: np.ndarray | None = None,
+        backend: str = "mip", threads: int = 1, tol: float = 1e-9) -> PPRResult:
+    """Reconnect ``tour`` around the node set ``free`` (V_S) optimally.
+
+    Parameters
+    ----------
+    instance, tour
+        The instance and the current tour.
+    free : array of int
+        V_S in node numbering (items ``0..n``, placeholders ``m..2m-1``).
+        Every tour edge touching it is broken, except the fixed start/goal pair.
+    time_limit : float, optional
+        Seconds for the exact layer.
+    alpha : float, optional
+        Add the Large-α row (keep ⌈2m(1-α)⌉ of the tour's edges).
+    candidates : (m, m) bool array, optional
+        Restrict new edges to these pairs (the tour's own edges stay allowed).
+    backend, threads
+        Exact-layer backend (``"mip"`` or ``"cpsat"``) and its thread count.
+    tol : float
+        Relative improvement below which a reconnection counts as no change.
+    """
+    t0 = time.perf_counter()
+    free = np.asarray(free, dtype=np.int64)
+    if free.size == 0:
+        return PPRResult(tour, False, OPTIMAL, None, 0.0)
+    problem = reconnection_problem(instance, tour, free, alpha=alpha, candidates=candidates)
+    res = solve_problem(problem, time_limit=time_limit, backend=backend, threads=threads)
+    old = tour.cost(instance)
+    best, improved = tour, False
+    if res.chosen is not None:
+        new = expand(problem, res.chosen, instance.m)
+        if new.cost(instance) < old - tol * max(1.0, old):
+            best, improved = new, True
+    bound = None if res.bound is None else min(problem.base_cost + res.bound, best.cost(instance))
+    return PPRResult(best, improved, res.status, bound, time.perf_counter() - t0,
+                     problem.n_nodes, len(problem.edges))
+
+
+def jar_merge(instance: Instance, merged: MergeResult, **kwargs) -> PPRResult:
+    """JAR-merge (paper 2.4): PPR on the merged tour with V_S = N_clc."""
+    return ppr(instance, merged.tour, merged.n_clc, **kwargs)

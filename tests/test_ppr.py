@@ -1,0 +1,109 @@
+import numpy as np
+import pytest
+
+from jra_jax import generate, validate
+from jra_jax.io import read_dataset
+from jra_jax.kernels import circle_members, nearest_candidates
+from jra_jax.large_alpha import large_alpha
+from jra_jax.merge import initial_tour
+from jra_jax.polish import adaptive_radius, circles, slppr_pass, waypoints
+from jra_jax.ppr import jar_merge, ppr
+from jra_jax.solve import solve
+
+from conftest import brute_force_optimum
+
+
+def test_ppr_never_worse_and_valid_for_random_free_sets():
+    rng = np.random.default_rng(1)
+    inst = generate(30, 5)
+    tour = initial_tour(inst).tour
+    start_goal_seen = False
+    for trial in range(25):
+        k = int(rng.integers(1, 25))
+        free = rng.choice(2 * inst.m, size=k, replace=False)
+        if trial % 5 == 0:  # force the start/goal pair into V_S
+            free = np.unique(np.concatenate([free, [inst.n, 2 * inst.m - 1]]))
+        start_goal_seen |= inst.n in free and 2 * inst.m - 1 in free
+        res = ppr(inst, tour, free, time_limit=30)
+        validate(res.tour, inst)
+        assert res.tour.cost(inst) <= tour.cost(inst) + 1e-12
+        assert res.improved == (res.tour.cost(inst) < tour.cost(inst) - 1e-9 * tour.cost(inst))
+        assert res.lower_bound <= res.tour.cost(inst) + 1e-9
+        # The fixed pair survives every reconnection.
+        assert (inst.n, inst.n) in {tuple(e) for e in res.tour.edges()}
+        tour = res.tour
+    assert start_goal_seen
+
+
+@pytest.mark.parametrize("n", [3, 4, 5])
+def test_ppr_on_all_nodes_equals_exhaustive(n):
+    inst = generate(n, 40 + n)
+    best, _ = brute_force_optimum(inst)
+    start = initial_tour(inst).tour
+    res = ppr(inst, start, np.arange(2 * inst.m))
+    assert res.status == "optimal"
+    assert res.tour.cost(inst) == pytest.approx(best, rel=1e-9, abs=1e-12)
+
+
+def test_jar_merge_and_polish_improve_monotonically():
+    inst = generate(60, 3)
+    merged = initial_tour(inst)
+    jar = jar_merge(inst, merged)
+    validate(jar.tour, inst)
+    assert jar.tour.cost(inst) <= merged.tour.cost(inst) + 1e-12
+    tour, info = slppr_pass(inst, jar.tour, radius=adaptive_radius(inst.n, 8), step=3)
+    validate(tour, inst)
+    assert tour.cost(inst) <= jar.tour.cost(inst) + 1e-12
+    assert info.circles == len(waypoints(inst, jar.tour, 3))
+    assert info.cost == pytest.approx(tour.cost(inst))
+
+
+def test_circle_members_match_numpy():
+    inst = generate(40, 9)
+    tour = initial_tour(inst).tour
+    centres = waypoints(inst, tour, 4)
+    got = circles(inst, centres, 0.2)
+    pts = np.concatenate([inst.item_xy, inst.place_xy])
+    for c, members in zip(centres, got):
+        ref = np.flatnonzero(np.linalg.norm(pts - c, axis=1) <= 0.2)
+        assert np.array_equal(members, ref)
+    assert np.asarray(circle_members(centres, pts, 0.0)).sum() >= len(centres)  # each centre is an item
+
+
+def test_nearest_candidates_match_numpy():
+    inst = generate(25, 2)
+    C = inst.costs
+    got = np.asarray(nearest_candidates(C, 4))
+    ref = np.zeros_like(got)
+    for i in range(inst.m):
+        ref[i, np.argsort(C[i])[:4]] = True
+        ref[np.argsort(C[:, i])[:4], i] = True
+    assert np.array_equal(got, ref)
+
+
+def test_large_alpha_keeps_enough_edges():
+    inst = generate(40, 11)
+    tour = solve(inst, "merge").tour
+    for alpha in (0.05, 0.2):
+        res = large_alpha(inst, tour, alpha, k=6, time_limit=60)
+        validate(res.tour, inst)
+        shared = {tuple(e) for e in res.tour.edges()} & {tuple(e) for e in tour.edges()}
+        assert len(shared) >= int(np.ceil(2 * inst.m * (1 - alpha) - 1e-9))
+        assert res.tour.cost(inst) <= tour.cost(inst) + 1e-12
+
+
+def test_paper_method_stages_and_validity(data_dir):
+    inst = read_dataset(data_dir / "n100_data.csv")[1000]
+    res = solve(inst, "paper", polish_rounds=1, alpha=0.05)
+    names = [s.name for s in res.stages]
+    assert names == ["merge", "JAR-merge", "polish 1", "large α=0.05"]
+    costs = [s.cost for s in res.stages]
+    assert all(b <= a + 1e-12 for a, b in zip(costs, costs[1:]))
+    assert res.cost == pytest.approx(costs[-1])
+
+
+def test_paper_method_rejects_unknown_option():
+    from jra_jax.errors import InputError
+
+    with pytest.raises(InputError, match="unknown option"):
+        solve(generate(5, 0), "paper", radiuss=0.3)
