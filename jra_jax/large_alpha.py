@@ -28,21 +28,29 @@ def candidate_edges(instance: Instance, k: int) -> np.ndarray:
     return np.asarray(nearest_candidates(jnp.asarray(instance.costs), int(k)))
 
 
-def large_alpha(instance: Instance, tour: Tour, alpha: float, *, k: int = 10,
-                time_limit: float | None = None, backend: str = "mip", threads: int = 1) -> PPRResult:
+def large_alpha(instance: Instance, tour: Tour, alpha: float | None, *, k: int = 10,
+                candidates: np.ndarray | None = None, time_limit: float | None = None,
+                backend: str = "mip", threads: int = 1) -> PPRResult:
     """Improve ``tour`` by the best tour sharing at least ⌈2m(1-α)⌉ of its edges.
 
     Parameters
     ----------
-    alpha : float
-        Fraction of the tour's 2m edges that may change (the paper: 0.015, 0.05, 0.15).
+    alpha : float or None
+        Fraction of the tour's 2m edges that may change (the paper: 0.015,
+        0.05, 0.15); ``None`` drops the row (the whole candidate graph).
     k : int
-        Candidate neighbours per node; ``k >= m`` allows every edge.
+        Candidate neighbours per node when ``candidates`` is not given;
+        ``k >= m`` allows every edge.
+    candidates : (m, m) bool array, optional
+        An explicit candidate set, e.g. the pairs that survive reduced-cost
+        fixing (:meth:`jra_jax.bounds.LowerBound.surviving_edges`); with it
+        the neighbourhood holds every tour cheaper than ``tour``.
     time_limit : float, optional
         Seconds for the exact layer; on a time-out the best tour found (never
         worse than ``tour``) comes back with status ``feasible``.
     """
     m = instance.m
-    candidates = None if k >= m else candidate_edges(instance, k)
+    if candidates is None and k < m:
+        candidates = candidate_edges(instance, k)
     return ppr(instance, tour, np.arange(2 * m), time_limit=time_limit, alpha=alpha,
                candidates=candidates, backend=backend, threads=threads)

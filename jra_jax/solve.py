@@ -81,7 +81,8 @@ def _exact_method(instance: Instance, ctx: SolveContext) -> Tour:
 
 
 PAPER_DEFAULTS = {"radius": 0.2, "n_in": None, "step": 3, "polish_rounds": 2, "alpha": (0.15,), "k": 10,
-                  "circle_time_limit": 10.0, "backend": "mip", "threads": 1}
+                  "candidates": "lp", "circle_time_limit": 10.0, "backend": "mip", "threads": 1,
+                  "lp_solver": "HIGHS"}
 
 
 def _alphas(value) -> tuple[float, ...]:
@@ -128,11 +129,17 @@ def _paper_method(instance: Instance, ctx: SolveContext) -> Tour:
         ctx.stage(f"polish {r + 1}", instance, tour, t0)
         ctx.stats[f"polish_{r + 1}"] = {"circles": info.circles, "improved": info.improved,
                                         "not_proven": info.not_proven}
-    for alpha in _alphas(opt["alpha"]):
+    alphas = _alphas(opt["alpha"])
+    candidates = None
+    if opt["candidates"] not in ("lp", "knn"):
+        raise InputError(f"candidates must be 'lp' or 'knn', got {opt['candidates']!r}")
+    if alphas and opt["candidates"] == "lp" and not ctx.stop():
+        candidates = _bound_stage(instance, tour, ctx, opt["lp_solver"])
+    for alpha in alphas:
         if ctx.stop():
             break
         t0 = time.perf_counter()
-        res = large_alpha(instance, tour, alpha, k=int(opt["k"]), time_limit=left(),
+        res = large_alpha(instance, tour, alpha, k=int(opt["k"]), candidates=candidates, time_limit=left(),
                           backend=backend, threads=threads)
         tour = res.tour
         ctx.stage(f"large α={alpha:g}", instance, tour, t0)
@@ -140,7 +147,58 @@ def _paper_method(instance: Instance, ctx: SolveContext) -> Tour:
     return tour
 
 
-METHODS: dict[str, Method] = {"merge": _merge_method, "exact": _exact_method, "paper": _paper_method}
+def _bound_stage(instance: Instance, tour: Tour, ctx: SolveContext, lp_solver: str) -> np.ndarray:
+    """Subtour LP bound; returns the pairs that survive reduced-cost fixing against ``tour``."""
+    from .bounds import subtour_bound
+
+    t0 = time.perf_counter()
+    left = ctx.stop.remaining()
+    bound = subtour_bound(instance, tour, solver=lp_solver, time_limit=None if left == float("inf") else left)
+    upper = tour.cost(instance)
+    ctx.lower_bound = max(ctx.lower_bound or -np.inf, min(bound.value, upper))
+    survivors = bound.surviving_edges(instance, upper)
+    ctx.stages.append(Stage("bound", upper, time.perf_counter() - t0))
+    ctx.stats.update(bound=bound.value, bound_rounds=bound.rounds, bound_priced=bound.priced,
+                     bound_cuts=bound.stats["cuts"], surviving_edges=int(survivors.sum()))
+    return survivors
+
+
+def _auto_method(instance: Instance, ctx: SolveContext) -> Tour:
+    """Heuristic (merge, JAR-merge, one polish pass), bound, then certification.
+
+    Certification solves the whole instance on the pairs that survive
+    reduced-cost fixing: every tour cheaper than the heuristic's uses only
+    those, so ``optimal`` there is optimal for the instance.
+    """
+    from .ppr import ppr
+
+    opt = {"polish_rounds": 1, "alpha": None}
+    opt.update(ctx.options)
+    ctx.options = opt
+    tour = _paper_method(instance, ctx)
+    if ctx.stop():
+        return tour
+    survivors = _bound_stage(instance, tour, ctx, opt.get("lp_solver", "HIGHS"))
+    upper = tour.cost(instance)
+    if ctx.lower_bound is not None and upper <= ctx.lower_bound * (1 + 1e-9):
+        ctx.status = "optimal"
+        return tour
+    t0 = time.perf_counter()
+    left = ctx.stop.remaining()
+    res = ppr(instance, tour, np.arange(2 * instance.m), candidates=survivors,
+              time_limit=None if left == float("inf") else left,
+              backend=opt.get("backend", "mip"), threads=int(opt.get("threads", 1)))
+    tour = res.tour
+    ctx.stage("certify", instance, tour, t0)
+    ctx.stats["certify_status"] = res.status
+    if res.lower_bound is not None:
+        ctx.lower_bound = max(ctx.lower_bound, res.lower_bound)
+    if res.status == "optimal":
+        ctx.status, ctx.lower_bound = "optimal", tour.cost(instance)
+    return tour
+
+
+METHODS: dict[str, Method] = {"merge": _merge_method, "exact": _exact_method, "paper": _paper_method, "auto": _auto_method}
 
 
 def solve(instance: Instance, method: str = "merge", stop: StoppingCriterion | None = None,

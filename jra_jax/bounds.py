@@ -1,0 +1,246 @@
+"""Lower bounds: the subtour-elimination LP in cvxpy, priced over every edge in JAX.
+
+The LP (x on item-placeholder pairs, the fixed pair at 1)::
+
+    min  Σ c_e x_e
+    s.t. x(δ(v)) = 2           for every node v          (duals y_v, free)
+         x(δ(S)) ≥ 2           for separated node sets S (duals w_S ≥ 0)
+         0 ≤ x_e ≤ 1
+
+is solved on a sparse candidate set L_c (k nearest of the other side plus
+the current tour). Its duals give, for *every* pair, the reduced cost
+rc_e = c_e − y_i − y_p − Σ_S w_S [e ∈ δ(S)] (one vectorised JAX call), and
+the Lagrangian value
+
+    L(y, w) = 2 Σ_v y_v + 2 Σ_S w_S + rc_fixed + Σ_{e ≠ fixed} min(0, rc_e)
+
+is a lower bound on every tour for *any* y and any w ≥ 0: each tour is
+feasible for the LP over all edges and x_e ≤ 1. So the bound stays valid
+whatever the solver's tolerance, and before pricing has finished; pricing
+(adding the negative rc_e and re-solving) only makes it tighter. Reduced-cost
+fixing follows from the same inequality: a tour of cost ≤ U contains no edge
+with rc_e > U − L.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .errors import InputError, SolverError
+from .exact.cuts import component_cuts, min_cut
+from .instance import Instance
+from .kernels import nearest_candidates
+from .tour import Tour
+
+LP_SOLVERS = ("HIGHS", "CLARABEL")
+# One thread: the machine has two cores and batch runs use both.
+_SOLVER_OPTIONS = {"HIGHS": {"threads": 1, "output_flag": False}, "CLARABEL": {"max_threads": 1}}
+
+
+@jax.jit
+def reduced_costs(costs: jax.Array, y_item: jax.Array, y_place: jax.Array,
+                  cut_items: jax.Array, cut_places: jax.Array, w: jax.Array) -> jax.Array:
+    """rc of every pair (m, m): c_ij − y_i − y_j − Σ_S w_S [exactly one of i, j in S].
+
+    ``cut_items`` (s, m) and ``cut_places`` (s, m) say which nodes each cut
+    set holds; [i ∈ S] xor [j ∈ S] = a + b − 2ab, so the cut term is two
+    matrix-vector products and one matrix product.
+    """
+    a = cut_items.astype(costs.dtype)
+    b = cut_places.astype(costs.dtype)
+    cross = (w @ a)[:, None] + (w @ b)[None, :] - 2.0 * (a.T * w) @ b
+    return costs - y_item[:, None] - y_place[None, :] - cross
+
+
+@dataclass(frozen=True)
+class LowerBound:
+    """A certified lower bound and the LP data that proves it.
+
+    Attributes
+    ----------
+    value : float
+        L(y, w) over all pairs: no tour is cheaper.
+    lp_value : float
+        The LP optimum on the final candidate set (equals ``value`` up to
+        tolerance once pricing has converged).
+    y_item, y_place : (m,) arrays
+        Degree duals.
+    cuts : (s, 2m) bool array
+        Subtour cut sets S in node numbering; ``w`` (s,) their duals.
+    candidates : (m, m) bool array
+        The final LP edge set L_c.
+    rounds, priced : int
+        LP solves, and pairs added by pricing.
+    seconds : float
+    solver : str
+    """
+
+    value: float
+    lp_value: float
+    y_item: np.ndarray
+    y_place: np.ndarray
+    cuts: np.ndarray
+    w: np.ndarray
+    candidates: np.ndarray
+    rounds: int
+    priced: int
+    seconds: float
+    solver: str
+    stats: dict = field(default_factory=dict)
+
+    def reduced_costs(self, instance: Instance) -> np.ndarray:
+        """(m, m) reduced costs of every pair under this bound's duals."""
+        m = instance.m
+        return np.asarray(reduced_costs(instance.costs, self.y_item, self.y_place,
+                                        self.cuts[:, :m], self.cuts[:, m:], self.w))
+
+    def surviving_edges(self, instance: Instance, upper: float, tol: float = 1e-9) -> np.ndarray:
+        """(m, m) bool: pairs that can lie on a tour of cost ≤ ``upper`` (reduced-cost fixing)."""
+        rc = self.reduced_costs(instance)
+        return rc <= (upper - self.value) + tol * max(1.0, abs(upper))
+
+
+def _lagrangian(rc: np.ndarray, y_item, y_place, w, fixed: tuple[int, int]) -> float:
+    neg = np.minimum(rc, 0.0)
+    i, p = fixed
+    return float(2 * (y_item.sum() + y_place.sum() + w.sum()) + neg.sum() - neg[i, p] + rc[i, p])
+
+
+def _solve_lp(instance: Instance, cand: np.ndarray, cuts: list[np.ndarray], solver: str):
+    """One LP on the pairs ``cand`` (E, 2); returns x, y_item, y_place, w, objective."""
+    import cvxpy as cp
+    from scipy.sparse import coo_matrix, csr_matrix
+
+    m = instance.m
+    E = len(cand)
+    c = instance.costs[cand[:, 0], cand[:, 1]]
+    cols = np.arange(E)
+    A_deg = coo_matrix((np.ones(2 * E), (np.concatenate([cand[:, 0], cand[:, 1] + m]), np.concatenate([cols, cols]))),
+                       shape=(2 * m, E)).tocsr()
+    x = cp.Variable(E, name="x")
+    fixed = np.flatnonzero((cand[:, 0] == m - 1) & (cand[:, 1] == m - 1))
+    degree = A_deg @ x == 2
+    cons = [degree, x >= 0, x <= 1, x[fixed] == 1]
+    subtour = None
+    if cuts:
+        S = np.stack(cuts)  # (s, 2m)
+        crossing = S[:, cand[:, 0]] != S[:, cand[:, 1] + m]
+        A_cut = csr_matrix(crossing.astype(float))
+        subtour = A_cut @ x >= 2
+        cons.append(subtour)
+    prob = cp.Problem(cp.Minimize(c @ x), cons)
+    try:
+        prob.solve(solver=solver, **_SOLVER_OPTIONS.get(solver, {}))
+    except cp.SolverError as exc:
+        raise SolverError(f"LP solver {solver} failed: {exc}") from None
+    if prob.status not in ("optimal", "optimal_inaccurate"):
+        raise SolverError(f"LP solver {solver} returned status {prob.status}")
+    # cvxpy reports equality duals with the opposite sign to y in
+    # c - A^T y (checked for HiGHS and Clarabel alike).
+    y = -np.asarray(degree.dual_value, float)
+    w = np.maximum(np.asarray(subtour.dual_value, float), 0.0) if subtour is not None else np.zeros(0)
+    return np.asarray(x.value, float), y[:m], y[m:], w, float(prob.value)
+
+
+def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, solver: str = "HIGHS",
+                  max_rounds: int = 200, time_limit: float | None = None, max_cuts_per_round: int = 100,
+                  tol: float = 1e-9) -> LowerBound:
+    """Lower bound from the subtour LP with cut separation and pricing.
+
+    Parameters
+    ----------
+    instance : Instance
+    tour : Tour, optional
+        Its edges join the initial candidate set (keeps the LP feasible).
+    k : int
+        Nearest neighbours of the other side per node in the initial set.
+    solver : str
+        cvxpy LP solver: ``"HIGHS"`` (default, fastest here) or ``"CLARABEL"``.
+    max_rounds : int
+        Cap on LP solves (separation plus pricing).
+    time_limit : float, optional
+        Stop separating/pricing after this many seconds; the bound returned
+        is still valid, just weaker.
+    """
+    if solver not in LP_SOLVERS:
+        raise InputError(f"unknown LP solver {solver!r}; choose one of {', '.join(LP_SOLVERS)}")
+    t0 = time.perf_counter()
+    m = instance.m
+    costs = instance.costs
+    cand_mask = np.array(nearest_candidates(jnp.asarray(costs), int(k)))
+    if tour is not None:
+        te = tour.edges()
+        cand_mask[te[:, 0], te[:, 1]] = True
+    else:  # the two-way assignment edges make the LP feasible
+        from .merge import two_way_assignment
+        fwd, bwd = two_way_assignment(costs)
+        cand_mask[np.arange(m), fwd] = True
+        cand_mask[bwd, np.arange(m)] = True
+    cand_mask[m - 1, m - 1] = True
+    cuts: list[np.ndarray] = []
+    rounds = priced = 0
+    best = -np.inf
+    best_duals = None
+    lp_value = np.nan
+    while rounds < max_rounds:
+        cand = np.argwhere(cand_mask)
+        x, yi, yp, w, lp_value = _solve_lp(instance, cand, cuts, solver)
+        rounds += 1
+        S = np.stack(cuts) if cuts else np.zeros((0, 2 * m), bool)
+        rc = np.asarray(reduced_costs(costs, yi, yp, S[:, :m], S[:, m:], w))
+        value = _lagrangian(rc, yi, yp, w, (m - 1, m - 1))
+        if value > best:
+            best, best_duals = value, (yi, yp, S, w)
+        if time_limit is not None and time.perf_counter() - t0 > time_limit:
+            break
+        # Pricing first: a cut found on an incomplete edge set may be moot.
+        neg = (rc < -tol * max(1.0, abs(lp_value))) & ~cand_mask
+        if neg.any():
+            priced += int(neg.sum())
+            cand_mask |= neg
+            continue
+        new = _separate(m, cand, x)
+        if not new:
+            break
+        cuts += new[:max_cuts_per_round]
+    yi, yp, S, w = best_duals
+    return LowerBound(value=best, lp_value=lp_value, y_item=yi, y_place=yp, cuts=S, w=w,
+                      candidates=cand_mask, rounds=rounds, priced=priced,
+                      seconds=time.perf_counter() - t0, solver=solver,
+                      stats={"cuts": len(cuts), "edges": int(cand_mask.sum())})
+
+
+def _separate(m: int, cand: np.ndarray, x: np.ndarray, eps: float = 1e-6) -> list[np.ndarray]:
+    """Violated subtour cuts as (2m,) bool node sets: components, then nearly-integral pieces, then a min cut."""
+    edges = np.stack([cand[:, 0], cand[:, 1] + m], 1)
+    no_links = np.zeros((0, 2), np.int64)
+    found = component_cuts(2 * m, edges, x, no_links)
+    if not found:
+        # Pieces held together by edges at (almost) 1 whose boundary carries
+        # less than 2: many violated cuts from one cheap labelling.
+        from .exact.cuts import components
+
+        k, comp = components(2 * m, edges, np.where(x > 1 - eps, x, 0.0), no_links)
+        if k > 1:
+            inside = comp[edges[:, 0]] == comp[edges[:, 1]]
+            boundary = np.bincount(comp[edges[:, 0]], weights=x * ~inside, minlength=k) + \
+                np.bincount(comp[edges[:, 1]], weights=x * ~inside, minlength=k)
+            found = [np.flatnonzero(comp == c) for c in np.flatnonzero(boundary < 2 - eps)
+                     if 1 < (comp == c).sum() < 2 * m - 1]
+    if not found:
+        value, side = min_cut(2 * m, edges, x, no_links)
+        if value < 2 - eps:
+            found = [side]
+    out = []
+    for nodes in found:
+        S = np.zeros(2 * m, bool)
+        S[nodes] = True
+        if S.sum() > m:  # the smaller side gives the sparser row
+            S = ~S
+        out.append(S)
+    return out
