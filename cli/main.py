@@ -60,20 +60,45 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--backend", choices=["mip", "cpsat"], help="exact-layer backend (default mip)")
     p.add_argument("--threads", type=int, help="threads for the exact layer (default 1)")
     p.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
+
+    b = sub.add_parser("bound", help="print the subtour-LP lower bound of one instance")
+    b.add_argument("instance", nargs="?", help="dataset CSV or JSON instance (default: the built-in demo)")
+    b.add_argument("--experiment", type=int, help="Experiment value in a dataset CSV (default: the first)")
+    b.add_argument("--lp-solver", default="HIGHS", choices=["HIGHS", "CLARABEL"], help="cvxpy LP solver")
+    b.add_argument("--k", type=int, default=8, help="nearest neighbours in the initial LP edge set")
+    b.add_argument("--time-limit", type=_positive_float, metavar="S", help="stop separating/pricing after S seconds")
+    b.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
     return parser
 
 
-def _cmd_solve(args: argparse.Namespace) -> int:
+def _load(args: argparse.Namespace):
     from ..io import demo_instance, read_instance
-    from ..solve import solve
-    from ..stop import MaxRuntime
 
     if args.instance is None:
         if args.experiment is not None:
             raise InputError("--experiment needs an INSTANCE file")
-        instance = demo_instance()
-    else:
-        instance = read_instance(args.instance, args.experiment)
+        return demo_instance()
+    return read_instance(args.instance, args.experiment)
+
+
+def _cmd_bound(args: argparse.Namespace) -> int:
+    from ..bounds import subtour_bound
+
+    instance = _load(args)
+    b = subtour_bound(instance, k=args.k, solver=args.lp_solver, time_limit=args.time_limit)
+    print(f"instance     {instance.label()} (n={instance.n})")
+    print(f"lower bound  {b.value:.9f}")
+    print(f"LP value     {b.lp_value:.9f} ({b.solver}, {b.rounds} LP solves, {b.stats['cuts']} cuts, "
+          f"{b.priced} pairs priced in, {b.stats['edges']} pairs in the LP)")
+    print(f"seconds      {b.seconds:.3f}")
+    return 0
+
+
+def _cmd_solve(args: argparse.Namespace) -> int:
+    from ..solve import solve
+    from ..stop import MaxRuntime
+
+    instance = _load(args)
     stop = MaxRuntime(args.time_limit) if args.time_limit is not None else None
     options = {}
     if args.method in ("merge", "exact") and args.no_two_opt:
@@ -104,7 +129,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return {"solve": _cmd_solve}[args.command](args)
+        return {"solve": _cmd_solve, "bound": _cmd_bound}[args.command](args)
     except JRAError as exc:
         if args.debug:
             traceback.print_exc()

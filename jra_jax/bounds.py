@@ -111,6 +111,35 @@ def _lagrangian(rc: np.ndarray, y_item, y_place, w, fixed: tuple[int, int]) -> f
     return float(2 * (y_item.sum() + y_place.sum() + w.sum()) + neg.sum() - neg[i, p] + rc[i, p])
 
 
+_BANNER_DONE = False
+
+
+def _silence_highs_banner() -> None:
+    """HiGHS prints a copyright banner to fd 1 on its first construction in a
+    process (cvxpy builds one before applying options); take it on /dev/null
+    so ``jra solve`` output and JSON on stdout stay clean."""
+    global _BANNER_DONE
+    if _BANNER_DONE:
+        return
+    _BANNER_DONE = True
+    import os
+    import sys
+
+    try:
+        import highspy
+    except ImportError:
+        return
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            highspy.Highs()
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
 def _solve_lp(instance: Instance, cand: np.ndarray, cuts: list[np.ndarray], solver: str):
     """One LP on the pairs ``cand`` (E, 2); returns x, y_item, y_place, w, objective."""
     import cvxpy as cp
@@ -134,6 +163,8 @@ def _solve_lp(instance: Instance, cand: np.ndarray, cuts: list[np.ndarray], solv
         subtour = A_cut @ x >= 2
         cons.append(subtour)
     prob = cp.Problem(cp.Minimize(c @ x), cons)
+    if solver == "HIGHS":
+        _silence_highs_banner()
     try:
         prob.solve(solver=solver, **_SOLVER_OPTIONS.get(solver, {}))
     except cp.SolverError as exc:

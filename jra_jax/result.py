@@ -37,11 +37,16 @@ RESULT_VERSION = 1
 
 @dataclass(frozen=True)
 class Stage:
-    """One stage of a method: its name, the cost after it, and its wall time."""
+    """One stage of a method: its name, the cost after it, and its wall time.
+
+    ``tour`` is the stage's tour when the method kept it (for edge-difference
+    counts such as the paper's N_d); it is not written to JSON.
+    """
 
     name: str
     cost: float
     seconds: float
+    tour: "Tour | None" = field(default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True, eq=False)

@@ -37,7 +37,7 @@ class SolveContext:
 
     def stage(self, name: str, instance: Instance, tour: Tour, t0: float) -> None:
         """Record that stage ``name`` started at ``t0`` and produced ``tour``."""
-        self.stages.append(Stage(name, tour.cost(instance), time.perf_counter() - t0))
+        self.stages.append(Stage(name, tour.cost(instance), time.perf_counter() - t0, tour))
 
 
 Method = Callable[[Instance, SolveContext], Tour]
@@ -80,7 +80,7 @@ def _exact_method(instance: Instance, ctx: SolveContext) -> Tour:
     return tour
 
 
-PAPER_DEFAULTS = {"radius": 0.2, "n_in": None, "step": 3, "polish_rounds": 2, "alpha": (0.15,), "k": 10,
+PAPER_DEFAULTS = {"two_opt": True, "radius": 0.2, "n_in": None, "step": 3, "polish_rounds": 2, "alpha": (0.15,), "k": 10,
                   "candidates": "lp", "circle_time_limit": 10.0, "backend": "mip", "threads": 1,
                   "lp_solver": "HIGHS"}
 
@@ -99,7 +99,7 @@ def _paper_method(instance: Instance, ctx: SolveContext) -> Tour:
     """Merge → JAR-merge → SLPPR passes → Large-α, each stage recorded."""
     from .large_alpha import large_alpha
     from .polish import adaptive_radius, slppr_pass
-    from .ppr import jar_merge
+    from .ppr import ppr
 
     opt = {**PAPER_DEFAULTS, **ctx.options}
     unknown = set(ctx.options) - set(PAPER_DEFAULTS)
@@ -112,9 +112,16 @@ def _paper_method(instance: Instance, ctx: SolveContext) -> Tour:
     ctx.stage("merge", instance, merged.tour, t0)
     ctx.stats.update(n_cycles=merged.n_cycles, n_clc=int(len(merged.n_clc)))
     tour = merged.tour
+    if opt["two_opt"] and not ctx.stop():
+        # Beyond the paper: the JAX 2-opt takes merge from about +1.2 % to
+        # +0.8 % in well under a second, and JAR-merge then starts closer.
+        t0 = time.perf_counter()
+        tour, moves = two_opt_tour(instance, tour)
+        ctx.stage("2-opt", instance, tour, t0)
+        ctx.stats["two_opt_moves"] = moves
     if not ctx.stop():
         t0 = time.perf_counter()
-        res = jar_merge(instance, merged, time_limit=left(), backend=backend, threads=threads)
+        res = ppr(instance, tour, merged.n_clc, time_limit=left(), backend=backend, threads=threads)
         tour = res.tour
         ctx.stage("JAR-merge", instance, tour, t0)
         ctx.stats["jar_merge_status"] = res.status
@@ -216,11 +223,17 @@ def solve(instance: Instance, method: str = "merge", stop: StoppingCriterion | N
         (:mod:`jra_jax.exact`) warm-started from it; status ``optimal`` when
         proven within the stop criterion's time.
         ``"paper"``: the paper's pipeline — merge, JAR-merge, SLPPR polishing
-        passes, Large-α — with options ``radius`` (r_r, default 0.2) or
+        passes, Large-α — with options ``two_opt`` (2-opt between merge and
+        JAR-merge, default True; False is the paper as published), ``radius`` (r_r, default 0.2) or
         ``n_in`` (adaptive radius, eq. 7), ``step`` (n_stp, 3),
         ``polish_rounds`` (2), ``alpha`` (a float or a sequence run in turn,
         default 0.15), ``k`` (candidate neighbours for Large-α, 10),
-        ``circle_time_limit`` (10 s), ``backend`` and ``threads``.
+        ``candidates`` (``"lp"``: Large-α on the pairs that survive LP
+        reduced-cost fixing, default; ``"knn"``: the k nearest),
+        ``circle_time_limit`` (10 s), ``backend``, ``threads``, ``lp_solver``.
+        ``"auto"``: ``paper`` with one polish pass and no Large-α, then the
+        subtour LP bound and certification on the surviving pairs; status
+        ``optimal`` when proven within the time limit.
     stop : StoppingCriterion, optional
         When to give up and return the best tour so far (default: no limit).
     seed : int

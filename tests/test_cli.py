@@ -46,3 +46,36 @@ def test_console_script_runs():
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert "cost" in proc.stdout
+
+
+def test_bound_command_prints_a_bound_below_the_solve(capsys):
+    assert main(["bound"]) == 0
+    text = capsys.readouterr().out
+    assert text.startswith("instance") and "lower bound" in text and "Running HiGHS" not in text
+    value = float(text.split("lower bound")[1].split()[0])
+    assert main(["solve", "--method", "auto", "--json", "/dev/null"]) == 0
+    out = capsys.readouterr().out
+    assert "optimal" in out
+    cost = float(out.split("cost")[1].split()[0])
+    assert value <= cost * (1 + 1e-9)
+
+
+def test_paper_options_on_the_cli(tmp_path, capsys):
+    out = tmp_path / "r.json"
+    args = ["solve", "--method", "paper", "--n-in", "10", "--step", "4", "--polish-rounds", "1",
+            "--alpha", "0.05,0.1", "--json", str(out)]
+    assert main(args) == 0
+    doc = json.loads(out.read_text())
+    assert [s["name"] for s in doc["stages"]] == ["merge", "2-opt", "JAR-merge", "polish 1", "bound",
+                                                  "large α=0.05", "large α=0.1"]
+    assert doc["lower_bound"] <= doc["cost"]
+
+
+@pytest.mark.parametrize("args, message", [
+    (["solve", "--alpha", "0.1"], "--alpha applies to --method paper only"),
+    (["solve", "--method", "paper", "--alpha", "x"], "not a comma list"),
+    (["solve", "--method", "merge", "--radius", "0.1"], "--radius applies to --method paper only"),
+])
+def test_paper_option_errors(args, message, capsys):
+    assert main(args) == 2
+    assert message in capsys.readouterr().err

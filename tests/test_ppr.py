@@ -96,7 +96,7 @@ def test_paper_method_stages_and_validity(data_dir):
     inst = read_dataset(data_dir / "n100_data.csv")[1000]
     res = solve(inst, "paper", polish_rounds=1, alpha=0.05)
     names = [s.name for s in res.stages]
-    assert names == ["merge", "JAR-merge", "polish 1", "large α=0.05"]
+    assert names == ["merge", "2-opt", "JAR-merge", "polish 1", "bound", "large α=0.05"]
     costs = [s.cost for s in res.stages]
     assert all(b <= a + 1e-12 for a, b in zip(costs, costs[1:]))
     assert res.cost == pytest.approx(costs[-1])

@@ -1,0 +1,124 @@
+"""The paper's pipeline stage by stage, next to the paper's own figures and LKH-3.
+
+For each experiment: the deviation from the dataset's optimum after every
+stage of ``--method paper`` (or ``auto``), the seconds of each stage, N_d (the
+number of the final tour's edges that are not in the dataset's optimal tour,
+as in the paper's Tables 5-6), and LKH-3 (elkai) in the same run::
+
+    python benchmarks/bench_paper.py --n 300 --first 1000 --last 1009 --peers lkh
+    python benchmarks/bench_paper.py --n 300 -o alpha=0.015,0.15 -o n_in=30
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+from bench_methods import DEFAULT_DATA, parse_option
+
+from jra_jax.io import check_optimum, read_dataset, read_optimal
+from jra_jax.solve import solve
+from jra_jax.stop import MaxRuntime
+from jra_jax.tour import tour_from_global_edges, validate
+
+# Paper (n=300, experiments 1000-1009, Gurobi on 22 cores): mean deviation %, seconds per instance.
+PAPER_300 = {"merge": (1.118, 2.0), "JAR-merge": (0.689, 7.8), "polish 1": (0.094, 6.5),
+             "polish 2": (0.071, 6.2), "large α=0.015": (0.063, 17.4), "large α=0.15": (0.00, 46.4)}
+
+
+def n_diff(tour, opt_tour) -> int:
+    """N_d: edges of ``tour`` not in ``opt_tour``."""
+    a = {tuple(e) for e in tour.edges()}
+    b = {tuple(e) for e in opt_tour.edges()}
+    return len(a - b)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", type=Path, default=DEFAULT_DATA)
+    ap.add_argument("--n", type=int, default=300)
+    ap.add_argument("--first", type=int, default=1000)
+    ap.add_argument("--last", type=int, default=1009)
+    ap.add_argument("--method", default="paper", choices=["paper", "auto"])
+    ap.add_argument("--time-limit", type=float, default=None)
+    ap.add_argument("--peers", default="", help="lkh to run LKH-3 (elkai) in the same run")
+    ap.add_argument("--lkh-runs", type=int, default=1)
+    ap.add_argument("-o", "--option", action="append", default=[], metavar="KEY=VALUE")
+    args = ap.parse_args(argv)
+    options = dict(parse_option(o, ap) for o in args.option)
+    data = read_dataset(args.data / f"experimental_n_{args.n}_data.csv")
+    optima = read_optimal(args.data / f"experimental_n_{args.n}_optimal.csv")
+    exps = [e for e in range(args.first, args.last + 1) if e in data and e in optima]
+    if not exps:
+        ap.error("no experiments with known optima in that range")
+    lkh = "lkh" in args.peers.split(",")
+    if lkh:
+        from peers import lkh as run_lkh
+
+    solve(data[exps[0]], "merge")  # compile the JAX kernels once
+    rows, names = [], None
+    for e in exps:
+        inst, known = data[e], optima[e]
+        check_optimum(inst, known)
+        opt_tour = tour_from_global_edges(inst, known.edges)
+        stop = MaxRuntime(args.time_limit) if args.time_limit else None
+        res = solve(inst, args.method, stop=stop, **options)
+        names = names or [s.name for s in res.stages]
+        row = {"exp": e, "opt": known.cost, "res": res,
+               "nd": n_diff(res.tour, opt_tour),
+               "stage_nd": [n_diff(s.tour, opt_tour) if s.tour is not None else None for s in res.stages]}
+        if lkh:
+            t = time.perf_counter()
+            tour = run_lkh(inst, args.lkh_runs)
+            validate(tour, inst)
+            row["lkh"] = (tour.cost(inst), time.perf_counter() - t, n_diff(tour, opt_tour))
+        rows.append(row)
+        print(f"  done {e}: {res.cost:.6f} ({res.status}) in {res.seconds:.1f} s", file=sys.stderr, flush=True)
+
+    dev = lambda c, o: 100.0 * (c - o) / o  # noqa: E731
+    opts = "".join(f" {k}={v}" for k, v in options.items())
+    print(f"\nmethod `{args.method}`{opts}, n={args.n}, experiments {exps[0]}-{exps[-1]}\n")
+    head = ["Exp"] + [f"{s} dev% (s)" for s in names] + ["N_d", "status", "total s"]
+    if lkh:
+        head += ["LKH dev%", "LKH N_d", "LKH s"]
+    print("| " + " | ".join(head) + " |")
+    print("|" + "---|" * len(head))
+    for r in rows:
+        res = r["res"]
+        cells = [str(r["exp"])] + [f"{dev(s.cost, r['opt']):+.4f} ({s.seconds:.1f})" for s in res.stages]
+        cells += [str(r["nd"]), res.status, f"{res.seconds:.1f}"]
+        if lkh:
+            c, s, nd = r["lkh"]
+            cells += [f"{dev(c, r['opt']):+.4f}", str(nd), f"{s:.1f}"]
+        print("| " + " | ".join(cells) + " |")
+    mean = lambda xs: sum(xs) / len(xs)  # noqa: E731
+    cells = ["mean"]
+    for k in range(len(names)):
+        cells.append(f"{mean([dev(r['res'].stages[k].cost, r['opt']) for r in rows]):+.4f} "
+                     f"({mean([r['res'].stages[k].seconds for r in rows]):.1f})")
+    cells += [f"{mean([r['nd'] for r in rows]):.1f}", f"{sum(r['res'].status == 'optimal' for r in rows)} optimal",
+              f"{statistics.median([r['res'].seconds for r in rows]):.1f} (median)"]
+    if lkh:
+        cells += [f"{mean([dev(r['lkh'][0], r['opt']) for r in rows]):+.4f}", f"{mean([r['lkh'][2] for r in rows]):.1f}",
+                  f"{statistics.median([r['lkh'][1] for r in rows]):.1f} (median)"]
+    print("| " + " | ".join(cells) + " |")
+    if args.n == 300:
+        print("\nPaper (n=300, 1000-1009, 22 cores): " + ", ".join(
+            f"{k} {d:+.3f}% {s:.1f} s" for k, (d, s) in PAPER_300.items()))
+    at_opt = sum(r["res"].cost <= r["opt"] * (1 + 1e-6) for r in rows)
+    print(f"\n{args.method}: {at_opt}/{len(rows)} within 1e-6 of (or below) the dataset optimum; "
+          f"mean final deviation {mean([dev(r['res'].cost, r['opt']) for r in rows]):+.5f}%")
+    print("stage N_d (mean): " + ", ".join(
+        f"{names[k]} {mean([r['stage_nd'][k] for r in rows]):.1f}" for k in range(len(names))
+        if all(r["stage_nd"][k] is not None for r in rows)))
+    if lkh:
+        k = sum(r["lkh"][0] <= r["opt"] * (1 + 1e-6) for r in rows)
+        print(f"LKH-3: {k}/{len(rows)} within 1e-6 of (or below) the optimum")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

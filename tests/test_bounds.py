@@ -1,0 +1,95 @@
+import numpy as np
+import pytest
+
+from jra_jax import generate
+from jra_jax.bounds import reduced_costs, subtour_bound
+from jra_jax.errors import InputError
+from jra_jax.io import check_optimum, read_dataset, read_optimal
+from jra_jax.solve import solve
+from jra_jax.tour import tour_from_global_edges
+
+from conftest import brute_force_optimum
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 5])
+def test_bound_below_exhaustive_optimum(n):
+    for seed in range(3):
+        inst = generate(n, 70 + seed)
+        best, _ = brute_force_optimum(inst)
+        b = subtour_bound(inst, k=2)
+        assert b.value <= best + 1e-9
+        assert b.value > 0
+
+
+@pytest.mark.parametrize("solver", ["HIGHS", "CLARABEL"])
+def test_bound_below_known_optimum_and_fixing_keeps_optimal_edges(data_dir, solver):
+    data = read_dataset(data_dir / "n100_data.csv")
+    for exp, known in read_optimal(data_dir / "n100_optimal.csv").items():
+        inst = data[exp]
+        check_optimum(inst, known)
+        heur = solve(inst, "merge").tour
+        b = subtour_bound(inst, heur, solver=solver)
+        assert b.value <= known.cost * (1 + 1e-9)
+        # Within 0.5 % on these instances: a loose check that the LP is the subtour LP.
+        assert b.value >= known.cost * 0.995
+        opt = tour_from_global_edges(inst, known.edges)
+        survivors = b.surviving_edges(inst, heur.cost(inst))
+        e = opt.edges()
+        assert survivors[e[:, 0], e[:, 1]].all()
+        assert survivors.sum() < 0.5 * inst.m ** 2  # fixing removes most pairs
+
+
+def test_reduced_costs_match_direct_formula():
+    rng = np.random.default_rng(0)
+    m = 7
+    c = rng.random((m, m))
+    yi, yp = rng.normal(size=m), rng.normal(size=m)
+    S = rng.random((3, 2 * m)) < 0.5
+    w = rng.random(3)
+    got = np.asarray(reduced_costs(c, yi, yp, S[:, :m], S[:, m:], w))
+    ref = c - yi[:, None] - yp[None, :]
+    for s in range(3):
+        ref -= w[s] * (S[s, :m][:, None] != S[s, m:][None, :])
+    assert np.allclose(got, ref)
+
+
+def test_bound_is_valid_for_arbitrary_duals():
+    # L(y, w) bounds every tour for any y and w >= 0: check on a tiny instance.
+    from jra_jax.bounds import _lagrangian
+
+    inst = generate(4, 3)
+    best, _ = brute_force_optimum(inst)
+    rng = np.random.default_rng(5)
+    m = inst.m
+    for _ in range(20):
+        yi, yp = rng.normal(size=m), rng.normal(size=m)
+        S = rng.random((2, 2 * m)) < 0.5
+        w = rng.random(2)
+        rc = np.asarray(reduced_costs(inst.costs, yi, yp, S[:, :m], S[:, m:], w))
+        assert _lagrangian(rc, yi, yp, w, (m - 1, m - 1)) <= best + 1e-9
+
+
+def test_unknown_lp_solver():
+    with pytest.raises(InputError, match="LP solver"):
+        subtour_bound(generate(3, 0), solver="NOPE")
+
+
+@pytest.mark.parametrize("n", [2, 4, 5])
+def test_auto_certifies_exhaustive_optimum(n):
+    inst = generate(n, 90 + n)
+    best, _ = brute_force_optimum(inst)
+    res = solve(inst, "auto")
+    assert res.status == "optimal"
+    assert res.cost == pytest.approx(best, rel=1e-9, abs=1e-12)
+    assert res.lower_bound == pytest.approx(res.cost)
+    assert res.gap == pytest.approx(0.0, abs=1e-9)
+
+
+def test_auto_certifies_known_optimum(data_dir):
+    data = read_dataset(data_dir / "n100_data.csv")
+    known = read_optimal(data_dir / "n100_optimal.csv")[1000]
+    res = solve(data[1000], "auto")
+    assert res.status == "optimal"
+    assert res.cost == pytest.approx(known.cost, rel=1e-6)
+    assert res.lower_bound <= known.cost * (1 + 1e-9)
+    assert "bound" in [s.name for s in res.stages]
