@@ -57,7 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--polish-rounds", type=int, help="SLPPR passes (default 2)")
     g.add_argument("--alpha", help="Large-α fraction(s), comma list run in turn (default 0.15; 'none' skips)")
     g.add_argument("--k", type=int, help="candidate neighbours per node for Large-α (default 10)")
-    p.add_argument("--backend", choices=["mip", "cpsat"], help="exact-layer backend (default mip)")
+    p.add_argument("--backend", choices=["mip", "mip-highs", "cpsat"], help="exact-layer backend (default mip)")
     p.add_argument("--threads", type=int, help="threads for the exact layer (default 1)")
     p.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
 

@@ -31,24 +31,58 @@ def component_cuts(n_nodes: int, edges: np.ndarray, weight: np.ndarray,
     return [np.flatnonzero(comp == c) for c in range(k)]
 
 
-def min_cut(n_nodes: int, edges: np.ndarray, weight: np.ndarray, links: np.ndarray,
-            eps: float = 1e-9) -> tuple[float, np.ndarray]:
-    """Global minimum cut of a connected support graph (Stoer-Wagner).
+def violated_cuts(n_nodes: int, edges: np.ndarray, weight: np.ndarray, links: np.ndarray,
+                  eps: float = 1e-6, scale: float = 1e7) -> list[np.ndarray]:
+    """Every cut of a Gomory-Hu tree of the support graph with value below 2 − eps.
 
-    Returns the cut value and one side of the cut.
+    Gusfield's algorithm: n − 1 maximum flows (scipy's Dinic, which needs
+    integer capacities, so weights are scaled by ``scale`` and rounded; a set
+    found this way gives a valid row whatever the rounding, and only the
+    test "violated?" is approximate). The tree holds a minimum s-t cut for
+    every pair, so it finds the global minimum cut and many more violated
+    sets in one call. Returns node sets (the side not holding node 0 when
+    that is smaller), without duplicates.
     """
-    import networkx as nx
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import breadth_first_order, connected_components, maximum_flow
 
-    g = nx.Graph()
-    g.add_nodes_from(range(n_nodes))
-    on = weight > eps
-    for (u, v), w in zip(edges[on], weight[on]):
-        g.add_edge(int(u), int(v), weight=float(w) + (g[u][v]["weight"] if g.has_edge(u, v) else 0.0))
-    for u, v in links:
-        u, v = int(u), int(v)
-        g.add_edge(u, v, weight=1.0 + (g[u][v]["weight"] if g.has_edge(u, v) else 0.0))
-    value, (side, _) = nx.stoer_wagner(g)
-    return float(value), np.array(sorted(side), dtype=np.int64)
+    on = weight > 1e-12
+    a = np.concatenate([edges[on, 0], links[:, 0]]).astype(np.int64)
+    b = np.concatenate([edges[on, 1], links[:, 1]]).astype(np.int64)
+    w = np.concatenate([weight[on], np.ones(len(links))])
+    # Shrink edges at 1 (Padberg-Rinaldi): if x_uv = 1 and S splits u from v,
+    # S + v is violated too, so some violated set keeps every such pair together.
+    one = w >= 1 - 1e-9
+    k, comp = connected_components(csr_matrix((np.ones(one.sum()), (a[one], b[one])), shape=(n_nodes, n_nodes)),
+                                   directed=False)
+    ca, cb = comp[a], comp[b]
+    cross = ca != cb
+    ca, cb, cap = ca[cross], cb[cross], np.rint(w[cross] * scale).astype(np.int64)
+    keep = cap > 0
+    ca, cb, cap = ca[keep], cb[keep], cap[keep]
+    graph = csr_matrix((np.concatenate([cap, cap]), (np.concatenate([ca, cb]), np.concatenate([cb, ca]))),
+                       shape=(k, k))
+    graph.sum_duplicates()
+    graph = graph.astype(np.int32)
+    limit = (2 - eps) * scale
+    parent = np.zeros(k, np.int64)
+    found: dict[bytes, np.ndarray] = {}
+    for i in range(1, k):
+        t = int(parent[i])
+        res = maximum_flow(graph, i, t, method="dinic")
+        residual = graph - res.flow
+        residual.data[residual.data < 0] = 0
+        residual.eliminate_zeros()
+        side = np.zeros(k, bool)
+        side[breadth_first_order(residual, i, directed=True, return_predecessors=False)] = True
+        later = np.arange(k) > i
+        parent[later & side & (parent == t)] = i
+        if res.flow_value < limit:
+            S = side[comp]
+            if S.sum() * 2 > n_nodes:
+                S = ~S
+            found.setdefault(S.tobytes(), np.flatnonzero(S))
+    return list(found.values())
 
 
 def cut_coefficients(S: np.ndarray, n_nodes: int, edges: np.ndarray,

@@ -1,19 +1,20 @@
-"""Solve a :class:`ReconnectionProblem` exactly on OR-Tools (HiGHS through pywraplp).
+"""Solve a :class:`ReconnectionProblem` exactly on OR-Tools.
 
-Branch-and-cut done as a cutting-plane loop, because pywraplp has no lazy
-constraint callback:
-
-1. LP phase (GLOP, which keeps its basis between solves): degree rows, then
-   subtour cuts separated on the fractional support — components first, then
-   a Stoer-Wagner minimum cut — until none is violated. The bipartite degree
+1. LP phase (GLOP through model_builder): degree rows, then subtour cuts
+   separated on the fractional support — components first, then a
+   every violated cut of a Gomory-Hu tree — until none is violated. The bipartite degree
    polytope is integral, so this LP is tight and carries most of the cuts.
-2. MIP phase (HiGHS MIP with a 1e-9 relative gap): all cuts so far; an
-   integer solution that is not one cycle gets one cut per component, and
-   the MIP is solved again.
+   When its bound meets the hint, the hint is optimal and we stop here.
+2. Reduced-cost fixing against the hint's cost.
+3. MIP phase, one of:
+   ``"scip"`` (default) — SCIP branch-and-cut through MathOpt, with a lazy
+   subtour row per component of every integer solution it finds;
+   ``"highs"`` — HiGHS MIP (1e-9 relative gap) re-solved from scratch after
+   each round of component cuts, for machines without SCIP.
 
-Status ``optimal`` means the final MIP proved optimality and its solution is
-one cycle. On a time-out the hint (the current tour) or the last feasible
-solution is returned as ``feasible`` with the best bound known.
+Status ``optimal`` means the MIP proved optimality and its solution is one
+cycle. On a time-out the hint (the current tour) or the best tour found is
+returned as ``feasible`` with the best bound known.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ import numpy as np
 from ..errors import InputError, SolverError
 from scipy.sparse import coo_matrix, csr_matrix, vstack
 
-from .cuts import component_cuts, cut_coefficients, min_cut
+from .cuts import component_cuts, cut_coefficients, violated_cuts
 from .model import ReconnectionProblem
 
 OPTIMAL, FEASIBLE, INFEASIBLE, NO_SOLUTION = "optimal", "feasible", "infeasible", "no_solution"
@@ -142,10 +143,56 @@ def _done(status, chosen, obj, bound, t0, *counts) -> ExactResult:
     return ExactResult(status, chosen, obj, bound, time.perf_counter() - t0, *counts)
 
 
+def _lazy_phase(p: ReconnectionProblem, keep: np.ndarray, cuts: list[np.ndarray], seconds: float, threads: int,
+                lp_bound: float | None, hint_obj: float | None, t0: float, lp_rounds: int) -> ExactResult:
+    """MIP phase on SCIP with lazy subtour rows (:mod:`jra_jax.exact.lazy`)."""
+    from .lazy import solve_lazy
+
+    out = solve_lazy(p, cuts, seconds, threads)
+    counts = (lp_rounds, 1, len(cuts) + out["lazy"])
+    bound = out["bound"]
+    if lp_bound is not None:
+        bound = lp_bound if bound is None else max(bound, lp_bound)
+    if out["reason"] == INFEASIBLE:
+        return _done(INFEASIBLE, None, None, bound, t0, *counts)
+    best, best_obj = (p.hint.copy(), hint_obj) if p.hint is not None else (None, None)
+    x = out["x"]
+    if x is not None and not _subtours(p, x.astype(float)) and (best_obj is None or out["objective"] < best_obj):
+        best, best_obj = x, out["objective"]
+    if best is None:
+        return _done(NO_SOLUTION, None, None, bound, t0, *counts)
+    if out["reason"] == OPTIMAL:
+        bound = best_obj if bound is None else max(bound, min(out["objective"], best_obj))
+    if bound is not None and best_obj <= bound + 1e-9 * max(1.0, abs(bound)):
+        return _done(OPTIMAL, _lift(best, keep), best_obj, min(bound, best_obj), t0, *counts)
+    return _done(FEASIBLE, _lift(best, keep), best_obj, bound, t0, *counts)
+
+
+MIP_BACKENDS = ("scip", "highs")
+
+
 def solve_reconnection(problem: ReconnectionProblem, time_limit: float | None = None,
-                       threads: int = 1, mip_backend: str = "highs", lp_backend: str = "glop",
-                       max_cuts_per_round: int = 50) -> ExactResult:
-    """Solve ``problem`` to proven optimality within ``time_limit`` seconds."""
+                       threads: int = 1, mip_backend: str = "scip", lp_backend: str = "glop",
+                       max_cuts_per_round: int = 50, cuts: list[np.ndarray] | None = None) -> ExactResult:
+    """Solve ``problem`` to proven optimality within ``time_limit`` seconds.
+
+    Parameters
+    ----------
+    problem : ReconnectionProblem
+    time_limit : float, optional
+    threads : int
+        Threads for every solver call (pin to the cores you mean to use).
+    mip_backend : str
+        ``"scip"``: branch-and-cut with lazy subtour rows (MathOpt GSCIP);
+        ``"highs"``: HiGHS MIP re-solved after each round of cuts.
+    lp_backend : str
+        LP solver of the cutting-plane phase (model_builder name, ``"glop"``).
+    cuts : list of node sets, optional
+        Subtour cuts known already (for example from :mod:`jra_jax.bounds`),
+        in the problem's unified node numbering; they start the LP.
+    """
+    if mip_backend not in MIP_BACKENDS:
+        raise InputError(f"unknown MIP backend {mip_backend!r}; choose one of {', '.join(MIP_BACKENDS)}")
     from ortools.linear_solver.python.model_builder_helper import SolveStatus
 
     t0 = time.perf_counter()
@@ -156,9 +203,11 @@ def solve_reconnection(problem: ReconnectionProblem, time_limit: float | None = 
         return _done(INFEASIBLE, None, None, None, t0)
     hint_obj = float(p.cost[p.hint].sum()) if p.hint is not None else None
     tol = lambda v: 1e-9 * max(1.0, abs(v))  # noqa: E731
-    cuts: list[np.ndarray] = []
+    cuts = [np.asarray(S, np.int64) for S in (cuts or [])]
     # LP phase: cuts on fractional points.
     lp = _Model(p)
+    for S in cuts:
+        lp.add_cut(S)
     lp_rounds, lp_bound, rc = 0, None, None
     while left() > 0:
         out = lp.solve(lp_backend, left(), threads)
@@ -173,9 +222,7 @@ def solve_reconnection(problem: ReconnectionProblem, time_limit: float | None = 
         x, lp_bound, rc = out["x"], out["bound"], out["rc"]
         new = _subtours(p, x)
         if not new:
-            value, side = min_cut(p.n_nodes, p.edges, x, p.links)
-            if value < 2 - 1e-6:
-                new = [side]
+            new = violated_cuts(p.n_nodes, p.edges, x, p.links)
         if not new:
             break
         for S in new[:max_cuts_per_round]:
@@ -195,7 +242,9 @@ def solve_reconnection(problem: ReconnectionProblem, time_limit: float | None = 
         keep = (rc <= slack) | p.hint | p.fixed
         p = replace(p, edges=p.edges[keep], cost=p.cost[keep], fixed=p.fixed[keep],
                     tour_edge=p.tour_edge[keep], hint=p.hint[keep])
-    # MIP phase.
+    if mip_backend == "scip":
+        return _lazy_phase(p, keep, cuts, left(), threads, lp_bound, hint_obj, t0, lp_rounds)
+    # MIP phase: HiGHS re-solved after each round of component cuts.
     mip = _Model(p)
     for S in cuts:
         mip.add_cut(S)
@@ -233,19 +282,22 @@ def solve_reconnection(problem: ReconnectionProblem, time_limit: float | None = 
     return _done(FEASIBLE, best, best_obj, bound, t0, *counts())
 
 
-BACKENDS = ("mip", "cpsat")
+BACKENDS = ("mip", "mip-highs", "cpsat")
 
 
 def solve_problem(problem: ReconnectionProblem, time_limit: float | None = None,
-                  backend: str = "mip", threads: int = 1) -> ExactResult:
+                  backend: str = "mip", threads: int = 1, cuts: list[np.ndarray] | None = None) -> ExactResult:
     """Solve ``problem`` on the chosen backend.
 
-    ``"mip"`` is the LP/MIP cutting-plane loop above (the default: it proves
-    whole n=100 instances in seconds); ``"cpsat"`` is CP-SAT ``AddCircuit``
-    (:mod:`jra_jax.exact.cpsat`), competitive only on small sub-problems.
+    ``"mip"`` is the LP cutting-plane phase then SCIP branch-and-cut with lazy
+    subtour rows (the default); ``"mip-highs"`` the same LP phase then HiGHS
+    MIP rounds; ``"cpsat"`` is CP-SAT ``AddCircuit`` (:mod:`jra_jax.exact.cpsat`),
+    competitive only on small sub-problems. ``cuts`` (node sets) seed the
+    LP of the MIP backends; CP-SAT ignores them.
     """
-    if backend == "mip":
-        return solve_reconnection(problem, time_limit=time_limit, threads=threads)
+    if backend in ("mip", "mip-highs"):
+        return solve_reconnection(problem, time_limit=time_limit, threads=threads,
+                                  mip_backend="scip" if backend == "mip" else "highs", cuts=cuts)
     if backend == "cpsat":
         from .cpsat import solve_reconnection_cpsat
 

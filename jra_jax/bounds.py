@@ -32,7 +32,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .errors import InputError, SolverError
-from .exact.cuts import component_cuts, min_cut
+from .exact.cuts import component_cuts, violated_cuts
 from .instance import Instance
 from .kernels import nearest_candidates
 from .tour import Tour
@@ -101,8 +101,20 @@ class LowerBound:
 
     def surviving_edges(self, instance: Instance, upper: float, tol: float = 1e-9) -> np.ndarray:
         """(m, m) bool: pairs that can lie on a tour of cost ≤ ``upper`` (reduced-cost fixing)."""
-        rc = self.reduced_costs(instance)
+        rc = _priced(instance.costs, self.y_item, self.y_place, self.cuts, self.w)
         return rc <= (upper - self.value) + tol * max(1.0, abs(upper))
+
+
+def _priced(costs: np.ndarray, yi: np.ndarray, yp: np.ndarray, S: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """:func:`reduced_costs` with the cut count padded to a power of two, so
+    the kernel compiles once per bucket instead of once per round."""
+    m = costs.shape[0]
+    rows = 1 << max(3, int(np.ceil(np.log2(max(1, len(S))))))
+    Sp = np.zeros((rows, 2 * m), bool)
+    Sp[: len(S)] = S
+    wp = np.zeros(rows)
+    wp[: len(w)] = w
+    return np.asarray(reduced_costs(costs, yi, yp, Sp[:, :m], Sp[:, m:], wp))
 
 
 def _lagrangian(rc: np.ndarray, y_item, y_place, w, fixed: tuple[int, int]) -> float:
@@ -223,21 +235,20 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
         x, yi, yp, w, lp_value = _solve_lp(instance, cand, cuts, solver)
         rounds += 1
         S = np.stack(cuts) if cuts else np.zeros((0, 2 * m), bool)
-        rc = np.asarray(reduced_costs(costs, yi, yp, S[:, :m], S[:, m:], w))
+        rc = _priced(costs, yi, yp, S, w)
         value = _lagrangian(rc, yi, yp, w, (m - 1, m - 1))
         if value > best:
             best, best_duals = value, (yi, yp, S, w)
         if time_limit is not None and time.perf_counter() - t0 > time_limit:
             break
-        # Pricing first: a cut found on an incomplete edge set may be moot.
+        # Price and separate in the same round: a cut found on an incomplete
+        # edge set is still a valid row, and one LP solve serves both.
         neg = (rc < -tol * max(1.0, abs(lp_value))) & ~cand_mask
-        if neg.any():
-            priced += int(neg.sum())
-            cand_mask |= neg
-            continue
         new = _separate(m, cand, x)
-        if not new:
+        if not neg.any() and not new:
             break
+        priced += int(neg.sum())
+        cand_mask |= neg
         cuts += new[:max_cuts_per_round]
     yi, yp, S, w = best_duals
     return LowerBound(value=best, lp_value=lp_value, y_item=yi, y_place=yp, cuts=S, w=w,
@@ -247,7 +258,7 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
 
 
 def _separate(m: int, cand: np.ndarray, x: np.ndarray, eps: float = 1e-6) -> list[np.ndarray]:
-    """Violated subtour cuts as (2m,) bool node sets: components, then nearly-integral pieces, then a min cut."""
+    """Violated subtour cuts as (2m,) bool node sets: components, then nearly-integral pieces, then a Gomory-Hu tree."""
     edges = np.stack([cand[:, 0], cand[:, 1] + m], 1)
     no_links = np.zeros((0, 2), np.int64)
     found = component_cuts(2 * m, edges, x, no_links)
@@ -264,9 +275,7 @@ def _separate(m: int, cand: np.ndarray, x: np.ndarray, eps: float = 1e-6) -> lis
             found = [np.flatnonzero(comp == c) for c in np.flatnonzero(boundary < 2 - eps)
                      if 1 < (comp == c).sum() < 2 * m - 1]
     if not found:
-        value, side = min_cut(2 * m, edges, x, no_links)
-        if value < 2 - eps:
-            found = [side]
+        found = violated_cuts(2 * m, edges, x, no_links, eps=eps)
     out = []
     for nodes in found:
         S = np.zeros(2 * m, bool)

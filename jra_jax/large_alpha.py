@@ -30,7 +30,7 @@ def candidate_edges(instance: Instance, k: int) -> np.ndarray:
 
 def large_alpha(instance: Instance, tour: Tour, alpha: float | None, *, k: int = 10,
                 candidates: np.ndarray | None = None, time_limit: float | None = None,
-                backend: str = "mip", threads: int = 1) -> PPRResult:
+                backend: str = "mip", threads: int = 1, cuts: np.ndarray | None = None) -> PPRResult:
     """Improve ``tour`` by the best tour sharing at least ⌈2m(1-α)⌉ of its edges.
 
     Parameters
@@ -45,6 +45,8 @@ def large_alpha(instance: Instance, tour: Tour, alpha: float | None, *, k: int =
         An explicit candidate set, e.g. the pairs that survive reduced-cost
         fixing (:meth:`jra_jax.bounds.LowerBound.surviving_edges`); with it
         the neighbourhood holds every tour cheaper than ``tour``.
+    cuts : (s, 2m) bool array, optional
+        Subtour sets from the LP bound, to seed the exact layer's LP.
     time_limit : float, optional
         Seconds for the exact layer; on a time-out the best tour found (never
         worse than ``tour``) comes back with status ``feasible``.
@@ -53,4 +55,4 @@ def large_alpha(instance: Instance, tour: Tour, alpha: float | None, *, k: int =
     if candidates is None and k < m:
         candidates = candidate_edges(instance, k)
     return ppr(instance, tour, np.arange(2 * m), time_limit=time_limit, alpha=alpha,
-               candidates=candidates, backend=backend, threads=threads)
+               candidates=candidates, backend=backend, threads=threads, cuts=cuts)

@@ -51,7 +51,8 @@ class PPRResult:
 
 def ppr(instance: Instance, tour: Tour, free: np.ndarray, *, time_limit: float | None = None,
         alpha: float | None = None, candidates: np.ndarray | None = None,
-        backend: str = "mip", threads: int = 1, tol: float = 1e-9) -> PPRResult:
+        backend: str = "mip", threads: int = 1, tol: float = 1e-9,
+        cuts: np.ndarray | None = None) -> PPRResult:
     """Reconnect ``tour`` around the node set ``free`` (V_S) optimally.
 
     Parameters
@@ -71,13 +72,21 @@ def ppr(instance: Instance, tour: Tour, free: np.ndarray, *, time_limit: float |
         Exact-layer backend (``"mip"`` or ``"cpsat"``) and its thread count.
     tol : float
         Relative improvement below which a reconnection counts as no change.
+    cuts : (s, 2m) bool array, optional
+        Subtour sets S known to be useful (e.g. :attr:`jra_jax.bounds.LowerBound.cuts`);
+        restricted to the reduced problem's nodes they seed its LP (MIP backends).
     """
     t0 = time.perf_counter()
     free = np.asarray(free, dtype=np.int64)
     if free.size == 0:
         return PPRResult(tour, False, OPTIMAL, None, 0.0)
     problem = reconnection_problem(instance, tour, free, alpha=alpha, candidates=candidates)
-    res = solve_problem(problem, time_limit=time_limit, backend=backend, threads=threads)
+    seed_cuts = None
+    if cuts is not None and len(cuts):
+        sub = np.asarray(cuts, bool)[:, problem.node_ids]
+        size = sub.sum(1)
+        seed_cuts = [np.flatnonzero(r) for r in sub[(size > 0) & (size < problem.n_nodes)]]
+    res = solve_problem(problem, time_limit=time_limit, backend=backend, threads=threads, cuts=seed_cuts)
     old = tour.cost(instance)
     best, improved = tour, False
     if res.chosen is not None:

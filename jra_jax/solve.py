@@ -137,25 +137,25 @@ def _paper_method(instance: Instance, ctx: SolveContext) -> Tour:
         ctx.stats[f"polish_{r + 1}"] = {"circles": info.circles, "improved": info.improved,
                                         "not_proven": info.not_proven}
     alphas = _alphas(opt["alpha"])
-    candidates = None
+    candidates = cuts = None
     if opt["candidates"] not in ("lp", "knn"):
         raise InputError(f"candidates must be 'lp' or 'knn', got {opt['candidates']!r}")
     if alphas and opt["candidates"] == "lp" and not ctx.stop():
-        candidates = _bound_stage(instance, tour, ctx, opt["lp_solver"])
+        candidates, cuts = _bound_stage(instance, tour, ctx, opt["lp_solver"])
     for alpha in alphas:
         if ctx.stop():
             break
         t0 = time.perf_counter()
         res = large_alpha(instance, tour, alpha, k=int(opt["k"]), candidates=candidates, time_limit=left(),
-                          backend=backend, threads=threads)
+                          backend=backend, threads=threads, cuts=cuts)
         tour = res.tour
         ctx.stage(f"large α={alpha:g}", instance, tour, t0)
         ctx.stats[f"large_alpha_{alpha:g}_status"] = res.status
     return tour
 
 
-def _bound_stage(instance: Instance, tour: Tour, ctx: SolveContext, lp_solver: str) -> np.ndarray:
-    """Subtour LP bound; returns the pairs that survive reduced-cost fixing against ``tour``."""
+def _bound_stage(instance: Instance, tour: Tour, ctx: SolveContext, lp_solver: str) -> tuple[np.ndarray, np.ndarray]:
+    """Subtour LP bound; returns the pairs that survive reduced-cost fixing against ``tour`` and the LP's cuts."""
     from .bounds import subtour_bound
 
     t0 = time.perf_counter()
@@ -167,7 +167,7 @@ def _bound_stage(instance: Instance, tour: Tour, ctx: SolveContext, lp_solver: s
     ctx.stages.append(Stage("bound", upper, time.perf_counter() - t0))
     ctx.stats.update(bound=bound.value, bound_rounds=bound.rounds, bound_priced=bound.priced,
                      bound_cuts=bound.stats["cuts"], surviving_edges=int(survivors.sum()))
-    return survivors
+    return survivors, bound.cuts
 
 
 def _auto_method(instance: Instance, ctx: SolveContext) -> Tour:
@@ -185,14 +185,14 @@ def _auto_method(instance: Instance, ctx: SolveContext) -> Tour:
     tour = _paper_method(instance, ctx)
     if ctx.stop():
         return tour
-    survivors = _bound_stage(instance, tour, ctx, opt.get("lp_solver", "HIGHS"))
+    survivors, cuts = _bound_stage(instance, tour, ctx, opt.get("lp_solver", "HIGHS"))
     upper = tour.cost(instance)
     if ctx.lower_bound is not None and upper <= ctx.lower_bound * (1 + 1e-9):
         ctx.status = "optimal"
         return tour
     t0 = time.perf_counter()
     left = ctx.stop.remaining()
-    res = ppr(instance, tour, np.arange(2 * instance.m), candidates=survivors,
+    res = ppr(instance, tour, np.arange(2 * instance.m), candidates=survivors, cuts=cuts,
               time_limit=None if left == float("inf") else left,
               backend=opt.get("backend", "mip"), threads=int(opt.get("threads", 1)))
     tour = res.tour

@@ -1,0 +1,114 @@
+"""Branch-and-cut with lazy subtour constraints: SCIP through OR-Tools MathOpt.
+
+The MIP phase of :func:`jra_jax.exact.solver.solve_reconnection`. SCIP calls
+back on every integer solution it finds; one that is not a single tour gets a
+subtour row per component, added lazily, and the search goes on in the same
+tree. Compared with re-solving a HiGHS MIP from scratch after every cut
+(the ``"highs"`` MIP backend) this proved an n=300 certification problem
+(3,835 pairs) in 15 s instead of 278 s; figures in ``docs/benchmarks.md``.
+"""
+
+from __future__ import annotations
+
+import datetime
+import os
+import sys
+from contextlib import contextmanager
+
+import numpy as np
+
+from .cuts import component_cuts, cut_coefficients
+from .model import ReconnectionProblem
+
+
+@contextmanager
+def _quiet_fd(fd: int):
+    """SCIP's event handler prints a harmless error line when the solve ends
+    (OR-Tools 9.15); keep it off the user's terminal."""
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        saved = os.dup(fd)
+    except (OSError, ValueError):
+        yield
+        return
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), fd)
+            yield
+    finally:
+        os.dup2(saved, fd)
+        os.close(saved)
+
+
+def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: float, threads: int = 1,
+               gap: float = 1e-9) -> dict:
+    """Solve ``problem`` with ``cuts`` as rows and further subtour rows added lazily.
+
+    Returns a dict with ``reason`` (``optimal``, ``feasible``, ``infeasible``,
+    ``no_solution``), ``x`` (bool mask or None), ``objective``, ``bound`` and
+    ``lazy`` (rows added in callbacks).
+    """
+    from ortools.math_opt.python import mathopt
+
+    p = problem
+    E = len(p.edges)
+    model = mathopt.Model(name="jra-reconnection")
+    x = [model.add_binary_variable() for _ in range(E)]
+    for e in np.flatnonzero(p.fixed):
+        x[e].lower_bound = 1.0
+    order = np.argsort(np.concatenate([p.edges[:, 0], p.edges[:, 1]]), kind="stable")
+    ends = np.concatenate([p.edges[:, 0], p.edges[:, 1]])[order]
+    cols = np.concatenate([np.arange(E), np.arange(E)])[order]
+    starts = np.searchsorted(ends, np.arange(p.n_nodes + 1))
+    for v in range(p.n_nodes):
+        model.add_linear_constraint(mathopt.fast_sum(x[e] for e in cols[starts[v]:starts[v + 1]]) == int(p.degree[v]))
+    if p.min_kept > 0:
+        model.add_linear_constraint(mathopt.fast_sum(x[e] for e in np.flatnonzero(p.tour_edge)) >= p.min_kept)
+
+    def subtour_row(S: np.ndarray):
+        cross, k = cut_coefficients(S, p.n_nodes, p.edges, p.links)
+        return mathopt.fast_sum(x[e] for e in cross) >= 2 - k
+
+    for S in cuts:
+        model.add_linear_constraint(subtour_row(S))
+    model.minimize(mathopt.fast_sum(float(c) * x[e] for e, c in enumerate(p.cost)))
+    lazy = [0]
+
+    def callback(data: "mathopt.CallbackData") -> "mathopt.CallbackResult":
+        result = mathopt.CallbackResult()
+        if data.event == mathopt.Event.MIP_SOLUTION and data.solution is not None:
+            value = np.fromiter((data.solution[v] for v in x), float, E)
+            for S in component_cuts(p.n_nodes, p.edges, value, p.links):
+                result.add_lazy_constraint(subtour_row(S))
+                lazy[0] += 1
+        return result
+
+    params = mathopt.SolveParameters(threads=int(threads), relative_gap_tolerance=gap, absolute_gap_tolerance=0.0,
+                                     time_limit=datetime.timedelta(seconds=max(0.01, float(seconds))))
+    model_params = None
+    if p.hint is not None:
+        hint = mathopt.SolutionHint(variable_values={x[e]: float(p.hint[e]) for e in range(E)})
+        model_params = mathopt.ModelSolveParameters(solution_hints=[hint])
+    registration = mathopt.CallbackRegistration(events={mathopt.Event.MIP_SOLUTION}, add_lazy_constraints=True)
+    with _quiet_fd(2), _quiet_fd(1):
+        res = mathopt.solve(model, mathopt.SolverType.GSCIP, params=params, model_params=model_params,
+                            callback_reg=registration, cb=callback)
+    T = mathopt.TerminationReason
+    reason = res.termination.reason
+    out = {"x": None, "objective": None, "bound": None, "lazy": lazy[0]}
+    bound = res.termination.objective_bounds.dual_bound
+    out["bound"] = float(bound) if np.isfinite(bound) else None
+    if res.has_primal_feasible_solution():
+        values = res.variable_values()
+        out["x"] = np.array([values[v] > 0.5 for v in x], bool)
+        out["objective"] = float(p.cost[out["x"]].sum())
+    if reason == T.OPTIMAL:
+        out["reason"] = "optimal"
+    elif reason == T.INFEASIBLE:
+        out["reason"] = "infeasible"
+    elif out["x"] is not None:
+        out["reason"] = "feasible"
+    else:
+        out["reason"] = "no_solution"
+    return out
