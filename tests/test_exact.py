@@ -98,3 +98,32 @@ def test_exact_reproduces_known_optima(data_dir):
 def test_large_alpha_count():
     assert large_alpha_min_kept(301, 0.0) == 602
     assert large_alpha_min_kept(301, 0.015) == int(np.ceil(602 * 0.985))
+
+
+def test_gomory_hu_separation_finds_the_global_min_cut():
+    from jra_jax.exact.cuts import cut_coefficients, violated_cuts
+
+    rng = np.random.default_rng(3)
+    n_nodes = 8
+    no_links = np.zeros((0, 2), np.int64)
+    checked = 0
+    for _ in range(40):
+        pairs = np.array([(a, b) for a in range(n_nodes) for b in range(a + 1, n_nodes)])
+        pick = rng.random(len(pairs)) < 0.4
+        # weights below 1: shrinking edges at 1 presumes degree-2 rows, which a random graph lacks
+        edges, weight = pairs[pick], np.round(rng.random(pick.sum()) * 0.99, 3)
+        # Brute force: the value of every proper subset containing node 0.
+        best = np.inf
+        for mask in range(0, 2 ** (n_nodes - 1)):
+            S = np.array([0] + [v for v in range(1, n_nodes) if mask >> (v - 1) & 1])
+            if len(S) == n_nodes:
+                continue
+            cross, _ = cut_coefficients(S, n_nodes, edges, no_links)
+            best = min(best, weight[cross].sum())
+        found = violated_cuts(n_nodes, edges, weight, no_links)
+        values = [weight[cut_coefficients(S, n_nodes, edges, no_links)[0]].sum() for S in found]
+        assert all(v < 2 for v in values)
+        if best < 2 - 1e-3:
+            assert found and min(values) == pytest.approx(best, abs=1e-6)
+            checked += 1
+    assert checked > 10
