@@ -43,7 +43,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--experiment", type=int, help="Experiment value in a dataset CSV (default: the first)")
     from ..solve import METHODS
 
-    p.add_argument("--method", default="merge", choices=sorted(METHODS), help="solution method")
+    p.add_argument("--method", default="auto", choices=sorted(METHODS), help="solution method (default auto)")
     p.add_argument("--no-two-opt", action="store_true", help="merge method: skip the 2-opt clean-up")
     p.add_argument("--json", metavar="PATH", help="write the result object as JSON")
     p.add_argument("--plot", metavar="PATH", help="write a PNG of the tour")

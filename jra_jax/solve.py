@@ -208,7 +208,7 @@ def _auto_method(instance: Instance, ctx: SolveContext) -> Tour:
 METHODS: dict[str, Method] = {"merge": _merge_method, "exact": _exact_method, "paper": _paper_method, "auto": _auto_method}
 
 
-def solve(instance: Instance, method: str = "merge", stop: StoppingCriterion | None = None,
+def solve(instance: Instance, method: str = "auto", stop: StoppingCriterion | None = None,
           seed: int = 0, **options) -> Result:
     """Solve one JRA instance.
 
@@ -217,7 +217,7 @@ def solve(instance: Instance, method: str = "merge", stop: StoppingCriterion | N
     instance : Instance
         The problem data.
     method : str
-        ``"merge"``: two-way assignment, greedy cycle merging (paper
+        ``"auto"`` (default): see below. ``"merge"``: two-way assignment, greedy cycle merging (paper
         Algorithm 1), then parity-aware 2-opt (``two_opt=False`` skips it).
         ``"exact"``: merge, then the whole instance on the exact layer
         (:mod:`jra_jax.exact`) warm-started from it; status ``optimal`` when

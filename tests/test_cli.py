@@ -11,7 +11,7 @@ from jra_jax.result import result_from_dict
 
 def test_solve_demo_json_and_plot(tmp_path, capsys):
     out, png = tmp_path / "r.json", tmp_path / "t.png"
-    assert main(["solve", "--json", str(out), "--plot", str(png)]) == 0
+    assert main(["solve", "--method", "merge", "--json", str(out), "--plot", str(png)]) == 0
     text = capsys.readouterr().out
     assert "n=50" in text and "merge" in text
     doc = json.loads(out.read_text())
@@ -53,7 +53,7 @@ def test_bound_command_prints_a_bound_below_the_solve(capsys):
     text = capsys.readouterr().out
     assert text.startswith("instance") and "lower bound" in text and "Running HiGHS" not in text
     value = float(text.split("lower bound")[1].split()[0])
-    assert main(["solve", "--method", "auto", "--json", "/dev/null"]) == 0
+    assert main(["solve", "--json", "/dev/null"]) == 0  # auto is the default
     out = capsys.readouterr().out
     assert "optimal" in out
     cost = float(out.split("cost")[1].split()[0])
