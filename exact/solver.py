@@ -24,7 +24,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..errors import InputError, SolverError
+from ..errors import InputError, JRAError, SolverError
 from scipy.sparse import coo_matrix, csr_matrix, vstack
 
 from .cuts import component_cuts, cut_coefficients, violated_cuts
@@ -242,6 +242,13 @@ def solve_reconnection(problem: ReconnectionProblem, time_limit: float | None = 
         keep = (rc <= slack) | p.hint | p.fixed
         p = replace(p, edges=p.edges[keep], cost=p.cost[keep], fixed=p.fixed[keep],
                     tour_edge=p.tour_edge[keep], hint=p.hint[keep])
+    # Building the MIP is Python work of roughly 10 µs per pair that no solver
+    # time limit can interrupt: without time for it, stop with the hint.
+    if left() <= 1e-5 * len(p.edges):
+        if p.hint is None:
+            return _done(NO_SOLUTION, None, None, lp_bound, t0, *counts())
+        status = OPTIMAL if lp_bound is not None and hint_obj <= lp_bound + tol(lp_bound) else FEASIBLE
+        return _done(status, _lift(p.hint.copy(), keep), hint_obj, lp_bound, t0, *counts())
     if mip_backend == "scip":
         return _lazy_phase(p, keep, cuts, left(), threads, lp_bound, hint_obj, t0, lp_rounds)
     # MIP phase: HiGHS re-solved after each round of component cuts.
@@ -295,11 +302,16 @@ def solve_problem(problem: ReconnectionProblem, time_limit: float | None = None,
     competitive only on small sub-problems. ``cuts`` (node sets) seed the
     LP of the MIP backends; CP-SAT ignores them.
     """
-    if backend in ("mip", "mip-highs"):
+    if backend not in BACKENDS:
+        raise InputError(f"unknown exact backend {backend!r}; choose one of {', '.join(BACKENDS)}")
+    try:
+        if backend == "cpsat":
+            from .cpsat import solve_reconnection_cpsat
+
+            return solve_reconnection_cpsat(problem, time_limit=time_limit, workers=threads)
         return solve_reconnection(problem, time_limit=time_limit, threads=threads,
                                   mip_backend="scip" if backend == "mip" else "highs", cuts=cuts)
-    if backend == "cpsat":
-        from .cpsat import solve_reconnection_cpsat
-
-        return solve_reconnection_cpsat(problem, time_limit=time_limit, workers=threads)
-    raise InputError(f"unknown exact backend {backend!r}; choose one of {', '.join(BACKENDS)}")
+    except JRAError:
+        raise
+    except Exception as exc:  # OR-Tools raises plain RuntimeError/ValueError on solver trouble
+        raise SolverError(f"exact backend {backend} failed: {type(exc).__name__}: {exc}") from exc

@@ -18,6 +18,8 @@ goal and placeholder ``n`` is the start; ``m = n + 1`` is the side size.
 
 from __future__ import annotations
 
+import os
+
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -93,6 +95,7 @@ class Instance:
         """(m, m) Euclidean costs, ``costs[i, j]`` from item i to placeholder j."""
         from .kernels import distance_matrix
 
+        check_dense_fits(self.m)
         return np.asarray(distance_matrix(self.item_xy, self.place_xy))
 
     def label(self) -> str:
@@ -114,6 +117,28 @@ def _as_points(value: object, name: str) -> np.ndarray:
         row, col = np.argwhere(bad)[0]
         raise InputError(f"{name}: row {row}, {'xy'[col]} is {arr[row, col]}, not a finite number")
     return arr
+
+
+#: Bytes per pair the dense stages hold at once: the cost matrix, the kernel's
+#: (m, m, 2) difference array, reduced costs and masks, with headroom.
+DENSE_BYTES_PER_PAIR = 48
+
+
+def physical_memory() -> int | None:
+    """Bytes of RAM on this machine, or None where the OS does not say."""
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, ValueError, OSError):
+        return None
+
+
+def check_dense_fits(m: int, memory: int | None = None) -> None:
+    """Refuse, before allocating, a dense (m, m) stage that would not fit in RAM."""
+    memory = physical_memory() if memory is None else memory
+    need = DENSE_BYTES_PER_PAIR * m * m
+    if memory is not None and need > 0.8 * memory:
+        raise InputError(f"n={m - 1} needs about {need / 2**30:.1f} GiB for dense cost matrices, more than 80% "
+                         f"of this machine's {memory / 2**30:.1f} GiB; split the instance or use a larger machine")
 
 
 def generate(n: int, seed: int = 0) -> Instance:

@@ -32,11 +32,16 @@ class MergeResult:
         sorted and unique.
     n_cycles : int
         Number of cycles the two-way assignment produced.
+    lower_bound : float
+        Two-matching bound: the tour's edges alternate between two perfect
+        matchings, one holding the fixed pair, so no tour costs less than the
+        cheapest assignment with the pair forced plus the cheapest one overall.
     """
 
     tour: Tour
     n_clc: np.ndarray
     n_cycles: int
+    lower_bound: float = 0.0
 
 
 def two_way_assignment(costs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -85,4 +90,6 @@ def initial_tour(instance: Instance) -> MergeResult:
     log = np.asarray(log)[: int(k)]
     n_clc = np.unique(np.concatenate([log[:, [0, 2]].ravel(), log[:, [1, 3]].ravel() + m]))
     tour = Tour.from_edges(m, np.stack([np.asarray(ei2), np.asarray(ep2)], 1))
-    return MergeResult(tour=tour, n_clc=n_clc.astype(np.int64), n_cycles=n_cycles)
+    rows, cols = linear_sum_assignment(costs)
+    bound = float(costs[np.arange(m), forward].sum() + costs[rows, cols].sum())
+    return MergeResult(tour=tour, n_clc=n_clc.astype(np.int64), n_cycles=n_cycles, lower_bound=bound)

@@ -14,7 +14,7 @@ from typing import Callable
 
 import numpy as np
 
-from .errors import InputError, TourError
+from .errors import InputError, SolverError, TourError
 from .instance import Instance
 from .merge import initial_tour
 from .moves import two_opt_tour
@@ -48,6 +48,7 @@ def _merge_method(instance: Instance, ctx: SolveContext) -> Tour:
     merged = initial_tour(instance)
     ctx.stage("merge", instance, merged.tour, t0)
     ctx.stats.update(n_cycles=merged.n_cycles, n_clc=int(len(merged.n_clc)))
+    ctx.lower_bound = merged.lower_bound
     tour = merged.tour
     if ctx.options.get("two_opt", True) and not ctx.stop():
         t0 = time.perf_counter()
@@ -72,7 +73,7 @@ def _exact_method(instance: Instance, ctx: SolveContext) -> Tour:
         if candidate.cost(instance) <= tour.cost(instance):
             tour = candidate
     if res.bound is not None:
-        ctx.lower_bound = min(problem.base_cost + res.bound, tour.cost(instance))
+        ctx.lower_bound = max(ctx.lower_bound, min(problem.base_cost + res.bound, tour.cost(instance)))
     if res.status == OPTIMAL:
         ctx.status = "optimal"
     ctx.stage("exact", instance, tour, t0)
@@ -111,6 +112,7 @@ def _paper_method(instance: Instance, ctx: SolveContext) -> Tour:
     merged = initial_tour(instance)
     ctx.stage("merge", instance, merged.tour, t0)
     ctx.stats.update(n_cycles=merged.n_cycles, n_clc=int(len(merged.n_clc)))
+    ctx.lower_bound = merged.lower_bound
     tour = merged.tour
     if opt["two_opt"] and not ctx.stop():
         # Beyond the paper: the JAX 2-opt takes merge from about +1.2 % to
@@ -252,7 +254,17 @@ def solve(instance: Instance, method: str = "auto", stop: StoppingCriterion | No
     ctx = SolveContext(stop=stop, seed=int(seed), options=options)
     t0 = time.perf_counter()
     stop.start()
-    tour = METHODS[method](instance, ctx)
+    try:
+        tour = METHODS[method](instance, ctx)
+    except SolverError as exc:
+        # A solver failed mid-way (numerical trouble, a crash inside OR-Tools
+        # or cvxpy): report it and return the best tour of the stages so far.
+        done = [st for st in ctx.stages if st.tour is not None]
+        if not done:
+            raise
+        tour = min(done, key=lambda st: st.cost).tour
+        ctx.status = "feasible"
+        ctx.stats["error"] = str(exc)
     seconds = time.perf_counter() - t0
     validate(tour, instance)
     cost = tour.cost(instance)

@@ -1,0 +1,79 @@
+"""Time limits, solver faults and degenerate geometry."""
+
+import numpy as np
+import pytest
+
+from jra_jax import Instance, InputError, SolverError, generate, validate
+from jra_jax.instance import check_dense_fits
+from jra_jax.solve import METHODS, solve
+from jra_jax.stop import MaxRuntime
+
+from conftest import brute_force_optimum
+
+
+@pytest.fixture(scope="module")
+def big():
+    inst = generate(250, 8)
+    solve(inst, "merge")  # compile the kernels for this size outside the timed solves
+    return inst
+
+
+@pytest.mark.parametrize("method", ["exact", "paper", "auto"])
+def test_time_limit_is_honoured(big, method):
+    limit = 2.0
+    res = solve(big, method, stop=MaxRuntime(limit))
+    assert res.seconds <= 1.1 * limit + 1.0
+    validate(res.tour, big)
+    assert res.status in ("feasible", "optimal")
+    if res.lower_bound is not None:
+        assert res.lower_bound <= res.cost * (1 + 1e-9)
+
+
+def test_solver_failure_falls_back_to_the_best_tour(monkeypatch):
+    import jra_jax.ppr as ppr_module
+
+    calls = {"n": 0}
+    real = ppr_module.solve_problem
+
+    def flaky(*args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise SolverError("simulated numerical trouble")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(ppr_module, "solve_problem", flaky)
+    inst = generate(40, 4)
+    res = solve(inst, "paper")
+    validate(res.tour, inst)
+    assert res.status == "feasible" and "simulated" in res.stats["error"]
+    assert res.cost <= min(s.cost for s in res.stages) + 1e-12
+
+
+GEOMETRIES = {
+    "identical": Instance(np.zeros((4, 2)), np.zeros((4, 2))),
+    "collinear": Instance(np.c_[np.arange(5.0), np.zeros(5)], np.c_[np.arange(5.0) + 0.5, np.zeros(5)]),
+    "duplicates": Instance(np.array([[0.3, 0.3]] * 3 + [[0.7, 0.1]]), np.array([[0.3, 0.3]] * 2 + [[0.9, 0.9]] * 2)),
+    "n1": Instance(np.array([[0.2, 0.4]]), np.array([[0.6, 0.1]])),
+    "n2": generate(2, 1),
+    "n3": generate(3, 1),
+}
+
+
+@pytest.mark.parametrize("name", sorted(GEOMETRIES))
+@pytest.mark.parametrize("method", sorted(METHODS))
+def test_degenerate_geometry_gives_valid_tours(name, method):
+    inst = GEOMETRIES[name]
+    res = solve(inst, method)
+    validate(res.tour, inst)
+    best, _ = brute_force_optimum(inst)
+    assert res.cost >= best - 1e-9
+    if method in ("exact", "auto"):
+        assert res.status == "optimal" and res.cost == pytest.approx(best, abs=1e-9)
+    if res.lower_bound is not None:
+        assert res.lower_bound <= best + 1e-9
+
+
+def test_dense_memory_is_checked_before_allocating():
+    with pytest.raises(InputError, match="GiB"):
+        check_dense_fits(100_001, memory=8 * 2**30)
+    check_dense_fits(1001, memory=8 * 2**30)
