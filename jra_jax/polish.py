@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable
 
 import jax.numpy as jnp
@@ -48,20 +48,52 @@ def circles(instance: Instance, centres: np.ndarray, radius: float) -> list[np.n
     return [np.flatnonzero(row) for row in inside]
 
 
+@dataclass
+class PolishMemo:
+    """What earlier passes saw, so a later pass can skip circles that cannot change.
+
+    A circle is skipped when its centre item was a centre before and no node
+    inside it has had a tour edge changed since that circle was solved. The
+    sub-problem could still differ through how its kept paths join far away,
+    so this is a heuristic (LKH's "don't look bits" in spirit); pass
+    ``memo=None`` to solve every circle.
+    """
+
+    m: int
+    clock: int = 0
+    solved_at: dict = field(default_factory=dict)
+    changed_at: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.changed_at is None:
+            self.changed_at = np.full(2 * self.m, -1, np.int64)
+
+    def touch(self, old: Tour, new: Tour) -> None:
+        """Stamp the nodes whose tour edges differ between ``old`` and ``new``."""
+        m = self.m
+        a = old.edges() @ np.array([m, 1])
+        b = new.edges() @ np.array([m, 1])
+        moved = np.setxor1d(a, b)
+        self.clock += 1
+        self.changed_at[moved // m] = self.clock
+        self.changed_at[moved % m + m] = self.clock
+
+
 @dataclass(frozen=True)
 class PolishPass:
-    """What one pass did: cost after it, seconds, circles solved and improved."""
+    """What one pass did: cost after it, seconds, circles solved, improved, skipped."""
 
     cost: float
     seconds: float
     circles: int
     improved: int
     not_proven: int
+    skipped: int = 0
 
 
 def slppr_pass(instance: Instance, tour: Tour, radius: float, step: int = 3, *,
                stop: StoppingCriterion | None = None, circle_time_limit: float | None = 10.0,
-               backend: str = "mip", threads: int = 1,
+               backend: str = "mip", threads: int = 1, memo: PolishMemo | None = None,
                progress: Callable[[int, int, float], None] | None = None) -> tuple[Tour, PolishPass]:
     """One SLPPR pass along ``tour``; returns the polished tour and its statistics.
 
@@ -75,6 +107,9 @@ def slppr_pass(instance: Instance, tour: Tour, radius: float, step: int = 3, *,
         Checked before every circle; the pass ends early when it fires.
     circle_time_limit : float, optional
         Seconds per sub-problem (also capped by ``stop``).
+    memo : PolishMemo, optional
+        Shared between passes: skip circles nothing has touched since they
+        were solved (see :class:`PolishMemo`).
     progress : callable, optional
         Called as ``progress(done, total, cost)`` after each circle.
     """
@@ -82,12 +117,18 @@ def slppr_pass(instance: Instance, tour: Tour, radius: float, step: int = 3, *,
         raise InputError(f"radius must be positive, got {radius!r}")
     stop = stop if stop is not None else NoLimit()
     t0 = time.perf_counter()
-    members = circles(instance, waypoints(instance, tour, step), radius)
-    solved = improved = not_proven = 0
+    centres = tour.q_I[::step]
+    members = circles(instance, instance.item_xy[centres], radius)
+    solved = improved = not_proven = skipped = 0
     for k, free in enumerate(members):
         if stop():
             break
         if free.size == 0:
+            continue
+        centre = int(centres[k])
+        if memo is not None and centre in memo.solved_at and \
+                memo.changed_at[free].max() <= memo.solved_at[centre]:
+            skipped += 1
             continue
         limit = min(circle_time_limit or math.inf, stop.remaining())
         res = ppr(instance, tour, free, time_limit=None if limit == math.inf else limit,
@@ -95,7 +136,11 @@ def slppr_pass(instance: Instance, tour: Tour, radius: float, step: int = 3, *,
         solved += 1
         improved += res.improved
         not_proven += res.status != "optimal"
+        if memo is not None:
+            if res.improved:
+                memo.touch(tour, res.tour)
+            memo.solved_at[centre] = memo.clock
         tour = res.tour
         if progress is not None:
             progress(k + 1, len(members), tour.cost(instance))
-    return tour, PolishPass(tour.cost(instance), time.perf_counter() - t0, solved, improved, not_proven)
+    return tour, PolishPass(tour.cost(instance), time.perf_counter() - t0, solved, improved, not_proven, skipped)

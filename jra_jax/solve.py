@@ -82,7 +82,7 @@ def _exact_method(instance: Instance, ctx: SolveContext) -> Tour:
 
 
 PAPER_DEFAULTS = {"two_opt": True, "radius": 0.2, "n_in": None, "step": 3, "polish_rounds": 2, "alpha": (0.15,), "k": 10,
-                  "candidates": "lp", "circle_time_limit": 10.0, "backend": "mip", "threads": 1,
+                  "candidates": "lp", "circle_time_limit": 10.0, "skip_unchanged": True, "backend": "mip", "threads": 1,
                   "lp_solver": "HIGHS"}
 
 
@@ -99,7 +99,7 @@ def _alphas(value) -> tuple[float, ...]:
 def _paper_method(instance: Instance, ctx: SolveContext) -> Tour:
     """Merge → JAR-merge → SLPPR passes → Large-α, each stage recorded."""
     from .large_alpha import large_alpha
-    from .polish import adaptive_radius, slppr_pass
+    from .polish import PolishMemo, adaptive_radius, slppr_pass
     from .ppr import ppr
 
     opt = {**PAPER_DEFAULTS, **ctx.options}
@@ -129,15 +129,17 @@ def _paper_method(instance: Instance, ctx: SolveContext) -> Tour:
         ctx.stats["jar_merge_status"] = res.status
     radius = opt["radius"] if opt["n_in"] is None else adaptive_radius(instance.n, float(opt["n_in"]))
     ctx.stats["radius"] = radius
+    memo = PolishMemo(instance.m) if opt["skip_unchanged"] else None
     for r in range(int(opt["polish_rounds"])):
         if ctx.stop():
             break
         t0 = time.perf_counter()
         tour, info = slppr_pass(instance, tour, radius, int(opt["step"]), stop=ctx.stop,
-                                circle_time_limit=opt["circle_time_limit"], backend=backend, threads=threads)
+                                circle_time_limit=opt["circle_time_limit"], backend=backend, threads=threads,
+                                memo=memo)
         ctx.stage(f"polish {r + 1}", instance, tour, t0)
         ctx.stats[f"polish_{r + 1}"] = {"circles": info.circles, "improved": info.improved,
-                                        "not_proven": info.not_proven}
+                                        "not_proven": info.not_proven, "skipped": info.skipped}
     alphas = _alphas(opt["alpha"])
     candidates = cuts = None
     if opt["candidates"] not in ("lp", "knn"):
@@ -232,7 +234,8 @@ def solve(instance: Instance, method: str = "auto", stop: StoppingCriterion | No
         default 0.15), ``k`` (candidate neighbours for Large-α, 10),
         ``candidates`` (``"lp"``: Large-α on the pairs that survive LP
         reduced-cost fixing, default; ``"knn"``: the k nearest),
-        ``circle_time_limit`` (10 s), ``backend``, ``threads``, ``lp_solver``.
+        ``circle_time_limit`` (10 s), ``skip_unchanged`` (later passes skip
+        circles nothing has touched, True), ``backend``, ``threads``, ``lp_solver``.
         ``"auto"``: ``paper`` with one polish pass and no Large-α, then the
         subtour LP bound and certification on the surviving pairs; status
         ``optimal`` when proven within the time limit.
