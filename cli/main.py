@@ -61,6 +61,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--threads", type=int, help="threads for the exact layer (default 1)")
     p.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
 
+    bt = sub.add_parser("batch", help="solve many instances, one output row each")
+    bt.add_argument("input", help="dataset CSV (every experiment) or a folder of CSV/JSON instance files")
+    bt.add_argument("--method", default="auto", choices=sorted(METHODS), help="solution method (default auto)")
+    bt.add_argument("--time-limit", type=_positive_float, metavar="S", help="wall-time limit per instance")
+    bt.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    bt.add_argument("--out", default="results.csv", help="output .csv or .jsonl (default results.csv)")
+    bt.add_argument("--resume", action="store_true", help="skip instances already in --out")
+    bt.add_argument("--optimal", metavar="FILE", help="optimal CSV: adds the known optimum and deviation")
+    bt.add_argument("--dask", metavar="ADDRESS", help="send the batch to a dask.distributed scheduler")
+    bt.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    bt.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
+
     b = sub.add_parser("bound", help="print the subtour-LP lower bound of one instance")
     b.add_argument("instance", nargs="?", help="dataset CSV or JSON instance (default: the built-in demo)")
     b.add_argument("--experiment", type=int, help="Experiment value in a dataset CSV (default: the first)")
@@ -92,6 +104,29 @@ def _cmd_bound(args: argparse.Namespace) -> int:
           f"{b.priced} pairs priced in, {b.stats['edges']} pairs in the LP)")
     print(f"seconds      {b.seconds:.3f}")
     return 0
+
+
+def _cmd_batch(args: argparse.Namespace) -> int:
+    from ..batch import run_batch, tasks_from
+    from ..io import read_optimal
+
+    tasks = tasks_from(args.input)
+    optima = read_optimal(args.optimal) if args.optimal else None
+    try:
+        rows = run_batch(tasks, args.out, method=args.method, time_limit=args.time_limit, workers=args.workers,
+                         optima=optima, resume=args.resume, dask_address=args.dask,
+                         progress=not args.no_progress)
+    except KeyboardInterrupt:
+        print(f"\njra: interrupted; finished rows are in {args.out} (rerun with --resume)", file=sys.stderr)
+        return 130
+    solved = [r for r in rows if r["status"] != "error"]
+    n_opt = sum(r["status"] == "optimal" for r in rows)
+    print(f"{len(rows)} solved now ({len(tasks) - len(rows)} already in {args.out}), {n_opt} optimal, "
+          f"{len(rows) - len(solved)} errors; rows in {args.out}")
+    if solved and any(r["deviation"] is not None for r in solved):
+        devs = [r["deviation"] for r in solved if r["deviation"] is not None]
+        print(f"mean deviation from the known optima {100 * sum(devs) / len(devs):+.5f}%")
+    return 1 if len(solved) < len(rows) else 0
 
 
 def _cmd_solve(args: argparse.Namespace) -> int:
@@ -129,7 +164,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return {"solve": _cmd_solve, "bound": _cmd_bound}[args.command](args)
+        return {"solve": _cmd_solve, "bound": _cmd_bound, "batch": _cmd_batch}[args.command](args)
     except JRAError as exc:
         if args.debug:
             traceback.print_exc()
