@@ -81,7 +81,7 @@ def _exact_method(instance: Instance, ctx: SolveContext) -> Tour:
     return tour
 
 
-PAPER_DEFAULTS = {"two_opt": True, "radius": 0.2, "n_in": None, "step": 3, "polish_rounds": 2, "alpha": (0.15,), "k": 10,
+PAPER_DEFAULTS = {"two_opt": True, "jar_merge": True, "radius": 0.2, "n_in": None, "step": 3, "polish_rounds": 2, "alpha": (0.15,), "k": 10,
                   "candidates": "lp", "circle_time_limit": 10.0, "skip_unchanged": True, "backend": "mip", "threads": 1,
                   "lp_solver": "HIGHS"}
 
@@ -121,7 +121,7 @@ def _paper_method(instance: Instance, ctx: SolveContext) -> Tour:
         tour, moves = two_opt_tour(instance, tour)
         ctx.stage("2-opt", instance, tour, t0)
         ctx.stats["two_opt_moves"] = moves
-    if not ctx.stop():
+    if opt["jar_merge"] and not ctx.stop():
         t0 = time.perf_counter()
         res = ppr(instance, tour, merged.n_clc, time_limit=left(), backend=backend, threads=threads)
         tour = res.tour
@@ -183,7 +183,10 @@ def _auto_method(instance: Instance, ctx: SolveContext) -> Tour:
     """
     from .ppr import ppr
 
-    opt = {"polish_rounds": 1, "alpha": None}
+    # n_in = 38 gives r_r = 0.2 at n = 300 (the paper's setting) and keeps
+    # circles at that size on larger instances, where a fixed 0.2 would hold
+    # ~125 pairs at n = 1000.
+    opt = {"polish_rounds": 1, "alpha": None, "n_in": None if "radius" in ctx.options else 38}
     opt.update(ctx.options)
     ctx.options = opt
     tour = _paper_method(instance, ctx)
@@ -228,7 +231,8 @@ def solve(instance: Instance, method: str = "auto", stop: StoppingCriterion | No
         proven within the stop criterion's time.
         ``"paper"``: the paper's pipeline — merge, JAR-merge, SLPPR polishing
         passes, Large-α — with options ``two_opt`` (2-opt between merge and
-        JAR-merge, default True; False is the paper as published), ``radius`` (r_r, default 0.2) or
+        JAR-merge, default True; False is the paper as published),
+        ``jar_merge`` (True), ``radius`` (r_r, default 0.2) or
         ``n_in`` (adaptive radius, eq. 7), ``step`` (n_stp, 3),
         ``polish_rounds`` (2), ``alpha`` (a float or a sequence run in turn,
         default 0.15), ``k`` (candidate neighbours for Large-α, 10),
