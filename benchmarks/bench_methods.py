@@ -29,6 +29,15 @@ def dev(cost: float, opt: float) -> float:
     return 100.0 * (cost / opt - 1.0)
 
 
+def stage_costs(row: dict, names: list[str]) -> list[float]:
+    """The row's cost after each named stage; a skipped stage keeps the previous cost."""
+    out, last = [], None
+    for name in names:
+        last = row["stages"].get(name, last)
+        out.append(last if last is not None else row["cost"])
+    return out
+
+
 def parse_option(text: str, ap: argparse.ArgumentParser) -> tuple[str, object]:
     """``key=value`` with the value read as int, float, bool or else str."""
     if "=" not in text:
@@ -82,11 +91,17 @@ def main(argv=None) -> int:
         inst = data[e]
         stop = MaxRuntime(args.time_limit) if args.time_limit else None
         res = solve(inst, args.method, stop=stop, **options)
-        stage_names = stage_names or [s.name for s in res.stages]
+        # Methods may skip stages (auto stops at the bound when it proves the
+        # tour): align by name, carrying the last cost forward.
+        for s in res.stages:
+            if stage_names is None:
+                stage_names = []
+            if s.name not in stage_names:
+                stage_names.append(s.name)
         opt = optima[e].cost if e in optima else None
         if e in optima:
             check_optimum(inst, optima[e])
-        row = {"exp": e, "opt": opt, "stages": [s.cost for s in res.stages], "cost": res.cost,
+        row = {"exp": e, "opt": opt, "stages": {s.name: s.cost for s in res.stages}, "cost": res.cost,
                "seconds": res.seconds, "status": res.status, "bound": res.lower_bound, "peers": {}}
         for p in peers:
             t = time.perf_counter()
@@ -109,7 +124,8 @@ def main(argv=None) -> int:
     for r in rows:
         ref = r["opt"] if have_opt else None
         cells = [str(r["exp"]), f"{r['opt']:.6f}" if r["opt"] else "-"]
-        cells += [f"{dev(c, ref):+.3f}" if ref else f"{c:.6f}" for c in r["stages"]]
+        costs = stage_costs(r, stage_names)
+        cells += [f"{dev(c, ref):+.3f}" if ref else f"{c:.6f}" for c in costs]
         gap = "-" if r["bound"] is None else f"{100 * (r['cost'] - r['bound']) / r['cost']:.2e}"
         cells += [f"{r['cost']:.6f}", r["status"], gap, f"{r['seconds']:.2f}"]
         for p in peers:
@@ -119,7 +135,8 @@ def main(argv=None) -> int:
     if have_opt:
         mean = lambda xs: sum(xs) / len(xs)  # noqa: E731
         cells = ["mean", ""]
-        cells += [f"{mean([dev(r['stages'][k], r['opt']) for r in rows]):+.3f}" for k in range(len(stage_names))]
+        cells += [f"{mean([dev(stage_costs(r, stage_names)[k], r['opt']) for r in rows]):+.3f}"
+                  for k in range(len(stage_names))]
         cells += ["", f"{sum(r['status'] == 'optimal' for r in rows)} optimal", "",
                   f"{mean([r['seconds'] for r in rows]):.2f}"]
         for p in peers:

@@ -66,10 +66,11 @@ def main(argv=None) -> int:
         opt_tour = tour_from_global_edges(inst, known.edges)
         stop = MaxRuntime(args.time_limit) if args.time_limit else None
         res = solve(inst, args.method, stop=stop, **options)
-        names = names or [s.name for s in res.stages]
+        names = names if names is not None else []
+        names += [s.name for s in res.stages if s.name not in names]
         row = {"exp": e, "opt": known.cost, "res": res,
                "nd": n_diff(res.tour, opt_tour),
-               "stage_nd": [n_diff(s.tour, opt_tour) if s.tour is not None else None for s in res.stages]}
+               "stage_nd": {s.name: n_diff(s.tour, opt_tour) for s in res.stages if s.tour is not None}}
         if lkh:
             t = time.perf_counter()
             tour = run_lkh(inst, args.lkh_runs)
@@ -88,7 +89,9 @@ def main(argv=None) -> int:
     print("|" + "---|" * len(head))
     for r in rows:
         res = r["res"]
-        cells = [str(r["exp"])] + [f"{dev(s.cost, r['opt']):+.4f} ({s.seconds:.1f})" for s in res.stages]
+        by = {s.name: s for s in res.stages}
+        cells = [str(r["exp"])] + [f"{dev(by[k].cost, r['opt']):+.4f} ({by[k].seconds:.1f})" if k in by else "-"
+                                   for k in names]
         cells += [str(r["nd"]), res.status, f"{res.seconds:.1f}"]
         if lkh:
             c, s, nd = r["lkh"]
@@ -96,9 +99,10 @@ def main(argv=None) -> int:
         print("| " + " | ".join(cells) + " |")
     mean = lambda xs: sum(xs) / len(xs)  # noqa: E731
     cells = ["mean"]
-    for k in range(len(names)):
-        cells.append(f"{mean([dev(r['res'].stages[k].cost, r['opt']) for r in rows]):+.4f} "
-                     f"({mean([r['res'].stages[k].seconds for r in rows]):.1f})")
+    for k in names:
+        have = [(r, {s.name: s for s in r["res"].stages}[k]) for r in rows if k in {s.name for s in r["res"].stages}]
+        cells.append(f"{mean([dev(s.cost, r['opt']) for r, s in have]):+.4f} ({mean([s.seconds for _, s in have]):.1f})"
+                     + ("" if len(have) == len(rows) else f" [{len(have)}/{len(rows)}]"))
     cells += [f"{mean([r['nd'] for r in rows]):.1f}", f"{sum(r['res'].status == 'optimal' for r in rows)} optimal",
               f"{statistics.median([r['res'].seconds for r in rows]):.1f} (median)"]
     if lkh:
@@ -112,8 +116,8 @@ def main(argv=None) -> int:
     print(f"\n{args.method}: {at_opt}/{len(rows)} within 1e-6 of (or below) the dataset optimum; "
           f"mean final deviation {mean([dev(r['res'].cost, r['opt']) for r in rows]):+.5f}%")
     print("stage N_d (mean): " + ", ".join(
-        f"{names[k]} {mean([r['stage_nd'][k] for r in rows]):.1f}" for k in range(len(names))
-        if all(r["stage_nd"][k] is not None for r in rows)))
+        f"{k} {mean([r['stage_nd'][k] for r in rows]):.1f}" for k in names
+        if all(k in r["stage_nd"] for r in rows)))
     if lkh:
         k = sum(r["lkh"][0] <= r["opt"] * (1 + 1e-6) for r in rows)
         print(f"LKH-3: {k}/{len(rows)} within 1e-6 of (or below) the optimum")

@@ -95,13 +95,11 @@ class LowerBound:
 
     def reduced_costs(self, instance: Instance) -> np.ndarray:
         """(m, m) reduced costs of every pair under this bound's duals."""
-        m = instance.m
-        return np.asarray(reduced_costs(instance.costs, self.y_item, self.y_place,
-                                        self.cuts[:, :m], self.cuts[:, m:], self.w))
+        return _priced(instance.costs, self.y_item, self.y_place, self.cuts, self.w)
 
     def surviving_edges(self, instance: Instance, upper: float, tol: float = 1e-9) -> np.ndarray:
         """(m, m) bool: pairs that can lie on a tour of cost ≤ ``upper`` (reduced-cost fixing)."""
-        rc = _priced(instance.costs, self.y_item, self.y_place, self.cuts, self.w)
+        rc = self.reduced_costs(instance)
         return rc <= (upper - self.value) + tol * max(1.0, abs(upper))
 
 
@@ -120,7 +118,12 @@ def _priced(costs: np.ndarray, yi: np.ndarray, yp: np.ndarray, S: np.ndarray, w:
 def _lagrangian(rc: np.ndarray, y_item, y_place, w, fixed: tuple[int, int]) -> float:
     neg = np.minimum(rc, 0.0)
     i, p = fixed
-    return float(2 * (y_item.sum() + y_place.sum() + w.sum()) + neg.sum() - neg[i, p] + rc[i, p])
+    value = 2 * (y_item.sum() + y_place.sum() + w.sum()) + neg.sum() - neg[i, p] + rc[i, p]
+    # Round-off: the sum runs over ~m² terms, and an integral LP puts the
+    # exact value on the optimum, so without a margin float noise (1e-15)
+    # can lift it just above. 1e-12 of the terms' magnitude covers it.
+    scale = 2 * (np.abs(y_item).sum() + np.abs(y_place).sum() + w.sum()) + np.abs(neg).sum() + abs(rc[i, p])
+    return float(value - 1e-12 * scale)
 
 
 _BANNER_DONE = False

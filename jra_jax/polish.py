@@ -34,11 +34,11 @@ def adaptive_radius(n: int, n_in: float, area: float = 1.0) -> float:
     return math.sqrt(n_in * area / (math.pi * n))
 
 
-def waypoints(instance: Instance, tour: Tour, step: int) -> np.ndarray:
-    """Centres of one pass: positions of the items at q_I[0], q_I[step], … (w, 2)."""
+def waypoints(tour: Tour, step: int) -> np.ndarray:
+    """Centre items of one pass: q_I[0], q_I[step], q_I[2·step], … (item ids)."""
     if step < 1:
         raise InputError(f"step must be a positive number of pairs, got {step}")
-    return instance.item_xy[tour.q_I[::step]]
+    return tour.q_I[::step]
 
 
 def circles(instance: Instance, centres: np.ndarray, radius: float) -> list[np.ndarray]:
@@ -117,7 +117,7 @@ def slppr_pass(instance: Instance, tour: Tour, radius: float, step: int = 3, *,
         raise InputError(f"radius must be positive, got {radius!r}")
     stop = stop if stop is not None else NoLimit()
     t0 = time.perf_counter()
-    centres = tour.q_I[::step]
+    centres = waypoints(tour, step)
     members = circles(instance, instance.item_xy[centres], radius)
     solved = improved = not_proven = skipped = 0
     for k, free in enumerate(members):

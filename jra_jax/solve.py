@@ -186,7 +186,13 @@ def _auto_method(instance: Instance, ctx: SolveContext) -> Tour:
     # n_in = 38 gives r_r = 0.2 at n = 300 (the paper's setting) and keeps
     # circles at that size on larger instances, where a fixed 0.2 would hold
     # ~125 pairs at n = 1000.
-    opt = {"polish_rounds": 1, "alpha": None, "n_in": None if "radius" in ctx.options else 38}
+    # Below ~150 pairs the whole instance certifies in about a second from the
+    # 2-opt tour, and JAR-merge plus polishing cost more than they save
+    # (n=100, 1000-1019: median 0.73 s without them, 1.7 s with); at n=300
+    # they are what makes certification fast (16 s with, ~100 s without).
+    small = instance.n < 150
+    opt = {"polish_rounds": 0 if small else 1, "jar_merge": not small, "alpha": None,
+           "n_in": None if "radius" in ctx.options else 38}
     opt.update(ctx.options)
     ctx.options = opt
     tour = _paper_method(instance, ctx)

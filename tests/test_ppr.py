@@ -54,14 +54,14 @@ def test_jar_merge_and_polish_improve_monotonically():
     tour, info = slppr_pass(inst, jar.tour, radius=adaptive_radius(inst.n, 8), step=3)
     validate(tour, inst)
     assert tour.cost(inst) <= jar.tour.cost(inst) + 1e-12
-    assert info.circles == len(waypoints(inst, jar.tour, 3))
+    assert info.circles == len(waypoints(jar.tour, 3))
     assert info.cost == pytest.approx(tour.cost(inst))
 
 
 def test_circle_members_match_numpy():
     inst = generate(40, 9)
     tour = initial_tour(inst).tour
-    centres = waypoints(inst, tour, 4)
+    centres = inst.item_xy[waypoints(tour, 4)]
     got = circles(inst, centres, 0.2)
     pts = np.concatenate([inst.item_xy, inst.place_xy])
     for c, members in zip(centres, got):
