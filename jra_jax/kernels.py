@@ -46,6 +46,36 @@ def merge_deltas(costs: jax.Array, ei: jax.Array, ep: jax.Array,
     return jnp.where(allowed, delta, jnp.inf)
 
 
+def _merge_loop(costs, ei, ep, label, movable, pick):
+    """Merge until one cycle is left; ``pick(ei, ep, lab) -> (a, b)`` chooses each exchange."""
+    n_slots = ei.shape[0]
+    log = jnp.full((n_slots // 2, 4), -1, dtype=ei.dtype)
+
+    def not_done(state):
+        _, _, lab, _, k = state
+        return jnp.any(lab != lab[0])
+
+    def step(state):
+        ei, ep, lab, log, k = state
+        a, b = pick(ei, ep, lab)
+        log = log.at[k].set(jnp.stack([ei[a], ep[a], ei[b], ep[b]]))
+        ep_a, ep_b = ep[a], ep[b]
+        ep = ep.at[a].set(ep_b).at[b].set(ep_a)
+        lab = jnp.where(lab == lab[b], lab[a], lab)
+        return ei, ep, lab, log, k + 1
+
+    ei, ep, _, log, k = jax.lax.while_loop(not_done, step, (ei, ep, label, log, 0))
+    return ei, ep, log, k
+
+
+def _pick_full(costs, movable):
+    def pick(ei, ep, lab):
+        n_slots = ei.shape[0]
+        flat = jnp.argmin(merge_deltas(costs, ei, ep, lab, movable))
+        return flat // n_slots, flat % n_slots
+    return pick
+
+
 @jax.jit
 def greedy_merge(costs: jax.Array, ei: jax.Array, ep: jax.Array,
                  label: jax.Array, movable: jax.Array):
@@ -72,25 +102,40 @@ def greedy_merge(costs: jax.Array, ei: jax.Array, ep: jax.Array,
     n_merges : int
         Number of merges done.
     """
-    n_slots = ei.shape[0]
-    log = jnp.full((n_slots // 2, 4), -1, dtype=ei.dtype)
+    return _merge_loop(costs, ei, ep, label, movable, _pick_full(costs, movable))
 
-    def not_done(state):
-        _, _, lab, _, k = state
-        return jnp.any(lab != lab[0])
 
-    def step(state):
-        ei, ep, lab, log, k = state
-        flat = jnp.argmin(merge_deltas(costs, ei, ep, lab, movable))
-        a, b = flat // n_slots, flat % n_slots
-        log = log.at[k].set(jnp.stack([ei[a], ep[a], ei[b], ep[b]]))
-        ep_a, ep_b = ep[a], ep[b]
-        ep = ep.at[a].set(ep_b).at[b].set(ep_a)
-        lab = jnp.where(lab == lab[b], lab[a], lab)
-        return ei, ep, lab, log, k + 1
+def merge_deltas_near(costs: jax.Array, ei: jax.Array, ep: jax.Array, label: jax.Array,
+                      movable: jax.Array, near: jax.Array) -> jax.Array:
+    """:func:`merge_deltas` for the pairs (a, near[a, j]) only: (E, K) instead of (E, E)."""
+    own = costs[ei, ep]
+    delta = costs[ei[:, None], ep[near]] + costs[ei[near], ep[:, None]] - own[:, None] - own[near]
+    allowed = (label[:, None] != label[near]) & movable[:, None] & movable[near]
+    return jnp.where(allowed, delta, jnp.inf)
 
-    ei, ep, _, log, k = jax.lax.while_loop(not_done, step, (ei, ep, label, log, 0))
-    return ei, ep, log, k
+
+@jax.jit
+def greedy_merge_near(costs: jax.Array, ei: jax.Array, ep: jax.Array, label: jax.Array,
+                      movable: jax.Array, near: jax.Array):
+    """:func:`greedy_merge` choosing among each edge's K nearest edges (``near``, (E, K)).
+
+    An edge's item never changes in a merge (only placeholders swap), so
+    neighbours by item position stay valid throughout. When no neighbour pair
+    joins two cycles, the step falls back to the full (E, E) evaluation, so the
+    loop always finishes; it differs from the exact greedy only when the
+    cheapest exchange joins edges that are not near each other.
+    """
+    full = _pick_full(costs, movable)
+    k = near.shape[1]
+
+    def pick(ei, ep, lab):
+        d = merge_deltas_near(costs, ei, ep, lab, movable, near)
+        flat = jnp.argmin(d)
+        a = flat // k
+        b = near[a, flat % k]
+        return jax.lax.cond(jnp.isfinite(d.ravel()[flat]), lambda: (a, b), lambda: full(ei, ep, lab))
+
+    return _merge_loop(costs, ei, ep, label, movable, pick)
 
 
 def _pos_cost(costs: jax.Array, seq: jax.Array, p: jax.Array, q: jax.Array) -> jax.Array:

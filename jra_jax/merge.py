@@ -15,7 +15,9 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from .instance import Instance
-from .kernels import greedy_merge
+import jax.numpy as jnp
+
+from .kernels import greedy_merge, greedy_merge_near
 from .tour import Tour
 
 
@@ -75,8 +77,20 @@ def label_cycles(ei: np.ndarray, ep: np.ndarray, m: int) -> np.ndarray:
     return comp[ei]
 
 
-def initial_tour(instance: Instance) -> MergeResult:
-    """Two-way assignment followed by greedy cycle merging (paper Algorithm 1)."""
+#: Above this many pairs the greedy merge looks at each edge's NEAR_K nearest
+#: edges instead of all (E, E) pairs; the paper's sizes (n <= 500) stay exact.
+NEAR_ABOVE = 500
+NEAR_K = 24
+
+
+def initial_tour(instance: Instance, near: int | None = None) -> MergeResult:
+    """Two-way assignment followed by greedy cycle merging (paper Algorithm 1).
+
+    ``near`` = K restricts each merge step to pairs of an edge and one of its
+    K nearest edges (by item position), with a full-evaluation fallback; by
+    default it is used only above :data:`NEAR_ABOVE` pairs, where the (E, E)
+    evaluation per merge dominates (n=1000: 19 s). ``near=0`` forces the exact greedy.
+    """
     m = instance.m
     costs = instance.costs
     forward, backward = two_way_assignment(costs)
@@ -86,7 +100,17 @@ def initial_tour(instance: Instance) -> MergeResult:
     n_cycles = len(np.unique(label))
     movable = np.ones(2 * m, dtype=bool)
     movable[m - 1] = False  # forward edge of the goal: the fixed pair
-    ei2, ep2, log, k = greedy_merge(costs, ei, ep, label, movable)
+    if near is None and m > NEAR_ABOVE:
+        near = NEAR_K
+    if near:
+        # Edge slot a has item ei[a]; its neighbours are the slots whose items are nearest.
+        from scipy.spatial import cKDTree
+
+        xy = instance.item_xy[ei]
+        _, nbr = cKDTree(xy).query(xy, k=min(int(near) + 1, len(ei)))
+        ei2, ep2, log, k = greedy_merge_near(costs, ei, ep, label, movable, jnp.asarray(nbr[:, 1:]))
+    else:
+        ei2, ep2, log, k = greedy_merge(costs, ei, ep, label, movable)
     log = np.asarray(log)[: int(k)]
     n_clc = np.unique(np.concatenate([log[:, [0, 2]].ravel(), log[:, [1, 3]].ravel() + m]))
     tour = Tour.from_edges(m, np.stack([np.asarray(ei2), np.asarray(ep2)], 1))

@@ -113,3 +113,17 @@ def test_degenerate_geometry():
         res = solve(inst)
         validate(res.tour, inst)
     assert solve(Instance(pts, pts)).cost == 0.0
+
+
+def test_near_merge_is_valid_and_equals_exact_with_all_neighbours():
+    from jra_jax.merge import initial_tour
+
+    for seed in range(3):
+        inst = generate(30, seed)
+        exact = initial_tour(inst, near=0)
+        allnb = initial_tour(inst, near=2 * inst.m - 1)
+        few = initial_tour(inst, near=4)
+        validate(few.tour, inst)
+        validate(allnb.tour, inst)
+        assert allnb.tour.cost(inst) == pytest.approx(exact.tour.cost(inst), rel=1e-12)
+        assert few.n_cycles == exact.n_cycles
