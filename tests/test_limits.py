@@ -77,3 +77,12 @@ def test_dense_memory_is_checked_before_allocating():
     with pytest.raises(InputError, match="GiB"):
         check_dense_fits(100_001, memory=8 * 2**30)
     check_dense_fits(1001, memory=8 * 2**30)
+
+
+def test_gap_arithmetic():
+    from jra_jax.result import relative_gap
+
+    assert relative_gap(10.0, 9.0) == pytest.approx(0.1)
+    assert relative_gap(10.0, 10.0) == 0.0
+    assert relative_gap(10.0, None) is None
+    assert relative_gap(0.0, 0.0) == 0.0
