@@ -13,9 +13,8 @@ from __future__ import annotations
 import argparse
 import statistics
 import sys
-from pathlib import Path
 
-from bench_methods import DEFAULT_DATA
+from bench_methods import add_dataset_args
 
 from jra_jax.bounds import subtour_bound
 from jra_jax.io import read_dataset, read_optimal
@@ -24,10 +23,7 @@ from jra_jax.solve import solve
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--data", type=Path, default=DEFAULT_DATA)
-    ap.add_argument("--n", type=int, default=300)
-    ap.add_argument("--first", type=int, default=1000)
-    ap.add_argument("--last", type=int, default=1009)
+    add_dataset_args(ap)
     ap.add_argument("--solvers", default="HIGHS")
     ap.add_argument("--k", type=int, default=8)
     ap.add_argument("--summary", action="store_true", help="print only the summary line per solver")

@@ -29,6 +29,14 @@ def dev(cost: float, opt: float) -> float:
     return 100.0 * (cost / opt - 1.0)
 
 
+def add_dataset_args(ap: argparse.ArgumentParser) -> None:
+    """--data, --n, --first, --last: which dataset file and experiment range to run."""
+    ap.add_argument("--data", type=Path, default=DEFAULT_DATA, help="folder with experimental_n_*_{data,optimal}.csv")
+    ap.add_argument("--n", type=int, default=300)
+    ap.add_argument("--first", type=int, default=1000)
+    ap.add_argument("--last", type=int, default=1009)
+
+
 def stage_costs(row: dict, names: list[str]) -> list[float]:
     """The row's cost after each named stage; a skipped stage keeps the previous cost."""
     out, last = [], None
@@ -53,10 +61,7 @@ def parse_option(text: str, ap: argparse.ArgumentParser) -> tuple[str, object]:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--data", type=Path, default=DEFAULT_DATA, help="folder with experimental_n_*_{data,optimal}.csv")
-    ap.add_argument("--n", type=int, default=300)
-    ap.add_argument("--first", type=int, default=1000)
-    ap.add_argument("--last", type=int, default=1009)
+    add_dataset_args(ap)
     ap.add_argument("--method", default="merge", choices=sorted(METHODS))
     ap.add_argument("--time-limit", type=float, default=None)
     ap.add_argument("--peers", default="", help="comma list of: lkh, ortools")

@@ -15,9 +15,8 @@ import argparse
 import statistics
 import sys
 import time
-from pathlib import Path
 
-from bench_methods import DEFAULT_DATA, parse_option
+from bench_methods import add_dataset_args, parse_option
 
 from jra_jax.io import check_optimum, read_dataset, read_optimal
 from jra_jax.solve import solve
@@ -38,10 +37,7 @@ def n_diff(tour, opt_tour) -> int:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--data", type=Path, default=DEFAULT_DATA)
-    ap.add_argument("--n", type=int, default=300)
-    ap.add_argument("--first", type=int, default=1000)
-    ap.add_argument("--last", type=int, default=1009)
+    add_dataset_args(ap)
     ap.add_argument("--method", default="paper", choices=["paper", "auto"])
     ap.add_argument("--time-limit", type=float, default=None)
     ap.add_argument("--peers", default="", help="lkh to run LKH-3 (elkai) in the same run")

@@ -16,7 +16,7 @@ import numpy as np
 
 from .errors import InputError, SolverError, TourError
 from .instance import Instance
-from .merge import initial_tour
+from .merge import MergeResult, initial_tour
 from .moves import two_opt_tour
 from .result import Result, Stage
 from .stop import NoLimit, StoppingCriterion
@@ -43,19 +43,24 @@ class SolveContext:
 Method = Callable[[Instance, SolveContext], Tour]
 
 
-def _merge_method(instance: Instance, ctx: SolveContext) -> Tour:
+def _merge_stages(instance: Instance, ctx: SolveContext, two_opt: bool) -> tuple[MergeResult, Tour]:
+    """Algorithm 1 (stage "merge", with the two-matching bound), then optionally 2-opt."""
     t0 = time.perf_counter()
     merged = initial_tour(instance)
     ctx.stage("merge", instance, merged.tour, t0)
     ctx.stats.update(n_cycles=merged.n_cycles, n_clc=int(len(merged.n_clc)))
     ctx.lower_bound = merged.lower_bound
     tour = merged.tour
-    if ctx.options.get("two_opt", True) and not ctx.stop():
+    if two_opt and not ctx.stop():
         t0 = time.perf_counter()
         tour, moves = two_opt_tour(instance, tour)
         ctx.stage("2-opt", instance, tour, t0)
         ctx.stats["two_opt_moves"] = moves
-    return tour
+    return merged, tour
+
+
+def _merge_method(instance: Instance, ctx: SolveContext) -> Tour:
+    return _merge_stages(instance, ctx, ctx.options.get("two_opt", True))[1]
 
 
 def _exact_method(instance: Instance, ctx: SolveContext) -> Tour:
@@ -108,19 +113,9 @@ def _paper_method(instance: Instance, ctx: SolveContext) -> Tour:
         raise InputError(f"unknown option(s) for method 'paper': {', '.join(sorted(unknown))}")
     backend, threads = opt["backend"], int(opt["threads"])
     left = lambda: None if ctx.stop.remaining() == float("inf") else ctx.stop.remaining()  # noqa: E731
-    t0 = time.perf_counter()
-    merged = initial_tour(instance)
-    ctx.stage("merge", instance, merged.tour, t0)
-    ctx.stats.update(n_cycles=merged.n_cycles, n_clc=int(len(merged.n_clc)))
-    ctx.lower_bound = merged.lower_bound
-    tour = merged.tour
-    if opt["two_opt"] and not ctx.stop():
-        # Beyond the paper: the JAX 2-opt takes merge from about +1.2 % to
-        # +0.8 % in well under a second, and JAR-merge then starts closer.
-        t0 = time.perf_counter()
-        tour, moves = two_opt_tour(instance, tour)
-        ctx.stage("2-opt", instance, tour, t0)
-        ctx.stats["two_opt_moves"] = moves
+    # Beyond the paper: the JAX 2-opt takes merge from about +1.2 % to +0.8 %
+    # in well under a second, and JAR-merge then starts closer.
+    merged, tour = _merge_stages(instance, ctx, opt["two_opt"])
     if opt["jar_merge"] and not ctx.stop():
         t0 = time.perf_counter()
         res = ppr(instance, tour, merged.n_clc, time_limit=left(), backend=backend, threads=threads)
