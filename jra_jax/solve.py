@@ -181,11 +181,15 @@ def _auto_method(instance: Instance, ctx: SolveContext) -> Tour:
     # n_in = 38 gives r_r = 0.2 at n = 300 (the paper's setting) and keeps
     # circles at that size on larger instances, where a fixed 0.2 would hold
     # ~125 pairs at n = 1000.
-    # Below ~150 pairs the whole instance certifies in about a second from the
-    # 2-opt tour, and JAR-merge plus polishing cost more than they save
+    # Below ~150 pairs JAR-merge plus polishing cost more than they save
     # (n=100, 1000-1019: median 0.73 s without them, 1.7 s with); at n=300
     # they are what makes certification fast (16 s with, ~100 s without).
     small = instance.n < 150
+    if small and not set(ctx.options) - {"backend", "threads", "two_opt"}:
+        # The whole instance on the exact layer from the 2-opt tour proves
+        # n=100 in about a second (median 0.97 s over the 50 shared
+        # experiments), faster than the bound-then-certify route.
+        return _exact_method(instance, ctx)
     opt = {"polish_rounds": 0 if small else 1, "jar_merge": not small, "alpha": None,
            "n_in": None if "radius" in ctx.options else 38}
     opt.update(ctx.options)
@@ -243,7 +247,8 @@ def solve(instance: Instance, method: str = "auto", stop: StoppingCriterion | No
         circles nothing has touched, True), ``backend``, ``threads``, ``lp_solver``.
         ``"auto"``: ``paper`` with one polish pass and no Large-α, then the
         subtour LP bound and certification on the surviving pairs; status
-        ``optimal`` when proven within the time limit.
+        ``optimal`` when proven within the time limit. Below 150 pairs (and
+        without paper options) it runs ``exact``, which is faster there.
     stop : StoppingCriterion, optional
         When to give up and return the best tour so far (default: no limit).
     seed : int
