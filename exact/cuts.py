@@ -12,6 +12,16 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 
+def incidence(n_nodes: int, edges: np.ndarray):
+    """(n_nodes, E) CSR node-edge incidence: row v holds the edges at v (the degree rows)."""
+    from scipy.sparse import csr_matrix
+
+    E = len(edges)
+    cols = np.arange(E)
+    return csr_matrix((np.ones(2 * E), (np.concatenate([edges[:, 0], edges[:, 1]]), np.concatenate([cols, cols]))),
+                      shape=(n_nodes, E))
+
+
 def components(n_nodes: int, edges: np.ndarray, weight: np.ndarray, links: np.ndarray,
                eps: float = 1e-6) -> tuple[int, np.ndarray]:
     """Connected components of the support graph (edges with weight > eps, plus links)."""

@@ -11,34 +11,12 @@ tree. Compared with re-solving a HiGHS MIP from scratch after every cut
 from __future__ import annotations
 
 import datetime
-import os
-import sys
-from contextlib import contextmanager
 
 import numpy as np
 
-from .cuts import component_cuts, cut_coefficients
+from ..quiet import quiet_fds
+from .cuts import component_cuts, cut_coefficients, incidence
 from .model import ReconnectionProblem
-
-
-@contextmanager
-def _quiet_fd(fd: int):
-    """SCIP's event handler prints a harmless error line when the solve ends
-    (OR-Tools 9.15); keep it off the user's terminal."""
-    try:
-        sys.stdout.flush()
-        sys.stderr.flush()
-        saved = os.dup(fd)
-    except (OSError, ValueError):
-        yield
-        return
-    try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), fd)
-            yield
-    finally:
-        os.dup2(saved, fd)
-        os.close(saved)
 
 
 def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: float, threads: int = 1,
@@ -57,12 +35,10 @@ def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: fl
     x = [model.add_binary_variable() for _ in range(E)]
     for e in np.flatnonzero(p.fixed):
         x[e].lower_bound = 1.0
-    order = np.argsort(np.concatenate([p.edges[:, 0], p.edges[:, 1]]), kind="stable")
-    ends = np.concatenate([p.edges[:, 0], p.edges[:, 1]])[order]
-    cols = np.concatenate([np.arange(E), np.arange(E)])[order]
-    starts = np.searchsorted(ends, np.arange(p.n_nodes + 1))
+    deg = incidence(p.n_nodes, p.edges)
     for v in range(p.n_nodes):
-        model.add_linear_constraint(mathopt.fast_sum(x[e] for e in cols[starts[v]:starts[v + 1]]) == int(p.degree[v]))
+        at_v = deg.indices[deg.indptr[v]:deg.indptr[v + 1]]
+        model.add_linear_constraint(mathopt.fast_sum(x[e] for e in at_v) == int(p.degree[v]))
     if p.min_kept > 0:
         model.add_linear_constraint(mathopt.fast_sum(x[e] for e in np.flatnonzero(p.tour_edge)) >= p.min_kept)
 
@@ -91,7 +67,8 @@ def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: fl
         hint = mathopt.SolutionHint(variable_values={x[e]: float(p.hint[e]) for e in range(E)})
         model_params = mathopt.ModelSolveParameters(solution_hints=[hint])
     registration = mathopt.CallbackRegistration(events={mathopt.Event.MIP_SOLUTION}, add_lazy_constraints=True)
-    with _quiet_fd(2), _quiet_fd(1):
+    # SCIP's event handler prints a harmless error line when the solve ends (OR-Tools 9.15).
+    with quiet_fds(1, 2):
         res = mathopt.solve(model, mathopt.SolverType.GSCIP, params=params, model_params=model_params,
                             callback_reg=registration, cb=callback)
     T = mathopt.TerminationReason

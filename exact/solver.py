@@ -25,9 +25,9 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..errors import InputError, JRAError, SolverError
-from scipy.sparse import coo_matrix, csr_matrix, vstack
+from scipy.sparse import csr_matrix, vstack
 
-from .cuts import component_cuts, cut_coefficients, violated_cuts
+from .cuts import component_cuts, cut_coefficients, incidence, violated_cuts
 from .model import ReconnectionProblem
 
 OPTIMAL, FEASIBLE, INFEASIBLE, NO_SOLUTION = "optimal", "feasible", "infeasible", "no_solution"
@@ -75,10 +75,7 @@ class _Model:
 
     def __init__(self, problem: ReconnectionProblem):
         self.p = problem
-        E, N = len(problem.edges), problem.n_nodes
-        cols = np.arange(E)
-        self.rows = [coo_matrix((np.ones(2 * E), (np.concatenate([problem.edges[:, 0], problem.edges[:, 1]]),
-                                                  np.concatenate([cols, cols]))), shape=(N, E)).tocsr()]
+        self.rows = [incidence(problem.n_nodes, problem.edges)]
         self.lb = [problem.degree.astype(float)]
         self.ub = [problem.degree.astype(float)]
         if problem.min_kept > 0:

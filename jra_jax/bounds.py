@@ -32,9 +32,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from .errors import InputError, SolverError
-from .exact.cuts import component_cuts, violated_cuts
+from .exact.cuts import component_cuts, incidence, violated_cuts
 from .instance import Instance
 from .kernels import nearest_candidates
+from .quiet import quiet_fds
 from .tour import Tour
 
 LP_SOLVERS = ("HIGHS", "CLARABEL")
@@ -137,35 +138,23 @@ def _silence_highs_banner() -> None:
     if _BANNER_DONE:
         return
     _BANNER_DONE = True
-    import os
-    import sys
-
     try:
         import highspy
     except ImportError:
         return
-    sys.stdout.flush()
-    saved = os.dup(1)
-    try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 1)
-            highspy.Highs()
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
+    with quiet_fds(1):
+        highspy.Highs()
 
 
 def _solve_lp(instance: Instance, cand: np.ndarray, cuts: list[np.ndarray], solver: str):
     """One LP on the pairs ``cand`` (E, 2); returns x, y_item, y_place, w, objective."""
     import cvxpy as cp
-    from scipy.sparse import coo_matrix, csr_matrix
+    from scipy.sparse import csr_matrix
 
     m = instance.m
     E = len(cand)
     c = instance.costs[cand[:, 0], cand[:, 1]]
-    cols = np.arange(E)
-    A_deg = coo_matrix((np.ones(2 * E), (np.concatenate([cand[:, 0], cand[:, 1] + m]), np.concatenate([cols, cols]))),
-                       shape=(2 * m, E)).tocsr()
+    A_deg = incidence(2 * m, np.stack([cand[:, 0], cand[:, 1] + m], 1))
     x = cp.Variable(E, name="x")
     fixed = np.flatnonzero((cand[:, 0] == m - 1) & (cand[:, 1] == m - 1))
     degree = A_deg @ x == 2

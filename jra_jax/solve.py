@@ -70,8 +70,7 @@ def _exact_method(instance: Instance, ctx: SolveContext) -> Tour:
     tour = _merge_method(instance, ctx)
     t0 = time.perf_counter()
     problem = reconnection_problem(instance, tour)
-    left = ctx.stop.remaining()
-    res = solve_problem(problem, time_limit=None if left == float("inf") else left,
+    res = solve_problem(problem, time_limit=ctx.stop.time_limit(),
                         backend=ctx.options.get("backend", "mip"), threads=int(ctx.options.get("threads", 1)))
     if res.chosen is not None:
         candidate = expand(problem, res.chosen, instance.m)
@@ -112,13 +111,12 @@ def _paper_method(instance: Instance, ctx: SolveContext) -> Tour:
     if unknown:
         raise InputError(f"unknown option(s) for method 'paper': {', '.join(sorted(unknown))}")
     backend, threads = opt["backend"], int(opt["threads"])
-    left = lambda: None if ctx.stop.remaining() == float("inf") else ctx.stop.remaining()  # noqa: E731
     # Beyond the paper: the JAX 2-opt takes merge from about +1.2 % to +0.8 %
     # in well under a second, and JAR-merge then starts closer.
     merged, tour = _merge_stages(instance, ctx, opt["two_opt"])
     if opt["jar_merge"] and not ctx.stop():
         t0 = time.perf_counter()
-        res = ppr(instance, tour, merged.n_clc, time_limit=left(), backend=backend, threads=threads)
+        res = ppr(instance, tour, merged.n_clc, time_limit=ctx.stop.time_limit(), backend=backend, threads=threads)
         tour = res.tour
         ctx.stage("JAR-merge", instance, tour, t0)
         ctx.stats["jar_merge_status"] = res.status
@@ -145,7 +143,7 @@ def _paper_method(instance: Instance, ctx: SolveContext) -> Tour:
         if ctx.stop():
             break
         t0 = time.perf_counter()
-        res = large_alpha(instance, tour, alpha, k=int(opt["k"]), candidates=candidates, time_limit=left(),
+        res = large_alpha(instance, tour, alpha, k=int(opt["k"]), candidates=candidates, time_limit=ctx.stop.time_limit(),
                           backend=backend, threads=threads, cuts=cuts)
         tour = res.tour
         ctx.stage(f"large α={alpha:g}", instance, tour, t0)
@@ -158,8 +156,7 @@ def _bound_stage(instance: Instance, tour: Tour, ctx: SolveContext, lp_solver: s
     from .bounds import subtour_bound
 
     t0 = time.perf_counter()
-    left = ctx.stop.remaining()
-    bound = subtour_bound(instance, tour, solver=lp_solver, time_limit=None if left == float("inf") else left)
+    bound = subtour_bound(instance, tour, solver=lp_solver, time_limit=ctx.stop.time_limit())
     upper = tour.cost(instance)
     ctx.lower_bound = max(ctx.lower_bound or -np.inf, min(bound.value, upper))
     survivors = bound.surviving_edges(instance, upper)
@@ -203,9 +200,8 @@ def _auto_method(instance: Instance, ctx: SolveContext) -> Tour:
         ctx.status = "optimal"
         return tour
     t0 = time.perf_counter()
-    left = ctx.stop.remaining()
     res = ppr(instance, tour, np.arange(2 * instance.m), candidates=survivors, cuts=cuts,
-              time_limit=None if left == float("inf") else left,
+              time_limit=ctx.stop.time_limit(),
               backend=opt.get("backend", "mip"), threads=int(opt.get("threads", 1)))
     tour = res.tour
     ctx.stage("certify", instance, tour, t0)

@@ -25,6 +25,11 @@ class StoppingCriterion:
         """Seconds left before this criterion fires (``inf`` if it has no clock)."""
         return float("inf")
 
+    def time_limit(self) -> float | None:
+        """:meth:`remaining` as a solver time limit: ``None`` when there is no clock."""
+        left = self.remaining()
+        return None if left == float("inf") else left
+
     def __or__(self, other: "StoppingCriterion") -> "StoppingCriterion":
         return AnyOf((self, other))
 
