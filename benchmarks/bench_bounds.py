@@ -4,7 +4,7 @@ For every experiment with a known optimum: the bound's gap below the optimum,
 LP solves, pairs priced in, cuts and seconds; a bound above the optimum (by
 more than Gurobi's own 1e-4 gap could explain) is reported as a violation::
 
-    python benchmarks/bench_bounds.py --n 300 --first 1000 --last 1009 --solvers HIGHS,CLARABEL
+    python benchmarks/bench_bounds.py --n 300 --first 1000 --last 1009 --solvers HIGHS-WARM,HIGHS,CLARABEL
     python benchmarks/bench_bounds.py --n 100 --first 1000 --last 1049 --summary
 """
 
@@ -24,7 +24,7 @@ from jra_jax.solve import solve
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_dataset_args(ap)
-    ap.add_argument("--solvers", default="HIGHS")
+    ap.add_argument("--solvers", default="HIGHS-WARM")
     ap.add_argument("--k", type=int, default=8)
     ap.add_argument("--summary", action="store_true", help="print only the summary line per solver")
     args = ap.parse_args(argv)

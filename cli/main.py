@@ -76,7 +76,8 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bound", help="print the subtour-LP lower bound of one instance")
     b.add_argument("instance", nargs="?", help="dataset CSV or JSON instance (default: the built-in demo)")
     b.add_argument("--experiment", type=int, help="Experiment value in a dataset CSV (default: the first)")
-    b.add_argument("--lp-solver", default="HIGHS", choices=["HIGHS", "CLARABEL"], help="cvxpy LP solver")
+    b.add_argument("--lp-solver", default="HIGHS-WARM", choices=["HIGHS-WARM", "HIGHS", "CLARABEL"],
+                   help="HIGHS-WARM: warm-started highspy (default); HIGHS, CLARABEL: the cvxpy model")
     b.add_argument("--k", type=int, default=8, help="nearest neighbours in the initial LP edge set")
     b.add_argument("--time-limit", type=_positive_float, metavar="S", help="stop separating/pricing after S seconds")
     b.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)

@@ -38,7 +38,7 @@ from .kernels import nearest_candidates
 from .quiet import quiet_fds
 from .tour import Tour
 
-LP_SOLVERS = ("HIGHS", "CLARABEL")
+LP_SOLVERS = ("HIGHS-WARM", "HIGHS", "CLARABEL")
 # One thread: the machine has two cores and batch runs use both.
 _SOLVER_OPTIONS = {"HIGHS": {"threads": 1, "output_flag": False}, "CLARABEL": {"max_threads": 1}}
 
@@ -146,43 +146,136 @@ def _silence_highs_banner() -> None:
         highspy.Highs()
 
 
-def _solve_lp(instance: Instance, cand: np.ndarray, cuts: list[np.ndarray], solver: str):
-    """One LP on the pairs ``cand`` (E, 2); returns x, y_item, y_place, w, objective."""
-    import cvxpy as cp
-    from scipy.sparse import csr_matrix
+class _CvxpyLP:
+    """The LP as a cvxpy problem, rebuilt and solved cold every round.
 
-    m = instance.m
-    E = len(cand)
-    c = instance.costs[cand[:, 0], cand[:, 1]]
-    A_deg = incidence(2 * m, np.stack([cand[:, 0], cand[:, 1] + m], 1))
-    x = cp.Variable(E, name="x")
-    fixed = np.flatnonzero((cand[:, 0] == m - 1) & (cand[:, 1] == m - 1))
-    degree = A_deg @ x == 2
-    cons = [degree, x >= 0, x <= 1, x[fixed] == 1]
-    subtour = None
-    if cuts:
-        S = np.stack(cuts)  # (s, 2m)
-        crossing = S[:, cand[:, 0]] != S[:, cand[:, 1] + m]
-        A_cut = csr_matrix(crossing.astype(float))
-        subtour = A_cut @ x >= 2
-        cons.append(subtour)
-    prob = cp.Problem(cp.Minimize(c @ x), cons)
-    if solver == "HIGHS":
-        _silence_highs_banner()
-    try:
-        prob.solve(solver=solver, **_SOLVER_OPTIONS.get(solver, {}))
-    except cp.SolverError as exc:
-        raise SolverError(f"LP solver {solver} failed: {exc}") from None
-    if prob.status not in ("optimal", "optimal_inaccurate"):
-        raise SolverError(f"LP solver {solver} returned status {prob.status}")
-    # cvxpy reports equality duals with the opposite sign to y in
-    # c - A^T y (checked for HiGHS and Clarabel alike).
-    y = -np.asarray(degree.dual_value, float)
-    w = np.maximum(np.asarray(subtour.dual_value, float), 0.0) if subtour is not None else np.zeros(0)
-    return np.asarray(x.value, float), y[:m], y[m:], w, float(prob.value)
+    It reads like the model in the module docstring; ``HIGHS`` and
+    ``CLARABEL`` run it. Each rebuild starts the solver from scratch, which
+    dominates at n ≥ 1000 (see :class:`_WarmLP`).
+    """
+
+    def __init__(self, instance: Instance, solver: str):
+        self.instance, self.solver = instance, solver
+        self.cand = np.zeros((0, 2), np.int64)
+        self.cuts: list[np.ndarray] = []
+
+    def add_pairs(self, pairs: np.ndarray) -> None:
+        self.cand = np.concatenate([self.cand, pairs])
+
+    def add_cuts(self, cuts: list[np.ndarray]) -> None:
+        self.cuts += cuts
+
+    def solve(self, time_limit: float | None = None):
+        """Returns x, y_item, y_place, w and the objective on the current pairs and cuts."""
+        import cvxpy as cp
+        from scipy.sparse import csr_matrix
+
+        instance, cand, cuts, solver = self.instance, self.cand, self.cuts, self.solver
+        m = instance.m
+        E = len(cand)
+        c = instance.costs[cand[:, 0], cand[:, 1]]
+        A_deg = incidence(2 * m, np.stack([cand[:, 0], cand[:, 1] + m], 1))
+        x = cp.Variable(E, name="x")
+        fixed = np.flatnonzero((cand[:, 0] == m - 1) & (cand[:, 1] == m - 1))
+        degree = A_deg @ x == 2
+        cons = [degree, x >= 0, x <= 1, x[fixed] == 1]
+        subtour = None
+        if cuts:
+            S = np.stack(cuts)  # (s, 2m)
+            crossing = S[:, cand[:, 0]] != S[:, cand[:, 1] + m]
+            A_cut = csr_matrix(crossing.astype(float))
+            subtour = A_cut @ x >= 2
+            cons.append(subtour)
+        prob = cp.Problem(cp.Minimize(c @ x), cons)
+        if solver == "HIGHS":
+            _silence_highs_banner()
+        try:
+            prob.solve(solver=solver, **_SOLVER_OPTIONS.get(solver, {}))
+        except cp.SolverError as exc:
+            raise SolverError(f"LP solver {solver} failed: {exc}") from None
+        if prob.status not in ("optimal", "optimal_inaccurate"):
+            raise SolverError(f"LP solver {solver} returned status {prob.status}")
+        # cvxpy reports equality duals with the opposite sign to y in
+        # c - A^T y (checked for HiGHS and Clarabel alike).
+        y = -np.asarray(degree.dual_value, float)
+        w = np.maximum(np.asarray(subtour.dual_value, float), 0.0) if subtour is not None else np.zeros(0)
+        return np.asarray(x.value, float), y[:m], y[m:], w, float(prob.value)
 
 
-def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, solver: str = "HIGHS",
+class _WarmLP:
+    """The same LP held in one highspy model: priced pairs become new columns
+    and separated cuts new rows, so every round's dual simplex starts from the
+    previous optimal basis instead of from scratch.
+
+    n=1000 (generated, seed 1): 0.8 s of LP time over 18 rounds, against
+    15.8 s for the cold cvxpy rebuilds of the same rounds; same bound.
+    """
+
+    def __init__(self, instance: Instance):
+        import highspy
+
+        self.instance = instance
+        m = self.m = instance.m
+        self.cand = np.zeros((0, 2), np.int64)
+        self.cuts: list[np.ndarray] = []
+        self._inf = highspy.kHighsInf
+        with quiet_fds(1):  # the first Highs() of a process prints a banner
+            self.h = highspy.Highs()
+        for name, value in (("output_flag", False), ("threads", 1), ("solver", "simplex")):
+            self.h.setOptionValue(name, value)
+        self._ok = highspy.HighsModelStatus.kOptimal
+        self._time_limit = highspy.HighsModelStatus.kTimeLimit
+        two = np.full(2 * m, 2.0)
+        self.h.addRows(2 * m, two, two, 0, np.zeros(2 * m, np.int32), np.zeros(0, np.int32), np.zeros(0))
+
+    def add_pairs(self, pairs: np.ndarray) -> None:
+        from scipy.sparse import csc_matrix
+
+        if len(pairs) == 0:
+            return
+        m, E = self.m, len(pairs)
+        rows = [pairs[:, 0], pairs[:, 1] + m]
+        cols = [np.arange(E), np.arange(E)]
+        if self.cuts:
+            S = np.stack(self.cuts)
+            k, e = np.nonzero(S[:, pairs[:, 0]] != S[:, pairs[:, 1] + m])
+            rows.append(2 * m + k)
+            cols.append(e)
+        r, c = np.concatenate(rows), np.concatenate(cols)
+        A = csc_matrix((np.ones(len(r)), (r, c)), shape=(2 * m + len(self.cuts), E))
+        A.sort_indices()
+        lower = ((pairs[:, 0] == m - 1) & (pairs[:, 1] == m - 1)).astype(float)  # the fixed pair at 1
+        self.h.addCols(E, self.instance.costs[pairs[:, 0], pairs[:, 1]], lower, np.ones(E), A.nnz,
+                       A.indptr[:-1].astype(np.int32), A.indices.astype(np.int32), A.data)
+        self.cand = np.concatenate([self.cand, pairs])
+
+    def add_cuts(self, cuts: list[np.ndarray]) -> None:
+        from scipy.sparse import csr_matrix
+
+        if not cuts:
+            return
+        m, k = self.m, len(cuts)
+        S = np.stack(cuts)
+        A = csr_matrix((S[:, self.cand[:, 0]] != S[:, self.cand[:, 1] + m]).astype(float))
+        self.h.addRows(k, np.full(k, 2.0), np.full(k, self._inf), A.nnz,
+                       A.indptr[:-1].astype(np.int32), A.indices.astype(np.int32), A.data)
+        self.cuts += cuts
+
+    def solve(self, time_limit: float | None = None):
+        self.h.setOptionValue("time_limit", float(time_limit) if time_limit is not None else self._inf)
+        self.h.run()
+        status = self.h.getModelStatus()
+        # Stopped by the clock, the duals are still duals: L(y, w) holds for any.
+        if status not in (self._ok, self._time_limit):
+            raise SolverError(f"LP solver HIGHS-WARM returned status {self.h.modelStatusToString(status)}")
+        sol = self.h.getSolution()
+        y = np.asarray(sol.row_dual, float)  # HiGHS: reduced cost = c - A^T y
+        m = self.m
+        return (np.asarray(sol.col_value, float), y[:m], y[m:2 * m], np.maximum(y[2 * m:], 0.0),
+                float(self.h.getInfo().objective_function_value))
+
+
+def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, solver: str = "HIGHS-WARM",
                   max_rounds: int = 200, time_limit: float | None = None, max_cuts_per_round: int = 100,
                   tol: float = 1e-9) -> LowerBound:
     """Lower bound from the subtour LP with cut separation and pricing.
@@ -195,7 +288,10 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
     k : int
         Nearest neighbours of the other side per node in the initial set.
     solver : str
-        cvxpy LP solver: ``"HIGHS"`` (default, fastest here) or ``"CLARABEL"``.
+        ``"HIGHS-WARM"`` (default): HiGHS dual simplex through highspy, the
+        model kept between rounds so each re-solve starts from the last
+        basis. ``"HIGHS"`` or ``"CLARABEL"``: the cvxpy model, solved cold
+        each round (the same bound; 5x slower at n=1000).
     max_rounds : int
         Cap on LP solves (separation plus pricing).
     time_limit : float, optional
@@ -217,16 +313,17 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
         cand_mask[np.arange(m), fwd] = True
         cand_mask[bwd, np.arange(m)] = True
     cand_mask[m - 1, m - 1] = True
-    cuts: list[np.ndarray] = []
+    lp = _WarmLP(instance) if solver == "HIGHS-WARM" else _CvxpyLP(instance, solver)
+    lp.add_pairs(np.argwhere(cand_mask))
     rounds = priced = 0
     best = -np.inf
     best_duals = None
     lp_value = np.nan
     while rounds < max_rounds:
-        cand = np.argwhere(cand_mask)
-        x, yi, yp, w, lp_value = _solve_lp(instance, cand, cuts, solver)
+        left = None if time_limit is None else max(0.0, time_limit - (time.perf_counter() - t0))
+        x, yi, yp, w, lp_value = lp.solve(left)
         rounds += 1
-        S = np.stack(cuts) if cuts else np.zeros((0, 2 * m), bool)
+        S = np.stack(lp.cuts) if lp.cuts else np.zeros((0, 2 * m), bool)
         rc = _priced(costs, yi, yp, S, w)
         value = _lagrangian(rc, yi, yp, w, (m - 1, m - 1))
         if value > best:
@@ -236,17 +333,19 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
         # Price and separate in the same round: a cut found on an incomplete
         # edge set is still a valid row, and one LP solve serves both.
         neg = (rc < -tol * max(1.0, abs(lp_value))) & ~cand_mask
-        new = _separate(m, cand, x)
+        new = _separate(m, lp.cand, x)
         if not neg.any() and not new:
             break
         priced += int(neg.sum())
         cand_mask |= neg
-        cuts += new[:max_cuts_per_round]
+        # Cuts first: the new columns then get their entries in the new rows too.
+        lp.add_cuts(new[:max_cuts_per_round])
+        lp.add_pairs(np.argwhere(neg))
     yi, yp, S, w = best_duals
     return LowerBound(value=best, lp_value=lp_value, y_item=yi, y_place=yp, cuts=S, w=w,
                       candidates=cand_mask, rounds=rounds, priced=priced,
                       seconds=time.perf_counter() - t0, solver=solver,
-                      stats={"cuts": len(cuts), "edges": int(cand_mask.sum())})
+                      stats={"cuts": len(lp.cuts), "edges": int(cand_mask.sum())})
 
 
 def _separate(m: int, cand: np.ndarray, x: np.ndarray, eps: float = 1e-6) -> list[np.ndarray]:

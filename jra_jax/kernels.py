@@ -194,6 +194,81 @@ def two_opt(costs: jax.Array, seq: jax.Array, max_moves: int = 100_000, tol: flo
     return seq, k - 1
 
 
+def _node_ids(seq: jax.Array, m: int) -> jax.Array:
+    """Node id of every tour position: items keep their index, placeholders get m + index."""
+    return seq + m * (jnp.arange(seq.shape[0]) % 2)
+
+
+def two_opt_near_deltas(costs: jax.Array, seq: jax.Array, pos: jax.Array, nbr: jax.Array):
+    """Deltas of the 2-opt moves that add an edge between a node and one of its neighbours.
+
+    ``nbr`` (2m, K) lists, per node id, K nearest nodes of the other side;
+    ``pos`` (2m,) is the position of every node id in ``seq``. A move (lo, hi)
+    adds edges (lo, hi) and (lo+1, hi+1), so the edge (u, v) with u at a and v
+    at b comes from (min(a,b), max(a,b)) or from (min(a,b)-1, max(a,b)-1).
+    Returns (deltas, lo, hi), each (L, K, 2); invalid moves get ``+inf``.
+    Nearly every improving 2-opt move adds such an edge (the neighbour-list
+    rule of Lin-Kernighan codes), at O(L K) per step instead of O(L²).
+    """
+    L = seq.shape[0]
+    m = L // 2
+    a = jnp.arange(L)
+    node = _node_ids(seq, m)
+    b = pos[nbr[node]]                                   # (L, K)
+    lo0, hi0 = jnp.minimum(a[:, None], b), jnp.maximum(a[:, None], b)
+    lo = jnp.stack([lo0, lo0 - 1], -1)
+    hi = jnp.stack([hi0, hi0 - 1], -1)
+    lo_c, hi_c = jnp.clip(lo, 0, L - 1), jnp.clip(hi, 0, L - 1)
+    edge = lambda p, q: _pos_cost(costs, seq, p, q)       # noqa: E731
+    delta = (edge(lo_c, hi_c) + edge((lo_c + 1) % L, (hi_c + 1) % L)
+             - edge(lo_c, (lo_c + 1) % L) - edge(hi_c, (hi_c + 1) % L))
+    ok = (lo >= 1) & (hi > lo + 1)
+    return jnp.where(ok, delta, jnp.inf), lo_c, hi_c
+
+
+@partial(jax.jit, static_argnames="max_moves")
+def two_opt_near(costs: jax.Array, seq: jax.Array, nbr: jax.Array, max_moves: int = 100_000,
+                 tol: float = 1e-12):
+    """:func:`two_opt` over neighbour-list moves only (see :func:`two_opt_near_deltas`).
+
+    Best improvement among the L·K·2 candidate moves per step; stops at a
+    local optimum of that neighbourhood. Returns the sequence and move count.
+    """
+    L = seq.shape[0]
+    m = L // 2
+    p = jnp.arange(L)
+
+    def positions(seq):
+        return jnp.zeros(L, seq.dtype).at[_node_ids(seq, m)].set(p.astype(seq.dtype))
+
+    def cond(state):
+        _, _, k, gain = state
+        return (gain < -tol) & (k < max_moves)
+
+    def body(state):
+        seq, pos, k, _ = state
+        d, lo, hi = two_opt_near_deltas(costs, seq, pos, nbr)
+        flat = jnp.argmin(d)
+        gain = d.ravel()[flat]
+        a, b = lo.ravel()[flat], hi.ravel()[flat]
+        inside = (p > a) & (p <= b)
+        moved = jnp.where(inside, seq[a + 1 + b - p], seq)
+        seq = jnp.where(gain < -tol, moved, seq)
+        return seq, positions(seq), k + 1, gain
+
+    seq, _, k, _ = jax.lax.while_loop(cond, body, (seq, positions(seq), 0, -jnp.inf))
+    return seq, k - 1
+
+
+def neighbour_lists(costs: jax.Array, k: int) -> jax.Array:
+    """(2m, k) node ids: each item's k nearest placeholders (as m + j), each placeholder's k nearest items."""
+    m = costs.shape[0]
+    k = min(k, m)
+    _, rows = jax.lax.top_k(-costs, k)
+    _, cols = jax.lax.top_k(-costs.T, k)
+    return jnp.concatenate([rows + m, cols])
+
+
 @jax.jit
 def circle_members(centres: jax.Array, points: jax.Array, radius: jax.Array) -> jax.Array:
     """Which of ``points`` (p, 2) lie within ``radius`` of each of ``centres`` (w, 2): (w, p) bool.

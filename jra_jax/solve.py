@@ -87,7 +87,7 @@ def _exact_method(instance: Instance, ctx: SolveContext) -> Tour:
 
 PAPER_DEFAULTS = {"two_opt": True, "jar_merge": True, "radius": 0.2, "n_in": None, "step": 3, "polish_rounds": 2, "alpha": (0.15,), "k": 10,
                   "candidates": "lp", "circle_time_limit": 10.0, "skip_unchanged": True, "backend": "mip", "threads": 1,
-                  "lp_solver": "HIGHS"}
+                  "lp_solver": "HIGHS-WARM"}
 
 
 def _alphas(value) -> tuple[float, ...]:
@@ -194,7 +194,7 @@ def _auto_method(instance: Instance, ctx: SolveContext) -> Tour:
     tour = _paper_method(instance, ctx)
     if ctx.stop():
         return tour
-    survivors, cuts = _bound_stage(instance, tour, ctx, opt.get("lp_solver", "HIGHS"))
+    survivors, cuts = _bound_stage(instance, tour, ctx, opt.get("lp_solver", "HIGHS-WARM"))
     upper = tour.cost(instance)
     if ctx.lower_bound is not None and upper <= ctx.lower_bound * (1 + 1e-9):
         ctx.status = "optimal"

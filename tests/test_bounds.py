@@ -21,7 +21,7 @@ def test_bound_below_exhaustive_optimum(n):
         assert b.value > 0
 
 
-@pytest.mark.parametrize("solver", ["HIGHS", "CLARABEL"])
+@pytest.mark.parametrize("solver", ["HIGHS-WARM", "HIGHS", "CLARABEL"])
 def test_bound_below_known_optimum_and_fixing_keeps_optimal_edges(data_dir, solver):
     data = read_dataset(data_dir / "n100_data.csv")
     for exp, known in read_optimal(data_dir / "n100_optimal.csv").items():
@@ -37,6 +37,26 @@ def test_bound_below_known_optimum_and_fixing_keeps_optimal_edges(data_dir, solv
         e = opt.edges()
         assert survivors[e[:, 0], e[:, 1]].all()
         assert survivors.sum() < 0.5 * inst.m ** 2  # fixing removes most pairs
+
+
+def test_warm_lp_equals_cvxpy_lp():
+    # Same LP, same separation: the warm-started highspy model and the cvxpy
+    # rebuild must reach the same optimum (their duals may differ).
+    for seed in range(3):
+        inst = generate(40, 200 + seed)
+        tour = solve(inst, "merge").tour
+        warm = subtour_bound(inst, tour, solver="HIGHS-WARM")
+        cold = subtour_bound(inst, tour, solver="HIGHS")
+        assert warm.value == pytest.approx(cold.value, rel=1e-8)
+        assert warm.lp_value == pytest.approx(warm.value, rel=1e-8)
+
+
+def test_bound_time_limit_still_valid():
+    inst = generate(150, 4)
+    tour = solve(inst, "merge").tour
+    b = subtour_bound(inst, tour, time_limit=1e-3)
+    assert b.rounds == 1
+    assert b.value <= subtour_bound(inst, tour).value + 1e-9
 
 
 def test_reduced_costs_match_direct_formula():

@@ -107,6 +107,39 @@ def test_two_opt_never_worsens():
         assert tour.cost(inst) <= res.tour.cost(inst) + 1e-12
 
 
+def test_near_two_opt_deltas_equal_full_deltas():
+    import jax.numpy as jnp
+    from jra_jax.kernels import neighbour_lists, two_opt_near_deltas
+
+    inst = generate(12, 3)
+    seq = interleave(initial_tour(inst).tour)
+    full = np.asarray(two_opt_deltas(inst.costs, seq))
+    m = inst.m
+    pos = np.zeros(2 * m, np.int64)
+    pos[seq + m * (np.arange(2 * m) % 2)] = np.arange(2 * m)
+    d, lo, hi = (np.asarray(a) for a in two_opt_near_deltas(
+        inst.costs, jnp.asarray(seq), jnp.asarray(pos), neighbour_lists(jnp.asarray(inst.costs), m)))
+    ok = np.isfinite(d)
+    assert ok.any()
+    assert np.allclose(d[ok], full[lo[ok], hi[ok]], atol=1e-12)
+    # With every node as a neighbour, each valid full move appears (degenerate hi = lo + 1 aside).
+    seen = set(zip(lo[ok].tolist(), hi[ok].tolist()))
+    want = {(a, b) for a, b in zip(*np.nonzero(np.isfinite(full))) if b > a + 1}
+    assert want <= seen
+
+
+def test_near_two_opt_is_valid_and_with_all_neighbours_a_full_local_optimum():
+    for seed in range(4):
+        inst = generate(25, seed)
+        start = initial_tour(inst).tour
+        near, _ = two_opt_tour(inst, start, near=5)
+        validate(near, inst)
+        assert near.cost(inst) <= start.cost(inst) + 1e-12
+        every, _ = two_opt_tour(inst, start, near=inst.m)
+        d = np.asarray(two_opt_deltas(inst.costs, interleave(every)))
+        assert d.min() >= -1e-9
+
+
 def test_degenerate_geometry():
     pts = np.zeros((4, 2))
     for inst in (Instance(pts, pts), Instance(np.c_[np.arange(5.0), np.zeros(5)], np.c_[np.arange(5.0), np.zeros(5)])):
