@@ -85,7 +85,7 @@ def _exact_method(instance: Instance, ctx: SolveContext) -> Tour:
     return tour
 
 
-PAPER_DEFAULTS = {"two_opt": True, "jar_merge": True, "radius": 0.2, "n_in": None, "step": 3, "polish_rounds": 2, "alpha": (0.15,), "k": 10,
+PAPER_DEFAULTS = {"two_opt": True, "jar_merge": True, "jar_k": None, "radius": 0.2, "n_in": None, "step": 3, "polish_rounds": 2, "alpha": (0.15,), "k": 10,
                   "candidates": "lp", "circle_time_limit": 10.0, "skip_unchanged": True, "backend": "mip", "threads": 1,
                   "lp_solver": "HIGHS-WARM"}
 
@@ -102,7 +102,8 @@ def _alphas(value) -> tuple[float, ...]:
 
 def _paper_method(instance: Instance, ctx: SolveContext) -> Tour:
     """Merge → JAR-merge → SLPPR passes → Large-α, each stage recorded."""
-    from .large_alpha import large_alpha
+    from .large_alpha import candidate_edges, large_alpha
+    from .moves import NEAR_ABOVE
     from .polish import PolishMemo, adaptive_radius, slppr_pass
     from .ppr import ppr
 
@@ -116,7 +117,13 @@ def _paper_method(instance: Instance, ctx: SolveContext) -> Tour:
     merged, tour = _merge_stages(instance, ctx, opt["two_opt"])
     if opt["jar_merge"] and not ctx.stop():
         t0 = time.perf_counter()
-        res = ppr(instance, tour, merged.n_clc, time_limit=ctx.stop.time_limit(), backend=backend, threads=threads)
+        # Above NEAR_ABOVE pairs the dense reconnection of N_clc is the slow
+        # part (n=1000: 80 s; n=2000: no result in 300 s); on the k nearest
+        # it takes 2 s and 8 s, and later stages recover the difference.
+        jar_k = opt["jar_k"] if opt["jar_k"] is not None else (10 if instance.m > NEAR_ABOVE else None)
+        cand = candidate_edges(instance, int(jar_k)) if jar_k else None
+        res = ppr(instance, tour, merged.n_clc, time_limit=ctx.stop.time_limit(), backend=backend, threads=threads,
+                  candidates=cand)
         tour = res.tour
         ctx.stage("JAR-merge", instance, tour, t0)
         ctx.stats["jar_merge_status"] = res.status
@@ -138,7 +145,8 @@ def _paper_method(instance: Instance, ctx: SolveContext) -> Tour:
     if opt["candidates"] not in ("lp", "knn"):
         raise InputError(f"candidates must be 'lp' or 'knn', got {opt['candidates']!r}")
     if alphas and opt["candidates"] == "lp" and not ctx.stop():
-        candidates, cuts = _bound_stage(instance, tour, ctx, opt["lp_solver"])
+        candidates, bound = _bound_stage(instance, tour, ctx, opt["lp_solver"])
+        cuts = bound.cuts
     for alpha in alphas:
         if ctx.stop():
             break
@@ -151,8 +159,8 @@ def _paper_method(instance: Instance, ctx: SolveContext) -> Tour:
     return tour
 
 
-def _bound_stage(instance: Instance, tour: Tour, ctx: SolveContext, lp_solver: str) -> tuple[np.ndarray, np.ndarray]:
-    """Subtour LP bound; returns the pairs that survive reduced-cost fixing against ``tour`` and the LP's cuts."""
+def _bound_stage(instance: Instance, tour: Tour, ctx: SolveContext, lp_solver: str):
+    """Subtour LP bound; returns the pairs that survive reduced-cost fixing against ``tour`` and the bound."""
     from .bounds import subtour_bound
 
     t0 = time.perf_counter()
@@ -163,16 +171,41 @@ def _bound_stage(instance: Instance, tour: Tour, ctx: SolveContext, lp_solver: s
     ctx.stages.append(Stage("bound", upper, time.perf_counter() - t0))
     ctx.stats.update(bound=bound.value, bound_rounds=bound.rounds, bound_priced=bound.priced,
                      bound_cuts=bound.stats["cuts"], surviving_edges=int(survivors.sum()))
-    return survivors, bound.cuts
+    return survivors, bound
+
+
+def _schedule(value) -> tuple[tuple[int, int], ...]:
+    """LP-PPR passes from ``((k, per_cell), ...)``, ``"4@250,6@600"`` or ``None``/``"none"``."""
+    if value is None or (isinstance(value, str) and value.strip().lower() in ("", "none")):
+        return ()
+    try:
+        if isinstance(value, str):
+            value = [part.split("@") for part in value.split(",")]
+        out = tuple((int(k), int(c)) for k, c in value)
+    except (TypeError, ValueError):
+        raise InputError(f"lp_ppr must look like '4@250,6@600' (k@items per cell), got {value!r}") from None
+    if any(k < 1 or c < 1 for k, c in out):
+        raise InputError(f"lp_ppr needs k >= 1 and items per cell >= 1, got {value!r}")
+    return out
+
+
+#: From this many items on, ``auto`` drops SLPPR for LP-PPR straight after
+#: the bound (n=2000: one LP-PPR pass does in 15 s what SLPPR does in 60 s).
+LP_PPR_ONLY_ABOVE = 500
 
 
 def _auto_method(instance: Instance, ctx: SolveContext) -> Tour:
-    """Heuristic (merge, JAR-merge, one polish pass), bound, then certification.
+    """Heuristic, bound, LP-PPR, then certification.
 
-    Certification solves the whole instance on the pairs that survive
-    reduced-cost fixing: every tour cheaper than the heuristic's uses only
-    those, so ``optimal`` there is optimal for the instance.
+    The heuristic is merge, 2-opt, JAR-merge and (below
+    :data:`LP_PPR_ONLY_ABOVE` items) one SLPPR pass. The subtour LP bound
+    follows; its reduced costs drive the LP-PPR passes
+    (:mod:`jra_jax.lp_ppr`). Certification then solves the whole instance on
+    the pairs that survive reduced-cost fixing: every tour cheaper than the
+    current one uses only those, so ``optimal`` there is optimal for the
+    instance.
     """
+    from .lp_ppr import SCHEDULE, lp_ppr_pass
     from .ppr import ppr
 
     # n_in = 38 gives r_r = 0.2 at n = 300 (the paper's setting) and keeps
@@ -187,22 +220,40 @@ def _auto_method(instance: Instance, ctx: SolveContext) -> Tour:
         # n=100 in about a second (median 0.97 s over the 50 shared
         # experiments), faster than the bound-then-certify route.
         return _exact_method(instance, ctx)
-    opt = {"polish_rounds": 0 if small else 1, "jar_merge": not small, "alpha": None,
-           "n_in": None if "radius" in ctx.options else 38}
+    large = instance.n >= LP_PPR_ONLY_ABOVE
+    opt = {"polish_rounds": 0 if small or large else 1, "jar_merge": not small, "alpha": None,
+           "n_in": None if "radius" in ctx.options else 38, "lp_ppr": SCHEDULE}
     opt.update(ctx.options)
+    schedule = _schedule(opt.pop("lp_ppr"))
+    backend, threads = opt.get("backend", "mip"), int(opt.get("threads", 1))
     ctx.options = opt
     tour = _paper_method(instance, ctx)
     if ctx.stop():
         return tour
-    survivors, cuts = _bound_stage(instance, tour, ctx, opt.get("lp_solver", "HIGHS-WARM"))
-    upper = tour.cost(instance)
-    if ctx.lower_bound is not None and upper <= ctx.lower_bound * (1 + 1e-9):
+    survivors, bound = _bound_stage(instance, tour, ctx, opt.get("lp_solver", "HIGHS-WARM"))
+    proven = lambda: ctx.lower_bound is not None and tour.cost(instance) <= ctx.lower_bound * (1 + 1e-9)  # noqa: E731
+    if schedule and not proven() and not ctx.stop():
+        rc = bound.reduced_costs(instance)
+        for r, (k, per_cell) in enumerate(schedule):
+            if ctx.stop() or proven():
+                break
+            t0 = time.perf_counter()
+            tour, info = lp_ppr_pass(instance, tour, rc, k, per_cell, cuts=bound.cuts, stop=ctx.stop,
+                                     backend=backend, threads=threads)
+            ctx.stage(f"LP-PPR {r + 1}", instance, tour, t0)
+            ctx.stats[f"lp_ppr_{r + 1}"] = {"k": k, "per_cell": per_cell, "cells": info.cells,
+                                           "improved": info.improved, "not_proven": info.not_proven}
+        # A cheaper tour lowers U − L, and fewer pairs survive.
+        survivors = bound.surviving_edges(instance, tour.cost(instance))
+        ctx.stats["surviving_edges"] = int(survivors.sum())
+    if proven():
         ctx.status = "optimal"
         return tour
+    if ctx.stop():
+        return tour
     t0 = time.perf_counter()
-    res = ppr(instance, tour, np.arange(2 * instance.m), candidates=survivors, cuts=cuts,
-              time_limit=ctx.stop.time_limit(),
-              backend=opt.get("backend", "mip"), threads=int(opt.get("threads", 1)))
+    res = ppr(instance, tour, np.arange(2 * instance.m), candidates=survivors, cuts=bound.cuts,
+              time_limit=ctx.stop.time_limit(), backend=backend, threads=threads)
     tour = res.tour
     ctx.stage("certify", instance, tour, t0)
     ctx.stats["certify_status"] = res.status
@@ -241,10 +292,13 @@ def solve(instance: Instance, method: str = "auto", stop: StoppingCriterion | No
         reduced-cost fixing, default; ``"knn"``: the k nearest),
         ``circle_time_limit`` (10 s), ``skip_unchanged`` (later passes skip
         circles nothing has touched, True), ``backend``, ``threads``, ``lp_solver``.
-        ``"auto"``: ``paper`` with one polish pass and no Large-α, then the
-        subtour LP bound and certification on the surviving pairs; status
-        ``optimal`` when proven within the time limit. Below 150 pairs (and
-        without paper options) it runs ``exact``, which is faster there.
+        ``"auto"``: ``paper`` with one polish pass (none from 500 items on)
+        and no Large-α, then the subtour LP bound, LP-PPR passes on the
+        pairs the LP prices cheapest (option ``lp_ppr``: ``"4@250,6@600"``
+        for k@items per cell, or ``None``; see :mod:`jra_jax.lp_ppr`), and
+        certification on the surviving pairs; status ``optimal`` when proven
+        within the time limit. Below 150 pairs (and without paper options)
+        it runs ``exact``, which is faster there.
     stop : StoppingCriterion, optional
         When to give up and return the best tour so far (default: no limit).
     seed : int

@@ -1,0 +1,75 @@
+import numpy as np
+import pytest
+
+from jra_jax import generate, validate
+from jra_jax.bounds import subtour_bound
+from jra_jax.errors import InputError
+from jra_jax.lp_ppr import grid_cells, lp_ppr_pass, priced_neighbours
+from jra_jax.merge import initial_tour
+from jra_jax.solve import _schedule, solve
+
+from conftest import brute_force_optimum
+
+
+@pytest.mark.parametrize("per_cell", [5, 20, 1000])
+def test_grid_cells_partition_every_node(per_cell):
+    inst = generate(60, 2)
+    for shift in (0.0, 0.5):
+        cells = grid_cells(inst, per_cell, shift)
+        nodes = np.concatenate(cells)
+        assert np.array_equal(np.sort(nodes), np.arange(2 * inst.m))
+    g = max(1, round(np.sqrt(inst.n / per_cell)))
+    assert len(grid_cells(inst, per_cell)) <= g * g
+
+
+def test_priced_neighbours_takes_k_lowest_from_both_sides():
+    rng = np.random.default_rng(3)
+    rc = rng.random((9, 9))
+    keep = priced_neighbours(rc, 2)
+    for i in range(9):
+        assert keep[i, np.argsort(rc[i])[:2]].all()
+        assert keep[np.argsort(rc[:, i])[:2], i].all()
+    assert keep.sum() <= 2 * 2 * 9
+    assert priced_neighbours(rc, 9).all()
+    with pytest.raises(InputError):
+        priced_neighbours(rc, 0)
+
+
+def test_lp_ppr_never_worse_and_valid():
+    for seed in range(3):
+        inst = generate(80, 40 + seed)
+        tour = initial_tour(inst).tour
+        b = subtour_bound(inst, tour)
+        new, info = lp_ppr_pass(inst, tour, b.reduced_costs(inst), k=3, per_cell=20, cuts=b.cuts)
+        validate(new, inst)
+        assert new.cost(inst) <= tour.cost(inst) + 1e-12
+        assert info.cells > 0 and info.cost == pytest.approx(new.cost(inst))
+
+
+@pytest.mark.parametrize("n", [3, 4, 5])
+def test_lp_ppr_with_every_pair_in_one_cell_is_exact(n):
+    # One cell holding every node and k = m allows every pair: PPR on the whole instance.
+    inst = generate(n, 120 + n)
+    best, _ = brute_force_optimum(inst)
+    tour = initial_tour(inst).tour
+    b = subtour_bound(inst, tour)
+    new, _ = lp_ppr_pass(inst, tour, b.reduced_costs(inst), k=inst.m, per_cell=10 * n)
+    assert new.cost(inst) == pytest.approx(best, abs=1e-9)
+
+
+def test_schedule_parsing():
+    assert _schedule("4@250,6@600") == ((4, 250), (6, 600))
+    assert _schedule(((4, 250),)) == ((4, 250),)
+    assert _schedule("none") == () and _schedule(None) == ()
+    for bad in ("4x250", "0@10", "a@b"):
+        with pytest.raises(InputError, match="lp_ppr"):
+            _schedule(bad)
+
+
+def test_auto_with_lp_ppr_certifies_small_instance():
+    inst = generate(160, 7)
+    res = solve(inst, "auto", lp_ppr="3@40,4@160")
+    assert res.status == "optimal"
+    assert any(st.name.startswith("LP-PPR") for st in res.stages)
+    ref = solve(inst, "exact")
+    assert res.cost == pytest.approx(ref.cost, rel=1e-9)
