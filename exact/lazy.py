@@ -20,10 +20,10 @@ from .model import ReconnectionProblem
 
 
 def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: float, threads: int = 1,
-               gap: float = 1e-9) -> dict:
+               gap: float = 1e-9, scip_cuts: bool = False) -> dict:
     """Solve ``problem`` with ``cuts`` as rows and further subtour rows added lazily.
 
-    Returns a dict with ``reason`` (``optimal``, ``feasible``, ``infeasible``,
+    ``scip_cuts`` turns SCIP's own cutting planes back on. Returns a dict with ``reason`` (``optimal``, ``feasible``, ``infeasible``,
     ``no_solution``), ``x`` (bool mask or None), ``objective``, ``bound`` and
     ``lazy`` (rows added in callbacks).
     """
@@ -60,8 +60,13 @@ def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: fl
                 lazy[0] += 1
         return result
 
+    # SCIP's general-purpose cuts (Gomory, MIR, ...) cost more than they
+    # prune here, where the subtour rows already make the LP tight: with them
+    # off two n=300 certification problems took 12.0 s and 6.2 s instead of
+    # 21.0 s and 8.2 s.
     params = mathopt.SolveParameters(threads=int(threads), relative_gap_tolerance=gap, absolute_gap_tolerance=0.0,
-                                     time_limit=datetime.timedelta(seconds=max(0.01, float(seconds))))
+                                     time_limit=datetime.timedelta(seconds=max(0.01, float(seconds))),
+                                     cuts=mathopt.Emphasis.OFF if scip_cuts is False else None)
     model_params = None
     if p.hint is not None:
         hint = mathopt.SolutionHint(variable_values={x[e]: float(p.hint[e]) for e in range(E)})

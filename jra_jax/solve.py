@@ -222,7 +222,7 @@ def _auto_method(instance: Instance, ctx: SolveContext) -> Tour:
         return _exact_method(instance, ctx)
     large = instance.n >= LP_PPR_ONLY_ABOVE
     opt = {"polish_rounds": 0 if small or large else 1, "jar_merge": not small, "alpha": None,
-           "n_in": None if "radius" in ctx.options else 38, "lp_ppr": SCHEDULE}
+           "n_in": None if "radius" in ctx.options else 38, "lp_ppr": SCHEDULE if large else None}
     opt.update(ctx.options)
     schedule = _schedule(opt.pop("lp_ppr"))
     backend, threads = opt.get("backend", "mip"), int(opt.get("threads", 1))
