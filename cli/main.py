@@ -57,6 +57,9 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--polish-rounds", type=int, help="SLPPR passes (default 2)")
     g.add_argument("--alpha", help="Large-α fraction(s), comma list run in turn (default 0.15; 'none' skips)")
     g.add_argument("--k", type=int, help="candidate neighbours per node for Large-α (default 10)")
+    p.add_argument("--lp-ppr", metavar="K@CELL,...",
+                   help="auto method: LP-PPR passes, e.g. 4@250,6@600 (default 4@250,6@600,8@1000 from 500 items; "
+                        "'none' skips)")
     p.add_argument("--backend", choices=["mip", "mip-highs", "cpsat"], help="exact-layer backend (default mip)")
     p.add_argument("--threads", type=int, help="threads for the exact layer (default 1)")
     p.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
@@ -149,6 +152,10 @@ def _cmd_solve(args: argparse.Namespace) -> int:
         if args.method != "paper":
             raise InputError("--alpha applies to --method paper only")
         options["alpha"] = None if args.alpha.lower() == "none" else _alpha_list(args.alpha)
+    if args.lp_ppr is not None:
+        if args.method != "auto":
+            raise InputError("--lp-ppr applies to --method auto only")
+        options["lp_ppr"] = args.lp_ppr
     result = solve(instance, method=args.method, stop=stop, seed=args.seed, **options)
     print(result.summary())
     if args.json:

@@ -11,6 +11,7 @@ tree. Compared with re-solving a HiGHS MIP from scratch after every cut
 from __future__ import annotations
 
 import datetime
+import time
 
 import numpy as np
 
@@ -20,15 +21,17 @@ from .model import ReconnectionProblem
 
 
 def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: float, threads: int = 1,
-               gap: float = 1e-9, scip_cuts: bool = False) -> dict:
+               gap: float = 1e-9, scip_cuts: bool = True) -> dict:
     """Solve ``problem`` with ``cuts`` as rows and further subtour rows added lazily.
 
-    ``scip_cuts`` turns SCIP's own cutting planes back on. Returns a dict with ``reason`` (``optimal``, ``feasible``, ``infeasible``,
+    ``scip_cuts=False`` turns SCIP's own cutting planes off. Returns a dict with
+    ``reason`` (``optimal``, ``feasible``, ``infeasible``,
     ``no_solution``), ``x`` (bool mask or None), ``objective``, ``bound`` and
     ``lazy`` (rows added in callbacks).
     """
     from ortools.math_opt.python import mathopt
 
+    t0 = time.perf_counter()
     p = problem
     E = len(p.edges)
     model = mathopt.Model(name="jra-reconnection")
@@ -60,13 +63,14 @@ def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: fl
                 lazy[0] += 1
         return result
 
-    # SCIP's general-purpose cuts (Gomory, MIR, ...) cost more than they
-    # prune here, where the subtour rows already make the LP tight: with them
-    # off two n=300 certification problems took 12.0 s and 6.2 s instead of
-    # 21.0 s and 8.2 s.
+    # scip_cuts=False: SCIP's general-purpose cuts (Gomory, MIR, ...) off.
+    # On two n=300 certification problems that took 12.0 s and 6.2 s instead
+    # of 21.0 s and 8.2 s; see SCIP_CUTS_ABOVE in solver.py for larger ones.
     params = mathopt.SolveParameters(threads=int(threads), relative_gap_tolerance=gap, absolute_gap_tolerance=0.0,
-                                     time_limit=datetime.timedelta(seconds=max(0.01, float(seconds))),
-                                     cuts=mathopt.Emphasis.OFF if scip_cuts is False else None)
+                                     # Building the model took part of the budget (~50 µs per pair).
+                                     time_limit=datetime.timedelta(
+                                         seconds=max(0.01, float(seconds) - (time.perf_counter() - t0))),
+                                     cuts=None if scip_cuts else mathopt.Emphasis.OFF)
     model_params = None
     if p.hint is not None:
         hint = mathopt.SolutionHint(variable_values={x[e]: float(p.hint[e]) for e in range(E)})

@@ -145,7 +145,11 @@ def _lazy_phase(p: ReconnectionProblem, keep: np.ndarray, cuts: list[np.ndarray]
     """MIP phase on SCIP with lazy subtour rows (:mod:`jra_jax.exact.lazy`)."""
     from .lazy import solve_lazy
 
-    out = solve_lazy(p, cuts, seconds, threads)
+    # SCIP's own cuts: off on problems up to SCIP_CUTS_ABOVE nodes, where
+    # the subtour rows alone keep the LP tight (n=300 certification, ~600
+    # nodes: 1.3-1.7x faster without them); on above, where they pay (n=2000
+    # LP-PPR cells of ~1,300 nodes: two cells not proven in 30 s without them).
+    out = solve_lazy(p, cuts, seconds, threads, scip_cuts=p.n_nodes > SCIP_CUTS_ABOVE)
     counts = (lp_rounds, 1, len(cuts) + out["lazy"])
     bound = out["bound"]
     if lp_bound is not None:
@@ -166,6 +170,8 @@ def _lazy_phase(p: ReconnectionProblem, keep: np.ndarray, cuts: list[np.ndarray]
 
 
 MIP_BACKENDS = ("scip", "highs")
+#: Above this many nodes the SCIP phase keeps SCIP's general-purpose cuts on.
+SCIP_CUTS_ABOVE = 1000
 
 
 def solve_reconnection(problem: ReconnectionProblem, time_limit: float | None = None,

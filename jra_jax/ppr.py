@@ -86,6 +86,8 @@ def ppr(instance: Instance, tour: Tour, free: np.ndarray, *, time_limit: float |
         sub = np.asarray(cuts, bool)[:, problem.node_ids]
         size = sub.sum(1)
         seed_cuts = [np.flatnonzero(r) for r in sub[(size > 0) & (size < problem.n_nodes)]]
+    if time_limit is not None:  # building the reduced problem used part of the budget
+        time_limit = max(0.0, time_limit - (time.perf_counter() - t0))
     res = solve_problem(problem, time_limit=time_limit, backend=backend, threads=threads, cuts=seed_cuts)
     old = tour.cost(instance)
     best, improved = tour, False

@@ -75,6 +75,8 @@ def test_paper_options_on_the_cli(tmp_path, capsys):
     (["solve", "--alpha", "0.1"], "--alpha applies to --method paper only"),
     (["solve", "--method", "paper", "--alpha", "x"], "not a comma list"),
     (["solve", "--method", "merge", "--radius", "0.1"], "--radius applies to --method paper only"),
+    (["solve", "--method", "paper", "--lp-ppr", "4@50"], "--lp-ppr applies to --method auto only"),
+    (["solve", "--lp-ppr", "4x50"], "lp_ppr must look like"),
 ])
 def test_paper_option_errors(args, message, capsys):
     assert main(args) == 2
