@@ -3,9 +3,16 @@
 For B same-size instances: distance matrices, SLPPR circle membership for
 every waypoint, and all parity-aware 2-opt deltas of a tour, each computed
 once as one jitted vmapped call and once as a Python loop of jitted
-single-instance calls (both after compilation). Prints seconds and the ratio::
+single-instance calls (both after compilation). Prints seconds and the ratio.
+
+``--mixed`` adds a batch of B instances of different sizes (n/2 .. n): full
+2-opt to a local optimum, once through :func:`jra_jax.moves.two_opt_batch`
+(padded to power-of-two buckets, one vmapped call and one compilation per
+bucket) and once as a loop of :func:`jra_jax.moves.two_opt_tour` (one
+compilation per distinct size), first call (compilation included) and warm::
 
     python benchmarks/bench_kernels.py --batch 64 --n 100
+    python benchmarks/bench_kernels.py --batch 32 --n 100 --mixed
 """
 
 from __future__ import annotations
@@ -41,6 +48,7 @@ def main(argv=None) -> int:
     ap.add_argument("--n", type=int, default=100)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--mixed", action="store_true", help="also time 2-opt on a batch of mixed sizes")
     args = ap.parse_args(argv)
     rng = np.random.default_rng(args.seed)
     B, m = args.batch, args.n + 1
@@ -67,7 +75,36 @@ def main(argv=None) -> int:
     for name, (batched, loop) in cases.items():
         tb, tl = best_of(batched, args.repeats), best_of(loop, args.repeats)
         print(f"| {name} | {tb:.4f} | {tl:.4f} | {tl / tb:.1f}x |")
+    if args.mixed:
+        mixed(B, args.n, args.seed)
     return 0
+
+
+def mixed(B: int, n: int, seed: int) -> None:
+    from jra_jax import generate
+    from jra_jax.merge import initial_tour
+    from jra_jax.moves import bucket, two_opt_batch, two_opt_tour
+
+    rng = np.random.default_rng(seed)
+    sizes = rng.integers(n // 2, n + 1, size=B)
+    insts = [generate(int(k), seed + j) for j, k in enumerate(sizes)]
+    tours = [initial_tour(x).tour for x in insts]
+    rows = {}
+    for name, fn in (("bucketed batch", lambda: two_opt_batch(insts, tours)),
+                     ("loop", lambda: [two_opt_tour(x, t, near=0) for x, t in zip(insts, tours)])):
+        t = time.perf_counter()
+        res = fn()
+        first = time.perf_counter() - t
+        t = time.perf_counter()
+        fn()
+        rows[name] = (first, time.perf_counter() - t, sum(r[0].cost(x) for r, x in zip(res, insts)))
+    buckets = sorted({bucket(x.m) for x in insts})
+    print(f"\nB={B} instances of n={sizes.min()}..{sizes.max()} ({len(set(sizes.tolist()))} sizes, "
+          f"buckets {buckets}): full 2-opt to a local optimum\n")
+    print("| run | first call s (compiles) | warm s | sum of costs |")
+    print("|---|---|---|---|")
+    for name, (first, warm, total) in rows.items():
+        print(f"| {name} | {first:.2f} | {warm:.2f} | {total:.6f} |")
 
 
 if __name__ == "__main__":

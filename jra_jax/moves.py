@@ -45,3 +45,74 @@ def two_opt_tour(instance: Instance, tour: Tour, max_moves: int = 100_000,
         seq, moves = two_opt(costs, interleave(tour), max_moves=max_moves)
     seq = np.asarray(seq)
     return Tour.from_sequences(seq[0::2], seq[1::2]), int(moves)
+
+
+def bucket(m: int, smallest: int = 16) -> int:
+    """Padded size for ``m`` pairs: the next power of two (at least ``smallest``).
+
+    Batches of mixed sizes then compile one kernel per bucket, not per size.
+    """
+    return max(int(smallest), 1 << (int(m) - 1).bit_length())
+
+
+def _padded(instance: Instance, tour: Tour, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """Costs (size, size) and interleaved sequence (2·size,) with dummy pairs at the goal item's point.
+
+    Dummy items and placeholders sit where the goal item is, chained between
+    the last placeholder and the goal: the tour's cost is unchanged, and the
+    triangle inequality makes splitting the chain a non-improving move.
+    """
+    m = instance.m
+    goal = instance.item_xy[m - 1]
+    costs = np.empty((size, size))
+    costs[:m, :m] = instance.costs
+    costs[m:, :m] = np.linalg.norm(instance.place_xy - goal, axis=1)[None, :]
+    costs[:m, m:] = np.linalg.norm(instance.item_xy - goal, axis=1)[:, None]
+    costs[m:, m:] = 0.0
+    dummy = np.repeat(np.arange(m, size), 2)
+    return costs, np.concatenate([interleave(tour), dummy])
+
+
+def _unpadded(seq: np.ndarray, m: int) -> Tour | None:
+    """Drop the dummy nodes; None if a run of them joins two nodes of one side (odd run)."""
+    real = seq < m
+    if real.all():
+        return Tour.from_sequences(seq[0::2], seq[1::2])
+    order = np.flatnonzero(real)
+    # Consecutive real nodes (cyclically) must differ in parity: an even gap of dummies.
+    gaps = np.diff(np.append(order, order[0] + len(seq)))
+    if np.any(gaps % 2 == 0):
+        return None
+    kept = seq[order]
+    side = order % 2
+    if side[0] != 0:  # start the cycle on an item
+        kept, side = np.roll(kept, -1), np.roll(side, -1)
+    return Tour.from_sequences(kept[0::2], kept[1::2])
+
+
+def two_opt_batch(instances: list[Instance], tours: list[Tour], max_moves: int = 100_000) -> list[tuple[Tour, int]]:
+    """:func:`two_opt_tour` (full neighbourhood) for many instances in one vmapped call per bucket.
+
+    Instances are padded to :func:`bucket` sizes with cost-neutral dummy pairs,
+    so a batch of mixed sizes compiles once per power of two. Each result is
+    the tour with the dummies removed (never worse than its 2-opt on the
+    padded instance; should a move ever split the dummy chain oddly, that
+    instance is redone on its own).
+    """
+    import jax
+
+    if len(instances) != len(tours):
+        raise ValueError(f"{len(instances)} instances but {len(tours)} tours")
+    out: list[tuple[Tour, int] | None] = [None] * len(instances)
+    by_size: dict[int, list[int]] = {}
+    for k, inst in enumerate(instances):
+        by_size.setdefault(bucket(inst.m), []).append(k)
+    run = jax.vmap(lambda c, s: two_opt(c, s, max_moves=max_moves))
+    for size, ks in by_size.items():
+        padded = [_padded(instances[k], tours[k], size) for k in ks]
+        seqs, moves = run(jnp.asarray(np.stack([c for c, _ in padded])), jnp.asarray(np.stack([s for _, s in padded])))
+        seqs, moves = np.asarray(seqs), np.asarray(moves)
+        for j, k in enumerate(ks):
+            tour = _unpadded(seqs[j], instances[k].m)
+            out[k] = (tour, int(moves[j])) if tour is not None else two_opt_tour(instances[k], tours[k], near=0)
+    return out  # type: ignore[return-value]

@@ -160,3 +160,33 @@ def test_near_merge_is_valid_and_equals_exact_with_all_neighbours():
         validate(allnb.tour, inst)
         assert allnb.tour.cost(inst) == pytest.approx(exact.tour.cost(inst), rel=1e-12)
         assert few.n_cycles == exact.n_cycles
+
+
+def test_bucketed_batch_two_opt_equals_single_runs():
+    from jra_jax.moves import bucket, two_opt_batch
+
+    assert [bucket(m) for m in (1, 16, 17, 33, 64, 65)] == [16, 16, 32, 64, 64, 128]
+    insts = [generate(n, 50 + n) for n in (3, 9, 14, 15, 22, 40)]
+    tours = [initial_tour(x).tour for x in insts]
+    for x, t, (got, moves) in zip(insts, tours, two_opt_batch(insts, tours)):
+        validate(got, x)
+        single, _ = two_opt_tour(x, t, near=0)
+        assert got.cost(x) == pytest.approx(single.cost(x), abs=1e-9)
+        assert got.cost(x) <= t.cost(x) + 1e-12
+
+
+def test_padded_instance_keeps_the_tour_cost():
+    from jra_jax.moves import _padded, _unpadded
+
+    inst = generate(10, 3)
+    tour = initial_tour(inst).tour
+    costs, seq = _padded(inst, tour, 16)
+    L = len(seq)
+    cost = sum(costs[seq[p], seq[(p + 1) % L]] if p % 2 == 0 else costs[seq[(p + 1) % L], seq[p]] for p in range(L))
+    assert cost == pytest.approx(tour.cost(inst), abs=1e-12)
+    back = _unpadded(seq, inst.m)
+    assert np.array_equal(back.q_I, tour.q_I) and np.array_equal(back.q_P, tour.q_P)
+    # m=2 padded to 3: a lone dummy between p0 and p1 leaves two placeholders adjacent.
+    assert _unpadded(np.array([0, 0, 2, 1, 1, 2]), 2) is None
+    ok = _unpadded(np.array([0, 0, 1, 2, 2, 1]), 2)
+    assert list(ok.q_I) == [0, 1] or list(ok.q_I) == [1, 0]
