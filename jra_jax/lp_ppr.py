@@ -50,7 +50,7 @@ def priced_neighbours(rc: np.ndarray, k: int) -> np.ndarray:
 
 
 def grid_cells(instance: Instance, per_cell: float, shift: float = 0.0) -> list[np.ndarray]:
-    """V_S of each cell of a g × g grid over the bounding box, g = round(√(n / per_cell)).
+    """V_S of each cell of a g × g grid over the bounding box, g = ⌈√(n / per_cell)⌉.
 
     ``shift`` (in cells) moves the grid; with 0.5 the cells straddle the
     borders of the unshifted grid, and an extra row and column cover the edge.
@@ -59,7 +59,7 @@ def grid_cells(instance: Instance, per_cell: float, shift: float = 0.0) -> list[
     if not per_cell > 0:
         raise InputError(f"items per cell must be positive, got {per_cell!r}")
     points = np.concatenate([instance.item_xy, instance.place_xy])
-    g = max(1, int(round(math.sqrt(instance.n / per_cell))))
+    g = max(1, math.ceil(math.sqrt(instance.n / per_cell)))
     lo, hi = points.min(0), points.max(0)
     size = np.maximum(hi - lo, 1e-12) / g
     # Cell index of every point; the last cell is closed so the top edge belongs to it.
@@ -96,7 +96,7 @@ def lp_ppr_pass(instance: Instance, tour: Tour, rc: np.ndarray, k: int = 4, per_
     k : int
         Priced neighbours per node (both sides).
     per_cell : float
-        Target items per cell; the grid is g × g with g = round(√(n / per_cell)).
+        At most about this many items per cell: the grid is g × g with g = ⌈√(n / per_cell)⌉.
     cuts : (s, 2m) bool array, optional
         The bound's subtour sets, to seed each cell's LP.
     stop : StoppingCriterion, optional

@@ -18,7 +18,7 @@ def test_grid_cells_partition_every_node(per_cell):
         cells = grid_cells(inst, per_cell, shift)
         nodes = np.concatenate(cells)
         assert np.array_equal(np.sort(nodes), np.arange(2 * inst.m))
-    g = max(1, round(np.sqrt(inst.n / per_cell)))
+    g = max(1, int(np.ceil(np.sqrt(inst.n / per_cell))))
     assert len(grid_cells(inst, per_cell)) <= g * g
 
 
