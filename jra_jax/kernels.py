@@ -291,9 +291,8 @@ def nearest_candidates(costs: jax.Array, k: int) -> jax.Array:
     other side, seen from both sides.
     """
     m = costs.shape[0]
-    k = min(k, m)
-    _, rows = jax.lax.top_k(-costs, k)      # per item: k nearest placeholders
-    _, cols = jax.lax.top_k(-costs.T, k)    # per placeholder: k nearest items
+    nbr = neighbour_lists(costs, k)
+    rows, cols = nbr[:m] - m, nbr[m:]       # per item: nearest placeholders; per placeholder: nearest items
     mask = jnp.zeros((m, m), bool)
     mask = mask.at[jnp.arange(m)[:, None], rows].set(True)
     return mask.at[cols, jnp.arange(m)[:, None]].set(True)

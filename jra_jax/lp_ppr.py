@@ -21,10 +21,12 @@ import math
 import time
 from dataclasses import dataclass
 
+import jax.numpy as jnp
 import numpy as np
 
 from .errors import InputError
 from .instance import Instance
+from .kernels import nearest_candidates
 from .ppr import ppr
 from .stop import NoLimit, StoppingCriterion
 from .tour import Tour
@@ -35,18 +37,14 @@ SCHEDULE: tuple[tuple[int, int], ...] = ((4, 250), (6, 600), (8, 1000))
 
 
 def priced_neighbours(rc: np.ndarray, k: int) -> np.ndarray:
-    """(m, m) bool: pair (i, j) is among the k lowest reduced costs of item i's row or placeholder j's column."""
-    m = rc.shape[0]
+    """(m, m) bool: pair (i, j) is among the k lowest reduced costs of item i's row or placeholder j's column.
+
+    The k-nearest candidate rule of :func:`jra_jax.kernels.nearest_candidates`
+    with reduced costs in place of distances.
+    """
     if k < 1:
         raise InputError(f"k (priced neighbours) must be at least 1, got {k}")
-    if k >= m:
-        return np.ones((m, m), bool)
-    keep = np.zeros((m, m), bool)
-    rows = np.argpartition(rc, k - 1, axis=1)[:, :k]
-    keep[np.arange(m)[:, None], rows] = True
-    cols = np.argpartition(rc, k - 1, axis=0)[:k, :]
-    keep[cols, np.arange(m)[None, :]] = True
-    return keep
+    return np.asarray(nearest_candidates(jnp.asarray(rc), int(k)))
 
 
 def grid_cells(instance: Instance, per_cell: float, shift: float = 0.0) -> list[np.ndarray]:
