@@ -146,6 +146,11 @@ def _silence_highs_banner() -> None:
         highspy.Highs()
 
 
+def _crossing(S: np.ndarray, pairs: np.ndarray, m: int) -> np.ndarray:
+    """(s, E) bool: pair e crosses cut set S_k (exactly one end inside), the subtour-row coefficients."""
+    return S[:, pairs[:, 0]] != S[:, pairs[:, 1] + m]
+
+
 class _CvxpyLP:
     """The LP as a cvxpy problem, rebuilt and solved cold every round.
 
@@ -181,9 +186,7 @@ class _CvxpyLP:
         cons = [degree, x >= 0, x <= 1, x[fixed] == 1]
         subtour = None
         if cuts:
-            S = np.stack(cuts)  # (s, 2m)
-            crossing = S[:, cand[:, 0]] != S[:, cand[:, 1] + m]
-            A_cut = csr_matrix(crossing.astype(float))
+            A_cut = csr_matrix(_crossing(np.stack(cuts), cand, m).astype(float))
             subtour = A_cut @ x >= 2
             cons.append(subtour)
         prob = cp.Problem(cp.Minimize(c @ x), cons)
@@ -229,20 +232,15 @@ class _WarmLP:
         self.h.addRows(2 * m, two, two, 0, np.zeros(2 * m, np.int32), np.zeros(0, np.int32), np.zeros(0))
 
     def add_pairs(self, pairs: np.ndarray) -> None:
-        from scipy.sparse import csc_matrix
+        from scipy.sparse import csr_matrix, vstack
 
         if len(pairs) == 0:
             return
         m, E = self.m, len(pairs)
-        rows = [pairs[:, 0], pairs[:, 1] + m]
-        cols = [np.arange(E), np.arange(E)]
+        blocks = [incidence(2 * m, np.stack([pairs[:, 0], pairs[:, 1] + m], 1))]
         if self.cuts:
-            S = np.stack(self.cuts)
-            k, e = np.nonzero(S[:, pairs[:, 0]] != S[:, pairs[:, 1] + m])
-            rows.append(2 * m + k)
-            cols.append(e)
-        r, c = np.concatenate(rows), np.concatenate(cols)
-        A = csc_matrix((np.ones(len(r)), (r, c)), shape=(2 * m + len(self.cuts), E))
+            blocks.append(csr_matrix(_crossing(np.stack(self.cuts), pairs, m).astype(float)))
+        A = vstack(blocks).tocsc()
         A.sort_indices()
         lower = ((pairs[:, 0] == m - 1) & (pairs[:, 1] == m - 1)).astype(float)  # the fixed pair at 1
         self.h.addCols(E, self.instance.costs[pairs[:, 0], pairs[:, 1]], lower, np.ones(E), A.nnz,
@@ -254,9 +252,8 @@ class _WarmLP:
 
         if not cuts:
             return
-        m, k = self.m, len(cuts)
-        S = np.stack(cuts)
-        A = csr_matrix((S[:, self.cand[:, 0]] != S[:, self.cand[:, 1] + m]).astype(float))
+        k = len(cuts)
+        A = csr_matrix(_crossing(np.stack(cuts), self.cand, self.m).astype(float))
         self.h.addRows(k, np.full(k, 2.0), np.full(k, self._inf), A.nnz,
                        A.indptr[:-1].astype(np.int32), A.indices.astype(np.int32), A.data)
         self.cuts += cuts

@@ -116,9 +116,8 @@ def lp_ppr_pass(instance: Instance, tour: Tour, rc: np.ndarray, k: int = 4, per_
             cand = allowed.copy()
             e = tour.edges()
             cand[e[:, 0], e[:, 1]] = True
-            limit = min(cell_time_limit or math.inf, stop.remaining())
             res = ppr(instance, tour, free, candidates=cand, cuts=cuts,
-                      time_limit=None if limit == math.inf else limit, backend=backend, threads=threads)
+                      time_limit=stop.time_limit(cell_time_limit or None), backend=backend, threads=threads)
             solved += 1
             improved += res.improved
             not_proven += res.status != "optimal"

@@ -130,8 +130,7 @@ def slppr_pass(instance: Instance, tour: Tour, radius: float, step: int = 3, *,
                 memo.changed_at[free].max() <= memo.solved_at[centre]:
             skipped += 1
             continue
-        limit = min(circle_time_limit or math.inf, stop.remaining())
-        res = ppr(instance, tour, free, time_limit=None if limit == math.inf else limit,
+        res = ppr(instance, tour, free, time_limit=stop.time_limit(circle_time_limit or None),
                   backend=backend, threads=threads)
         solved += 1
         improved += res.improved

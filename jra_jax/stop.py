@@ -25,9 +25,9 @@ class StoppingCriterion:
         """Seconds left before this criterion fires (``inf`` if it has no clock)."""
         return float("inf")
 
-    def time_limit(self) -> float | None:
-        """:meth:`remaining` as a solver time limit: ``None`` when there is no clock."""
-        left = self.remaining()
+    def time_limit(self, cap: float | None = None) -> float | None:
+        """:meth:`remaining`, at most ``cap``, as a solver time limit: ``None`` when neither bounds it."""
+        left = min(self.remaining(), float("inf") if cap is None else float(cap))
         return None if left == float("inf") else left
 
     def __or__(self, other: "StoppingCriterion") -> "StoppingCriterion":

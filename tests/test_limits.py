@@ -86,3 +86,16 @@ def test_gap_arithmetic():
     assert relative_gap(10.0, 10.0) == 0.0
     assert relative_gap(10.0, None) is None
     assert relative_gap(0.0, 0.0) == 0.0
+
+
+def test_time_limit_is_remaining_time_capped():
+    from jra_jax.stop import MaxRuntime, NoLimit
+
+    assert NoLimit().time_limit() is None
+    assert NoLimit().time_limit(3.0) == 3.0
+    clock = MaxRuntime(100.0)
+    clock.start()
+    assert 99.0 < clock.time_limit() <= 100.0
+    assert clock.time_limit(5.0) == 5.0
+    assert 99.0 < clock.time_limit(None) <= 100.0
+    assert (MaxRuntime(1.0) | NoLimit()).time_limit(7.0) <= 1.0
