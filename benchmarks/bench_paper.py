@@ -23,9 +23,21 @@ from jra_jax.solve import solve
 from jra_jax.stop import MaxRuntime
 from jra_jax.tour import tour_from_global_edges, validate
 
-# Paper (n=300, experiments 1000-1009, Gurobi on 22 cores): mean deviation %, seconds per instance.
+# Paper (n=300, experiments 1000-1009, Gurobi on 22 cores): mean deviation %, seconds per instance,
+# as printed in its tables' "Average" rows.
 PAPER_300 = {"merge": (1.118, 2.0), "JAR-merge": (0.689, 7.8), "polish 1": (0.094, 6.5),
              "polish 2": (0.071, 6.2), "large α=0.015": (0.063, 17.4), "large α=0.15": (0.00, 46.4)}
+
+# The same tables' per-instance tour costs (rows 1-10 = experiments 1000-1009). The printed merge
+# average (+1.118 %) is not the mean of its own rows (+1.218 %), so stages are compared row by row.
+PAPER_300_ROWS = {
+    "merge": (42.4578, 33.7769, 34.8066, 35.6473, 34.2057, 37.8155, 34.5650, 40.9081, 37.1410, 38.9472),
+    "JAR-merge": (42.2880, 33.3882, 34.6356, 35.5088, 34.1478, 37.6872, 34.1743, 40.7847, 36.9246, 38.8468),
+    "polish 1": (42.0131, 33.2001, 34.4001, 35.2156, 33.8693, 37.4785, 34.0142, 40.6921, 36.6857, 38.6609),
+    "polish 2": (42.0116, 33.1873, 34.3476, 35.2156, 33.8656, 37.4785, 34.0142, 40.6926, 36.6766, 38.6609),
+    "large α=0.015": (42.0116, 33.1789, 34.3378, 35.2156, 33.8656, 37.4785, 34.0142, 40.6834, 36.6766, 38.6586),
+    "large α=0.15": (42.0024, 33.1289, 34.3309, 35.1968, 33.8118, 37.4785, 33.9530, 40.6684, 36.6766, 38.6581),
+}
 
 
 def n_diff(tour, opt_tour) -> int:
@@ -33,6 +45,30 @@ def n_diff(tour, opt_tour) -> int:
     a = {tuple(e) for e in tour.edges()}
     b = {tuple(e) for e in opt_tour.edges()}
     return len(a - b)
+
+
+def paper_rows(rows: list[dict]) -> None:
+    """Each stage against the paper's own row for the same experiment.
+
+    Prints the mean of the paper's rows (its deviation from the dataset optimum),
+    ours on the same experiments, how many experiments we are at or below the
+    paper's tour, and the largest |ours - paper| (for merge, a reproduction check:
+    the paper prints four decimals).
+    """
+    print("\nstage by stage against the paper's rows (same experiments):")
+    print("| stage | paper rows mean dev% | paper printed average | ours mean dev% | ours <= paper | max abs(ours - paper) |")
+    print("|---|---|---|---|---|---|")
+    for k, costs in PAPER_300_ROWS.items():
+        have = [(r, {s.name: s for s in r["res"].stages}.get(k), costs[r["exp"] - 1000]) for r in rows
+                if 1000 <= r["exp"] <= 1009]
+        have = [(r, s, p) for r, s, p in have if s is not None]
+        if not have:
+            continue
+        paper = sum(100.0 * (p - r["opt"]) / r["opt"] for r, _, p in have) / len(have)
+        ours = sum(100.0 * (s.cost - r["opt"]) / r["opt"] for r, s, _ in have) / len(have)
+        le = sum(s.cost <= p + 5e-5 for _, s, p in have)
+        worst = max(abs(s.cost - p) for _, s, p in have)
+        print(f"| {k} | {paper:+.4f} | {PAPER_300[k][0]:+.3f} | {ours:+.4f} | {le}/{len(have)} | {worst:.5f} |")
 
 
 def main(argv=None) -> int:
@@ -108,6 +144,7 @@ def main(argv=None) -> int:
     if args.n == 300:
         print("\nPaper (n=300, 1000-1009, 22 cores): " + ", ".join(
             f"{k} {d:+.3f}% {s:.1f} s" for k, (d, s) in PAPER_300.items()))
+        paper_rows(rows)
     at_opt = sum(r["res"].cost <= r["opt"] * (1 + 1e-6) for r in rows)
     print(f"\n{args.method}: {at_opt}/{len(rows)} within 1e-6 of (or below) the dataset optimum; "
           f"mean final deviation {mean([dev(r['res'].cost, r['opt']) for r in rows]):+.5f}%")

@@ -190,3 +190,17 @@ def test_padded_instance_keeps_the_tour_cost():
     assert _unpadded(np.array([0, 0, 2, 1, 1, 2]), 2) is None
     ok = _unpadded(np.array([0, 0, 1, 2, 2, 1]), 2)
     assert list(ok.q_I) == [0, 1] or list(ok.q_I) == [1, 0]
+
+
+# The paper's Table "Results for n = 300", column L_merge, rows 1-3 (= experiments 1000-1002),
+# printed to four decimals.
+PAPER_L_MERGE = {1000: 42.4578, 1001: 33.7769, 1002: 34.8066}
+
+
+@pytest.mark.parametrize("experiment", sorted(PAPER_L_MERGE))
+def test_merge_reproduces_the_papers_merge_costs(data_dir, experiment):
+    inst = read_dataset(data_dir / "n300_data.csv")[experiment]
+    res = initial_tour(inst, near=0)
+    validate(res.tour, inst)
+    # Half a unit in the fourth decimal, plus room for the last bit of the paper's rounding.
+    assert abs(res.tour.cost(inst) - PAPER_L_MERGE[experiment]) <= 5.5e-5
