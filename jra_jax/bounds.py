@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import jax
 import jax.numpy as jnp
 import numpy as np
+from scipy.sparse import csr_matrix
 
 from .errors import InputError, SolverError
 from .exact.cuts import component_cuts, incidence, violated_cuts
@@ -105,15 +106,27 @@ class LowerBound:
 
 
 def _priced(costs: np.ndarray, yi: np.ndarray, yp: np.ndarray, S: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """:func:`reduced_costs` with the cut count padded to a power of two, so
-    the kernel compiles once per bucket instead of once per round."""
+    """:func:`reduced_costs` without its (m, s) @ (s, m) product.
+
+    [i ∈ S] xor [j ∈ S] = a + b − 2ab. The a + b part is two dense vectors
+    (the dual weight of the cuts holding each node). The ab part is non-zero
+    only on pairs with both ends in one cut of w_S > 0: a sparse product, as
+    most cut sets hold a handful of nodes (n=2000: median 6 of 4,002). The
+    dense product was most of the bound's time at n=5000.
+    """
     m = costs.shape[0]
-    rows = 1 << max(3, int(np.ceil(np.log2(max(1, len(S))))))
-    Sp = np.zeros((rows, 2 * m), bool)
-    Sp[: len(S)] = S
-    wp = np.zeros(rows)
-    wp[: len(w)] = w
-    return np.asarray(reduced_costs(costs, yi, yp, Sp[:, :m], Sp[:, m:], wp))
+    pos = w > 0
+    Sp, wp = S[pos], w[pos]
+    held = wp @ Sp if len(wp) else np.zeros(2 * m)
+    rc = costs - (yi + held[:m])[:, None] - (yp + held[m:])[None, :]
+    if len(wp):
+        k, v = np.nonzero(Sp)
+        item = v < m
+        A = csr_matrix((wp[k[item]], (k[item], v[item])), shape=(len(wp), m))
+        B = csr_matrix((np.ones(int((~item).sum())), (k[~item], v[~item] - m)), shape=(len(wp), m))
+        both = (A.T @ B).tocoo()
+        rc[both.row, both.col] += 2.0 * both.data
+    return rc
 
 
 def _lagrangian(rc: np.ndarray, y_item, y_place, w, fixed: tuple[int, int]) -> float:

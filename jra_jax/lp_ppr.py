@@ -35,6 +35,13 @@ from .tour import Tour
 #: first, then larger cells that catch what crosses the small ones' borders.
 SCHEDULE: tuple[tuple[int, int], ...] = ((4, 250), (6, 600), (8, 1000))
 
+#: The passes ``auto`` runs from 150 to 499 items, in place of JAR-merge and
+#: SLPPR: small cells first, then one cell of up to 300 items (the whole
+#: instance at n=300), which catches the moves no cell border allows. n=300,
+#: experiments 1000-1009: the tour reaches +0.0013 % of the optimum on
+#: average in 4.8 s, and certification takes 4.2 s instead of 7.5 s.
+SCHEDULE_MID: tuple[tuple[int, int], ...] = ((4, 50), (4, 100), (6, 150), (4, 300))
+
 
 def priced_neighbours(rc: np.ndarray, k: int) -> np.ndarray:
     """(m, m) bool: pair (i, j) is among the k lowest reduced costs of item i's row or placeholder j's column.

@@ -189,40 +189,40 @@ def _schedule(value) -> tuple[tuple[int, int], ...]:
     return out
 
 
-#: From this many items on, ``auto`` drops SLPPR for LP-PPR straight after
-#: the bound (n=2000: one LP-PPR pass does in 15 s what SLPPR does in 60 s).
-LP_PPR_ONLY_ABOVE = 500
+#: From this many items on, ``auto`` runs JAR-merge (on 10 nearest pairs) and
+#: the large-cell LP-PPR schedule (n=2000: one pass does in 15 s what SLPPR does in 60 s).
+LARGE_FROM = 500
 
 
 def _auto_method(instance: Instance, ctx: SolveContext) -> Tour:
     """Heuristic, bound, LP-PPR, then certification.
 
-    The heuristic is merge, 2-opt, JAR-merge and (below
-    :data:`LP_PPR_ONLY_ABOVE` items) one SLPPR pass. The subtour LP bound
-    follows; its reduced costs drive the LP-PPR passes
-    (:mod:`jra_jax.lp_ppr`). Certification then solves the whole instance on
+    The heuristic is merge, 2-opt and (from :data:`LARGE_FROM` items
+    on) JAR-merge. The subtour LP bound follows; its reduced costs drive the
+    LP-PPR passes (:mod:`jra_jax.lp_ppr`, :data:`~jra_jax.lp_ppr.SCHEDULE_MID`
+    below that size, :data:`~jra_jax.lp_ppr.SCHEDULE` from it). Certification then solves the whole instance on
     the pairs that survive reduced-cost fixing: every tour cheaper than the
     current one uses only those, so ``optimal`` there is optimal for the
     instance.
     """
-    from .lp_ppr import SCHEDULE, lp_ppr_pass
+    from .lp_ppr import SCHEDULE, SCHEDULE_MID, lp_ppr_pass
     from .ppr import ppr
 
-    # n_in = 38 gives r_r = 0.2 at n = 300 (the paper's setting) and keeps
-    # circles at that size on larger instances, where a fixed 0.2 would hold
-    # ~125 pairs at n = 1000.
-    # Below ~150 pairs JAR-merge plus polishing cost more than they save
-    # (n=100, 1000-1019: median 0.73 s without them, 1.7 s with); at n=300
-    # they are what makes certification fast (16 s with, ~100 s without).
+    # n_in = 38 (when polish_rounds is asked for) gives r_r = 0.2 at n = 300,
+    # the paper's setting, and keeps circles at that size on larger instances.
     small = instance.n < 150
     if small and not set(ctx.options) - {"backend", "threads", "two_opt"}:
         # The whole instance on the exact layer from the 2-opt tour proves
         # n=100 in about a second (median 0.97 s over the 50 shared
         # experiments), faster than the bound-then-certify route.
         return _exact_method(instance, ctx)
-    large = instance.n >= LP_PPR_ONLY_ABOVE
-    opt = {"polish_rounds": 0 if small or large else 1, "jar_merge": not small, "alpha": None,
-           "n_in": None if "radius" in ctx.options else 38, "lp_ppr": SCHEDULE if large else None}
+    large = instance.n >= LARGE_FROM
+    # From 150 items on, LP-PPR replaces SLPPR; below 500 it replaces
+    # JAR-merge too (n=300: median 8.7 s certified, against 13.4 s with
+    # JAR-merge and one SLPPR pass), above it JAR-merge on 10 nearest pairs
+    # is cheap and gives LP-PPR a better start.
+    opt = {"polish_rounds": 0, "jar_merge": large, "alpha": None,
+           "n_in": None if "radius" in ctx.options else 38, "lp_ppr": SCHEDULE if large else SCHEDULE_MID}
     opt.update(ctx.options)
     schedule = _schedule(opt.pop("lp_ppr"))
     backend, threads = opt.get("backend", "mip"), int(opt.get("threads", 1))

@@ -73,6 +73,21 @@ def test_reduced_costs_match_direct_formula():
     assert np.allclose(got, ref)
 
 
+def test_sparse_pricing_equals_the_dense_kernel():
+    # _priced splits the cut term into dense node weights and a sparse
+    # both-ends product; it must give the kernel's matrix, zero duals included.
+    from jra_jax.bounds import _priced
+
+    rng = np.random.default_rng(1)
+    for m, s in ((9, 5), (30, 40), (12, 0)):
+        c = rng.random((m, m))
+        yi, yp = rng.normal(size=m), rng.normal(size=m)
+        S = rng.random((s, 2 * m)) < rng.random((s, 1))
+        w = np.where(rng.random(s) < 0.3, 0.0, rng.random(s))
+        ref = np.asarray(reduced_costs(c, yi, yp, S[:, :m], S[:, m:], w)) if s else c - yi[:, None] - yp[None, :]
+        assert np.allclose(_priced(c, yi, yp, S, w), ref, atol=1e-12)
+
+
 def test_bound_is_valid_for_arbitrary_duals():
     # L(y, w) bounds every tour for any y and w >= 0: check on a tiny instance.
     from jra_jax.bounds import _lagrangian
