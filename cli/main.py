@@ -58,8 +58,8 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--alpha", help="Large-α fraction(s), comma list run in turn (default 0.15; 'none' skips)")
     g.add_argument("--k", type=int, help="candidate neighbours per node for Large-α (default 10)")
     p.add_argument("--lp-ppr", metavar="K@CELL,...",
-                   help="auto method: LP-PPR passes, e.g. 4@250,6@600 (default 4@250,6@600,8@1000 from 500 items; "
-                        "'none' skips)")
+                   help="auto method: LP-PPR passes, e.g. 4@250,6@600 (default 4@50,4@100,6@150,4@300 below 500 items, "
+                        "4@250,6@600,8@1000 from 500; 'none' skips)")
     p.add_argument("--backend", choices=["mip", "mip-highs", "cpsat"], help="exact-layer backend (default mip)")
     p.add_argument("--threads", type=int, help="threads for the exact layer (default 1)")
     p.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
