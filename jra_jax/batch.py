@@ -20,15 +20,12 @@ from pathlib import Path
 from typing import Callable, Iterable
 
 from .errors import InputError
+from .workers import PINNED_ENV, spawn_pool
 
 COLUMNS = ("key", "experiment", "n", "method", "cost", "lower_bound", "gap", "status", "seconds",
            "optimum", "deviation", "error")
 
 #: Environment for worker processes: one thread per library, so K workers use K cores.
-PINNED_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
-              "XLA_FLAGS": "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"}
-
-
 @dataclass(frozen=True)
 class Task:
     """One instance to solve: a file and, for dataset CSVs, the experiment."""
@@ -213,26 +210,10 @@ def run_batch(tasks: Iterable[Task], out: str | os.PathLike, method: str = "auto
     return rows
 
 
-def _pin_threads() -> None:
-    os.environ.update(PINNED_ENV)
-
-
 def _run_pool(tasks: list[Task], args: tuple, workers: int, finish: Callable[[dict], None]) -> None:
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures import as_completed
 
-    # spawn: a fresh interpreter per worker, so the pinned environment is in
-    # place before JAX or OR-Tools start their thread pools.
-    saved = {k: os.environ.get(k) for k in PINNED_ENV}
-    os.environ.update(PINNED_ENV)
-    try:
-        pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"), initializer=_pin_threads)
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
+    pool = spawn_pool(workers)
     try:
         futures = [pool.submit(solve_task, t, *args) for t in tasks]
         for f in as_completed(futures):

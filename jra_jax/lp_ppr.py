@@ -19,15 +19,17 @@ from __future__ import annotations
 
 import math
 import time
+from concurrent.futures import Executor
 from dataclasses import dataclass
 
 import jax.numpy as jnp
 import numpy as np
 
-from .errors import InputError
+from .errors import InputError, TourError
+from .exact.solver import solve_problem
 from .instance import Instance
 from .kernels import nearest_candidates
-from .ppr import ppr
+from .ppr import finish, ppr, prepare
 from .stop import NoLimit, StoppingCriterion
 from .tour import Tour
 
@@ -55,11 +57,17 @@ def priced_neighbours(rc: np.ndarray, k: int) -> np.ndarray:
 
 
 def grid_cells(instance: Instance, per_cell: float, shift: float = 0.0) -> list[np.ndarray]:
+    """V_S of each cell of a g × g grid over the bounding box, g = ⌈√(n / per_cell)⌉; see :func:`grid`."""
+    return grid(instance, per_cell, shift)[0]
+
+
+def grid(instance: Instance, per_cell: float, shift: float = 0.0) -> tuple[list[np.ndarray], np.ndarray]:
     """V_S of each cell of a g × g grid over the bounding box, g = ⌈√(n / per_cell)⌉.
 
     ``shift`` (in cells) moves the grid; with 0.5 the cells straddle the
     borders of the unshifted grid, and an extra row and column cover the edge.
-    Node numbering: items ``0..n``, placeholders ``m..2m-1``.
+    Node numbering: items ``0..n``, placeholders ``m..2m-1``. Also returns
+    each non-empty cell's (row, column) as a (cells, 2) array.
     """
     if not per_cell > 0:
         raise InputError(f"items per cell must be positive, got {per_cell!r}")
@@ -72,12 +80,17 @@ def grid_cells(instance: Instance, per_cell: float, shift: float = 0.0) -> list[
     key = idx[:, 0] * (g + 2) + idx[:, 1]
     order = np.argsort(key, kind="stable")
     bounds = np.flatnonzero(np.diff(key[order])) + 1
-    return [np.sort(part) for part in np.split(order, bounds)]
+    parts = np.split(order, bounds)
+    return [np.sort(part) for part in parts], np.array([idx[part[0]] for part in parts]).reshape(-1, 2)
 
 
 @dataclass(frozen=True)
 class LPPPRPass:
-    """What one pass did: cost after it, seconds, cells solved, improved, not proven, its k and cell size."""
+    """What one pass did: cost after it, seconds, cells solved, improved, not proven, its k and cell size.
+
+    ``redone``: cells solved in parallel whose reconnection no longer fitted
+    the tour and were solved again on it.
+    """
 
     cost: float
     seconds: float
@@ -86,12 +99,13 @@ class LPPPRPass:
     not_proven: int
     k: int
     per_cell: float
+    redone: int = 0
 
 
 def lp_ppr_pass(instance: Instance, tour: Tour, rc: np.ndarray, k: int = 4, per_cell: float = 250, *,
                 cuts: np.ndarray | None = None, stop: StoppingCriterion | None = None,
                 cell_time_limit: float | None = 30.0, backend: str = "mip",
-                threads: int = 1) -> tuple[Tour, LPPPRPass]:
+                threads: int = 1, pool: Executor | None = None) -> tuple[Tour, LPPPRPass]:
     """One pass of PPR over grid cells, new edges restricted to the k lowest-rc pairs per node.
 
     Parameters
@@ -109,25 +123,119 @@ def lp_ppr_pass(instance: Instance, tour: Tour, rc: np.ndarray, k: int = 4, per_
     cell_time_limit : float, optional
         Seconds per cell (also capped by ``stop``); a cell cut short keeps
         the best reconnection found, never a worse tour.
+    pool : concurrent.futures.Executor, optional
+        Solve the cells of each grid in these workers (e.g.
+        :func:`jra_jax.workers.spawn_pool`); see :func:`_parallel_grid`.
     """
     stop = stop if stop is not None else NoLimit()
     t0 = time.perf_counter()
     allowed = priced_neighbours(np.asarray(rc), int(k))
-    solved = improved = not_proven = 0
+    count = {"solved": 0, "improved": 0, "not_proven": 0, "redone": 0}
+    opts = {"cuts": cuts, "backend": backend, "threads": threads}
     for shift in (0.0, 0.5):
-        for free in grid_cells(instance, per_cell, shift):
+        # Fewer than 4 nodes cannot hold a cheaper reconnection worth a solve.
+        cells, where = grid(instance, per_cell, shift)
+        big = [i for i, free in enumerate(cells) if free.size >= 4]
+        cells, where = [cells[i] for i in big], where[big]
+        if pool is not None and len(cells) > 1:
+            # Cells that share a side share tour edges, and a reconnection of
+            # one rarely fits after the other's (n=1000, 2 x 2 grid: 2 of 4
+            # redone). Checkerboard colours: same-colour cells touch at
+            # corners at most, so each colour is solved side by side.
+            colour = where.sum(1) % 2
+            for c in (0, 1):
+                group = [free for free, col in zip(cells, colour) if col == c]
+                tour = _parallel_grid(instance, tour, group, allowed, stop, cell_time_limit, pool, opts, count)
+            continue
+        for free in cells:
             if stop():
                 break
-            if free.size < 4:  # too few nodes to hold a cheaper reconnection worth a solve
-                continue
-            cand = allowed.copy()
-            e = tour.edges()
-            cand[e[:, 0], e[:, 1]] = True
-            res = ppr(instance, tour, free, candidates=cand, cuts=cuts,
-                      time_limit=stop.time_limit(cell_time_limit or None), backend=backend, threads=threads)
-            solved += 1
-            improved += res.improved
-            not_proven += res.status != "optimal"
+            res = ppr(instance, tour, free, candidates=_with_tour(allowed, tour),
+                      time_limit=stop.time_limit(cell_time_limit or None), **opts)
+            count["solved"] += 1
+            count["improved"] += res.improved
+            count["not_proven"] += res.status != "optimal"
             tour = res.tour
-    return tour, LPPPRPass(tour.cost(instance), time.perf_counter() - t0, solved, improved, not_proven,
-                           int(k), float(per_cell))
+    return tour, LPPPRPass(tour.cost(instance), time.perf_counter() - t0, count["solved"], count["improved"],
+                           count["not_proven"], int(k), float(per_cell), count["redone"])
+
+
+def _with_tour(allowed: np.ndarray, tour: Tour) -> np.ndarray:
+    cand = allowed.copy()
+    e = tour.edges()
+    cand[e[:, 0], e[:, 1]] = True
+    return cand
+
+
+def _solve_cell(problem, seed_cuts, deadline: float | None, cell_time_limit: float | None,
+                backend: str, threads: int):
+    """Worker side: the exact layer on one cell's reduced problem, within the shared wall-clock deadline."""
+    limit = cell_time_limit or None
+    if deadline is not None:
+        left = max(0.0, deadline - time.time())
+        limit = left if limit is None else min(limit, left)
+    return solve_problem(problem, time_limit=limit, backend=backend, threads=threads, cuts=seed_cuts)
+
+
+def _parallel_grid(instance: Instance, tour: Tour, cells: list[np.ndarray], allowed: np.ndarray,
+                   stop: StoppingCriterion, cell_time_limit: float | None, pool: Executor, opts: dict,
+                   count: dict) -> Tour:
+    """The cells of one grid solved at once, all from the same tour, then applied in order.
+
+    A cell's reconnection replaces the edges at its own nodes, so it usually
+    carries over to a tour that other cells have changed since: its removed
+    edges must still be there, its added ones not yet, and the result must
+    be one cycle (:func:`transplant`). A cell that fails the test is solved
+    again on the current tour, here; the outcome is never worse than the
+    sequential pass's tour from the same cells, only possibly different.
+    """
+    base = tour
+    left = stop.time_limit()
+    deadline = None if left is None else time.time() + left
+    cand = _with_tour(allowed, base)
+    futures = []
+    for free in cells:
+        problem, seed_cuts = prepare(instance, base, free, candidates=cand, cuts=opts["cuts"])
+        fut = pool.submit(_solve_cell, problem, seed_cuts, deadline, cell_time_limit, opts["backend"],
+                          opts["threads"])
+        futures.append((free, problem, fut))
+    for i, (free, problem, fut) in enumerate(futures):
+        if stop():
+            for _, _, rest in futures[i:]:
+                rest.cancel()
+            break
+        res = finish(instance, base, problem, fut.result(), time.perf_counter())
+        count["solved"] += 1
+        count["not_proven"] += res.status != "optimal"
+        if not res.improved:
+            continue
+        moved = transplant(base, res.tour, tour)
+        if moved is None:
+            count["redone"] += 1
+            again = ppr(instance, tour, free, candidates=_with_tour(allowed, tour),
+                        time_limit=stop.time_limit(cell_time_limit or None), **opts)
+            moved = again.tour if again.improved else None
+        if moved is not None and moved.cost(instance) < tour.cost(instance):
+            tour = moved
+            count["improved"] += 1
+    return tour
+
+
+def transplant(base: Tour, changed: Tour, current: Tour) -> Tour | None:
+    """Apply the edge exchange that turned ``base`` into ``changed`` to ``current``.
+
+    Returns None when it does not fit: an edge it removes is gone from
+    ``current``, an edge it adds is there already, or the result is not one
+    Hamiltonian cycle through the fixed pair.
+    """
+    m = base.m
+    code = lambda t: np.sort(t.edges() @ np.array([m, 1]))  # noqa: E731
+    b, c, cur = code(base), code(changed), code(current)
+    removed, added = np.setdiff1d(b, c), np.setdiff1d(c, b)
+    if not np.isin(removed, cur).all() or np.isin(added, cur).any():
+        return None
+    edges = np.concatenate([np.setdiff1d(cur, removed), added])
+    try:
+        return Tour.from_edges(m, np.stack([edges // m, edges % m], 1))
+    except TourError:
+        return None

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .exact.model import expand, reconnection_problem
-from .exact.solver import OPTIMAL, solve_problem
+from .exact.model import ReconnectionProblem, expand, reconnection_problem
+from .exact.solver import OPTIMAL, ExactResult, solve_problem
 from .instance import Instance
 from .merge import MergeResult
 from .tour import Tour
@@ -80,15 +80,30 @@ def ppr(instance: Instance, tour: Tour, free: np.ndarray, *, time_limit: float |
     free = np.asarray(free, dtype=np.int64)
     if free.size == 0:
         return PPRResult(tour, False, OPTIMAL, None, 0.0)
-    problem = reconnection_problem(instance, tour, free, alpha=alpha, candidates=candidates)
+    problem, seed_cuts = prepare(instance, tour, free, alpha=alpha, candidates=candidates, cuts=cuts)
+    if time_limit is not None:  # building the reduced problem used part of the budget
+        time_limit = max(0.0, time_limit - (time.perf_counter() - t0))
+    res = solve_problem(problem, time_limit=time_limit, backend=backend, threads=threads, cuts=seed_cuts)
+    return finish(instance, tour, problem, res, t0, tol)
+
+
+def prepare(instance: Instance, tour: Tour, free: np.ndarray, *, alpha: float | None = None,
+            candidates: np.ndarray | None = None,
+            cuts: np.ndarray | None = None) -> tuple[ReconnectionProblem, list[np.ndarray] | None]:
+    """The first half of :func:`ppr`: G_PPR(tour, V_S) and the bound's cuts restricted to it."""
+    problem = reconnection_problem(instance, tour, np.asarray(free, dtype=np.int64), alpha=alpha,
+                                   candidates=candidates)
     seed_cuts = None
     if cuts is not None and len(cuts):
         sub = np.asarray(cuts, bool)[:, problem.node_ids]
         size = sub.sum(1)
         seed_cuts = [np.flatnonzero(r) for r in sub[(size > 0) & (size < problem.n_nodes)]]
-    if time_limit is not None:  # building the reduced problem used part of the budget
-        time_limit = max(0.0, time_limit - (time.perf_counter() - t0))
-    res = solve_problem(problem, time_limit=time_limit, backend=backend, threads=threads, cuts=seed_cuts)
+    return problem, seed_cuts
+
+
+def finish(instance: Instance, tour: Tour, problem: ReconnectionProblem, res: ExactResult, t0: float,
+           tol: float = 1e-9) -> PPRResult:
+    """The second half of :func:`ppr`: rebuild the tour from ``res``, keep it only if cheaper."""
     old = tour.cost(instance)
     best, improved = tour, False
     if res.chosen is not None:

@@ -207,6 +207,7 @@ def _auto_method(instance: Instance, ctx: SolveContext) -> Tour:
     """
     from .lp_ppr import SCHEDULE, SCHEDULE_MID, lp_ppr_pass
     from .ppr import ppr
+    from .workers import spawn_pool
 
     # n_in = 38 (when polish_rounds is asked for) gives r_r = 0.2 at n = 300,
     # the paper's setting, and keeps circles at that size on larger instances.
@@ -225,6 +226,9 @@ def _auto_method(instance: Instance, ctx: SolveContext) -> Tour:
            "n_in": None if "radius" in ctx.options else 38, "lp_ppr": SCHEDULE if large else SCHEDULE_MID}
     opt.update(ctx.options)
     schedule = _schedule(opt.pop("lp_ppr"))
+    workers = opt.pop("workers", 1)
+    if not isinstance(workers, (int, np.integer)) or isinstance(workers, bool) or workers < 1:
+        raise InputError(f"workers must be a whole number >= 1, got {workers!r}")
     backend, threads = opt.get("backend", "mip"), int(opt.get("threads", 1))
     ctx.options = opt
     tour = _paper_method(instance, ctx)
@@ -234,15 +238,23 @@ def _auto_method(instance: Instance, ctx: SolveContext) -> Tour:
     proven = lambda: ctx.lower_bound is not None and tour.cost(instance) <= ctx.lower_bound * (1 + 1e-9)  # noqa: E731
     if schedule and not proven() and not ctx.stop():
         rc = bound.reduced_costs(instance)
-        for r, (k, per_cell) in enumerate(schedule):
-            if ctx.stop() or proven():
-                break
-            t0 = time.perf_counter()
-            tour, info = lp_ppr_pass(instance, tour, rc, k, per_cell, cuts=bound.cuts, stop=ctx.stop,
-                                     backend=backend, threads=threads)
-            ctx.stage(f"LP-PPR {r + 1}", instance, tour, t0)
-            ctx.stats[f"lp_ppr_{r + 1}"] = {"k": k, "per_cell": per_cell, "cells": info.cells,
-                                           "improved": info.improved, "not_proven": info.not_proven}
+        # Cells of one grid share no nodes: with workers > 1 they are solved
+        # side by side (jra_jax.lp_ppr._parallel_grid).
+        pool = spawn_pool(workers) if workers > 1 else None
+        try:
+            for r, (k, per_cell) in enumerate(schedule):
+                if ctx.stop() or proven():
+                    break
+                t0 = time.perf_counter()
+                tour, info = lp_ppr_pass(instance, tour, rc, k, per_cell, cuts=bound.cuts, stop=ctx.stop,
+                                         backend=backend, threads=threads, pool=pool)
+                ctx.stage(f"LP-PPR {r + 1}", instance, tour, t0)
+                ctx.stats[f"lp_ppr_{r + 1}"] = {"k": k, "per_cell": per_cell, "cells": info.cells,
+                                               "improved": info.improved, "not_proven": info.not_proven,
+                                               "redone": info.redone}
+        finally:
+            if pool is not None:
+                pool.shutdown(wait=True, cancel_futures=True)
         # A cheaper tour lowers U − L, and fewer pairs survive.
         survivors = bound.surviving_edges(instance, tour.cost(instance))
         ctx.stats["surviving_edges"] = int(survivors.sum())
@@ -292,10 +304,11 @@ def solve(instance: Instance, method: str = "auto", stop: StoppingCriterion | No
         reduced-cost fixing, default; ``"knn"``: the k nearest),
         ``circle_time_limit`` (10 s), ``skip_unchanged`` (later passes skip
         circles nothing has touched, True), ``backend``, ``threads``, ``lp_solver``.
-        ``"auto"``: ``paper`` with one polish pass (none from 500 items on)
-        and no Large-α, then the subtour LP bound, LP-PPR passes on the
+        ``"auto"``: merge, 2-opt, JAR-merge from 500 items on (any
+        ``paper`` option applies), then the subtour LP bound, LP-PPR passes on the
         pairs the LP prices cheapest (option ``lp_ppr``: ``"4@250,6@600"``
-        for k@items per cell, or ``None``; see :mod:`jra_jax.lp_ppr`), and
+        for k@items per cell, or ``None``; see :mod:`jra_jax.lp_ppr`;
+        ``workers`` > 1 solves the cells of each grid in that many processes), and
         certification on the surviving pairs; status ``optimal`` when proven
         within the time limit. Below 150 pairs (and without paper options)
         it runs ``exact``, which is faster there.

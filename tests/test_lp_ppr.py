@@ -4,7 +4,7 @@ import pytest
 from jra_jax import generate, validate
 from jra_jax.bounds import subtour_bound
 from jra_jax.errors import InputError
-from jra_jax.lp_ppr import grid_cells, lp_ppr_pass, priced_neighbours
+from jra_jax.lp_ppr import grid, grid_cells, lp_ppr_pass, priced_neighbours, transplant
 from jra_jax.merge import initial_tour
 from jra_jax.solve import _schedule, solve
 
@@ -44,6 +44,53 @@ def test_lp_ppr_never_worse_and_valid():
         validate(new, inst)
         assert new.cost(inst) <= tour.cost(inst) + 1e-12
         assert info.cells > 0 and info.cost == pytest.approx(new.cost(inst))
+
+
+def test_grid_positions_are_a_checkerboard_of_distinct_cells():
+    inst = generate(200, 5)
+    cells, where = grid(inst, 20, 0.5)
+    assert len(cells) == len(where)
+    assert len({tuple(w) for w in where}) == len(where)
+
+
+def test_transplant_applies_an_exchange_or_refuses():
+    from jra_jax.moves import two_opt_tour
+
+    inst = generate(30, 8)
+    base = initial_tour(inst).tour
+    changed = two_opt_tour(inst, base, 1)[0]
+    assert changed.cost(inst) < base.cost(inst)
+    # Onto the tour it came from, the exchange gives the changed tour back.
+    same = transplant(base, changed, base)
+    assert np.array_equal(np.sort(same.edges(), 0), np.sort(changed.edges(), 0))
+    # An exchange whose removed edges are already gone does not fit.
+    assert transplant(base, changed, changed) is None
+
+
+@pytest.mark.parametrize("pool_kind", ["threads", "processes"])
+def test_parallel_lp_ppr_is_valid_and_never_worse(pool_kind):
+    from concurrent.futures import ThreadPoolExecutor
+
+    from jra_jax.workers import spawn_pool
+
+    inst = generate(120, 61)
+    tour = initial_tour(inst).tour
+    b = subtour_bound(inst, tour)
+    rc = b.reduced_costs(inst)
+    serial, _ = lp_ppr_pass(inst, tour, rc, k=3, per_cell=15, cuts=b.cuts)
+    pool = ThreadPoolExecutor(2) if pool_kind == "threads" else spawn_pool(2)
+    with pool:
+        new, info = lp_ppr_pass(inst, tour, rc, k=3, per_cell=15, cuts=b.cuts, pool=pool)
+    validate(new, inst)
+    assert new.cost(inst) <= tour.cost(inst) + 1e-12
+    assert info.cells == len([c for s in (0.0, 0.5) for c in grid_cells(inst, 15, s) if c.size >= 4])
+    # Not the same moves in general, but the same kind of improvement.
+    assert new.cost(inst) < tour.cost(inst) and serial.cost(inst) < tour.cost(inst)
+
+
+def test_auto_rejects_bad_workers():
+    with pytest.raises(InputError, match="workers"):
+        solve(generate(160, 1), "auto", workers=0)
 
 
 @pytest.mark.parametrize("n", [3, 4, 5])
