@@ -23,6 +23,7 @@ def main(argv=None) -> int:
     from jra_jax import generate
     from jra_jax.solve import solve
     from jra_jax.stop import MaxRuntime
+    from bench_methods import parse_option
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--n", type=int, default=2000)
@@ -31,7 +32,7 @@ def main(argv=None) -> int:
     ap.add_argument("--peers", default="", help="lkh to run LKH-3 (elkai) afterwards on the same instance")
     ap.add_argument("-o", "--option", action="append", default=[], metavar="KEY=VALUE", help="auto option")
     args = ap.parse_args(argv)
-    options = dict(o.split("=", 1) for o in args.option)
+    options = dict(parse_option(o, ap) for o in args.option)
     inst = generate(args.n, args.seed)
     solve(generate(min(args.n, 600), args.seed + 1000), "merge")  # compile the kernels outside the clock
     res = solve(inst, "auto", stop=MaxRuntime(args.time_limit), **options)

@@ -60,6 +60,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lp-ppr", metavar="K@CELL,...",
                    help="auto method: LP-PPR passes, e.g. 4@250,6@600 (default 4@50,4@100,6@150,4@300 below 500 items, "
                         "4@250,6@600,8@1000 from 500; 'none' skips)")
+    p.add_argument("--workers", type=int,
+                   help="auto method: processes for the LP-PPR cells (default 1; 2 on this kind of 2-core machine "
+                        "halves LP-PPR from ~1000 items on)")
     p.add_argument("--backend", choices=["mip", "mip-highs", "cpsat"], help="exact-layer backend (default mip)")
     p.add_argument("--threads", type=int, help="threads for the exact layer (default 1)")
     p.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
@@ -156,6 +159,10 @@ def _cmd_solve(args: argparse.Namespace) -> int:
         if args.method != "auto":
             raise InputError("--lp-ppr applies to --method auto only")
         options["lp_ppr"] = args.lp_ppr
+    if args.workers is not None:
+        if args.method != "auto":
+            raise InputError("--workers applies to --method auto only")
+        options["workers"] = args.workers
     result = solve(instance, method=args.method, stop=stop, seed=args.seed, **options)
     print(result.summary())
     if args.json:

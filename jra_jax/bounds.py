@@ -1,4 +1,4 @@
-"""Lower bounds: the subtour-elimination LP in cvxpy, priced over every edge in JAX.
+"""Lower bounds: the subtour-elimination LP (highspy, or cvxpy), priced over every edge.
 
 The LP (x on item-placeholder pairs, the fixed pair at 1)::
 
@@ -9,7 +9,8 @@ The LP (x on item-placeholder pairs, the fixed pair at 1)::
 
 is solved on a sparse candidate set L_c (k nearest of the other side plus
 the current tour). Its duals give, for *every* pair, the reduced cost
-rc_e = c_e − y_i − y_p − Σ_S w_S [e ∈ δ(S)] (one vectorised JAX call), and
+rc_e = c_e − y_i − y_p − Σ_S w_S [e ∈ δ(S)] (dense node terms plus a sparse
+term for pairs inside a cut; :func:`reduced_costs` is the dense JAX form), and
 the Lagrangian value
 
     L(y, w) = 2 Σ_v y_v + 2 Σ_S w_S + rc_fixed + Σ_{e ≠ fixed} min(0, rc_e)

@@ -76,6 +76,7 @@ def test_paper_options_on_the_cli(tmp_path, capsys):
     (["solve", "--method", "paper", "--alpha", "x"], "not a comma list"),
     (["solve", "--method", "merge", "--radius", "0.1"], "--radius applies to --method paper only"),
     (["solve", "--method", "paper", "--lp-ppr", "4@50"], "--lp-ppr applies to --method auto only"),
+    (["solve", "--method", "merge", "--workers", "2"], "--workers applies to --method auto only"),
     (["solve", "--lp-ppr", "4x50"], "lp_ppr must look like"),
 ])
 def test_paper_option_errors(args, message, capsys):
