@@ -105,7 +105,8 @@ class LPPPRPass:
 def lp_ppr_pass(instance: Instance, tour: Tour, rc: np.ndarray, k: int = 4, per_cell: float = 250, *,
                 cuts: np.ndarray | None = None, stop: StoppingCriterion | None = None,
                 cell_time_limit: float | None = 30.0, backend: str = "mip",
-                threads: int = 1, pool: Executor | None = None) -> tuple[Tour, LPPPRPass]:
+                threads: int = 1, pool: Executor | None = None,
+                shifts: tuple[float, ...] = (0.0, 0.5)) -> tuple[Tour, LPPPRPass]:
     """One pass of PPR over grid cells, new edges restricted to the k lowest-rc pairs per node.
 
     Parameters
@@ -126,13 +127,16 @@ def lp_ppr_pass(instance: Instance, tour: Tour, rc: np.ndarray, k: int = 4, per_
     pool : concurrent.futures.Executor, optional
         Solve the cells of each grid in these workers (e.g.
         :func:`jra_jax.workers.spawn_pool`); see :func:`_parallel_grid`.
+    shifts : tuple of float
+        Grid offsets in cells, run in turn: by default the grid, then the
+        grid shifted by half a cell.
     """
     stop = stop if stop is not None else NoLimit()
     t0 = time.perf_counter()
     allowed = priced_neighbours(np.asarray(rc), int(k))
     count = {"solved": 0, "improved": 0, "not_proven": 0, "redone": 0}
     opts = {"cuts": cuts, "backend": backend, "threads": threads}
-    for shift in (0.0, 0.5):
+    for shift in shifts:
         # Fewer than 4 nodes cannot hold a cheaper reconnection worth a solve.
         cells, where = grid(instance, per_cell, shift)
         big = [i for i, free in enumerate(cells) if free.size >= 4]

@@ -46,6 +46,19 @@ def test_lp_ppr_never_worse_and_valid():
         assert info.cells > 0 and info.cost == pytest.approx(new.cost(inst))
 
 
+def test_lp_ppr_other_grid_offsets_partition_and_never_worse():
+    inst = generate(80, 77)
+    for shift in (0.25, 0.75):
+        nodes = np.concatenate(grid_cells(inst, 20, shift))
+        assert np.array_equal(np.sort(nodes), np.arange(2 * inst.m))
+    tour = initial_tour(inst).tour
+    b = subtour_bound(inst, tour)
+    new, info = lp_ppr_pass(inst, tour, b.reduced_costs(inst), k=3, per_cell=20, cuts=b.cuts, shifts=(0.25,))
+    validate(new, inst)
+    assert new.cost(inst) <= tour.cost(inst) + 1e-12
+    assert info.cells == len([c for c in grid_cells(inst, 20, 0.25) if c.size >= 4])
+
+
 def test_grid_positions_are_a_checkerboard_of_distinct_cells():
     inst = generate(200, 5)
     cells, where = grid(inst, 20, 0.5)
