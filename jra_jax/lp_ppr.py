@@ -19,13 +19,13 @@ from __future__ import annotations
 
 import math
 import time
-from concurrent.futures import Executor
+from concurrent.futures import BrokenExecutor, Executor
 from dataclasses import dataclass
 
 import jax.numpy as jnp
 import numpy as np
 
-from .errors import InputError, TourError
+from .errors import InputError, SolverError, TourError
 from .exact.solver import solve_problem
 from .instance import Instance
 from .kernels import nearest_candidates
@@ -208,7 +208,11 @@ def _parallel_grid(instance: Instance, tour: Tour, cells: list[np.ndarray], allo
             for _, _, rest in futures[i:]:
                 rest.cancel()
             break
-        res = finish(instance, base, problem, fut.result(), time.perf_counter())
+        try:
+            solved = fut.result()
+        except BrokenExecutor as exc:  # a worker died (killed, out of memory): solve() keeps the best tour so far
+            raise SolverError(f"an LP-PPR worker process failed: {exc}") from exc
+        res = finish(instance, base, problem, solved, time.perf_counter())
         count["solved"] += 1
         count["not_proven"] += res.status != "optimal"
         if not res.improved:
