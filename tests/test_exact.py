@@ -127,3 +127,17 @@ def test_gomory_hu_separation_finds_the_global_min_cut():
             assert found and min(values) == pytest.approx(best, abs=1e-6)
             checked += 1
     assert checked > 10
+
+
+def test_auto_certifies_a_known_n300_optimum(data_dir):
+    # The mid-size auto route (LP-PPR, then certification on the surviving
+    # pairs) must prove the dataset's optimum of experiment 1001 (n=300).
+    data = read_dataset(data_dir / "n300_data.csv")
+    known = read_optimal(data_dir / "n300_optimal.csv")[1001]
+    check_optimum(data[1001], known)
+    res = solve(data[1001], "auto")
+    assert res.status == "optimal"
+    assert [s.name for s in res.stages][-1] == "certify"
+    # Gurobi stopped within its 1e-4 gap: ours may be cheaper, never dearer.
+    assert known.cost * (1 - 1e-4) <= res.cost <= known.cost * (1 + 1e-9)
+    assert res.lower_bound == pytest.approx(res.cost, rel=1e-9)
