@@ -20,12 +20,12 @@ from pathlib import Path
 from typing import Callable, Iterable
 
 from .errors import InputError
-from .workers import PINNED_ENV, spawn_pool
+from .workers import spawn_pool
 
 COLUMNS = ("key", "experiment", "n", "method", "cost", "lower_bound", "gap", "status", "seconds",
            "optimum", "deviation", "error")
 
-#: Environment for worker processes: one thread per library, so K workers use K cores.
+
 @dataclass(frozen=True)
 class Task:
     """One instance to solve: a file and, for dataset CSVs, the experiment."""
@@ -169,7 +169,7 @@ def run_batch(tasks: Iterable[Task], out: str | os.PathLike, method: str = "auto
     ----------
     workers : int
         Worker processes (1: solve in this process). Each is pinned to one
-        thread per library (see :data:`PINNED_ENV`).
+        thread per library (see :data:`jra_jax.workers.PINNED_ENV`).
     resume : bool
         Skip tasks whose key already has a non-error row in ``out``.
     dask_address : str, optional

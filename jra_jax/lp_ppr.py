@@ -40,8 +40,9 @@ SCHEDULE: tuple[tuple[int, int], ...] = ((4, 250), (6, 600), (8, 1000))
 #: The passes ``auto`` runs from 150 to 499 items, in place of JAR-merge and
 #: SLPPR: small cells first, then one cell of up to 300 items (the whole
 #: instance at n=300), which catches the moves no cell border allows. n=300,
-#: experiments 1000-1009: the tour reaches +0.0013 % of the optimum on
-#: average in 4.8 s, and certification takes 4.2 s instead of 7.5 s.
+#: experiments 1000-1009: the tour reaches +0.0013 % of the optimum in 4.4 s
+#: on average, and certification then takes 3.7 s (7.5 s after JAR-merge and
+#: one SLPPR pass, measured on a busier machine).
 SCHEDULE_MID: tuple[tuple[int, int], ...] = ((4, 50), (4, 100), (6, 150), (4, 300))
 
 
@@ -190,8 +191,9 @@ def _parallel_grid(instance: Instance, tour: Tour, cells: list[np.ndarray], allo
     carries over to a tour that other cells have changed since: its removed
     edges must still be there, its added ones not yet, and the result must
     be one cycle (:func:`transplant`). A cell that fails the test is solved
-    again on the current tour, here; the outcome is never worse than the
-    sequential pass's tour from the same cells, only possibly different.
+    again on the current tour, here. A change is kept only when it lowers the
+    cost, so the tour is never worse than the one the grid started from; it
+    may differ from the serial pass's (n=2000: 114.930789 against 114.934958).
     """
     base = tour
     left = stop.time_limit()
@@ -212,7 +214,7 @@ def _parallel_grid(instance: Instance, tour: Tour, cells: list[np.ndarray], allo
             solved = fut.result()
         except BrokenExecutor as exc:  # a worker died (killed, out of memory): solve() keeps the best tour so far
             raise SolverError(f"an LP-PPR worker process failed: {exc}") from exc
-        res = finish(instance, base, problem, solved, time.perf_counter())
+        res = finish(instance, base, problem, solved, time.perf_counter())  # its seconds go unused
         count["solved"] += 1
         count["not_proven"] += res.status != "optimal"
         if not res.improved:

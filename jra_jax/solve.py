@@ -219,7 +219,7 @@ def _auto_method(instance: Instance, ctx: SolveContext) -> Tour:
         return _exact_method(instance, ctx)
     large = instance.n >= LARGE_FROM
     # From 150 items on, LP-PPR replaces SLPPR; below 500 it replaces
-    # JAR-merge too (n=300: median 8.7 s certified, against 13.4 s with
+    # JAR-merge too (n=300: median 7.9 s certified, against 13.4 s with
     # JAR-merge and one SLPPR pass), above it JAR-merge on 10 nearest pairs
     # is cheap and gives LP-PPR a better start.
     opt = {"polish_rounds": 0, "jar_merge": large, "alpha": None,
