@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import jax
 import jax.numpy as jnp
 import numpy as np
-from scipy.sparse import csr_matrix
+from scipy.sparse import csr_matrix, vstack
 
 from .errors import InputError, SolverError
 from .exact.cuts import component_cuts, incidence, violated_cuts
@@ -187,7 +187,6 @@ class _CvxpyLP:
     def solve(self, time_limit: float | None = None):
         """Returns x, y_item, y_place, w and the objective on the current pairs and cuts."""
         import cvxpy as cp
-        from scipy.sparse import csr_matrix
 
         instance, cand, cuts, solver = self.instance, self.cand, self.cuts, self.solver
         m = instance.m
@@ -246,8 +245,6 @@ class _WarmLP:
         self.h.addRows(2 * m, two, two, 0, np.zeros(2 * m, np.int32), np.zeros(0, np.int32), np.zeros(0))
 
     def add_pairs(self, pairs: np.ndarray) -> None:
-        from scipy.sparse import csr_matrix, vstack
-
         if len(pairs) == 0:
             return
         m, E = self.m, len(pairs)
@@ -262,8 +259,6 @@ class _WarmLP:
         self.cand = np.concatenate([self.cand, pairs])
 
     def add_cuts(self, cuts: list[np.ndarray]) -> None:
-        from scipy.sparse import csr_matrix
-
         if not cuts:
             return
         k = len(cuts)
