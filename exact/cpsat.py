@@ -14,8 +14,9 @@ import time
 
 import numpy as np
 
+from ..status import FEASIBLE, INFEASIBLE, NO_SOLUTION, OPTIMAL
 from .model import ReconnectionProblem
-from .solver import FEASIBLE, INFEASIBLE, NO_SOLUTION, OPTIMAL, ExactResult
+from .result import ExactResult
 
 # CP-SAT needs integer costs; 1e-7 relative resolution on unit-square
 # distances keeps the rounding far below the 1e-6 agreement we test for.
@@ -67,6 +68,8 @@ def solve_reconnection_cpsat(problem: ReconnectionProblem, time_limit: float | N
     if len(p.edges) == 0 and len(p.links) == 0:
         return ExactResult(INFEASIBLE, None, None, None, time.perf_counter() - t0)
     model = cp_model.CpModel()
+    if p.kinds == 2:
+        return _solve_directed(p, model, time_limit, workers, t0)
     arcs, fwd, bwd = [], [], []
     for e, (u, v) in enumerate(p.edges):
         a, b = model.NewBoolVar(""), model.NewBoolVar("")
@@ -107,3 +110,44 @@ def solve_reconnection_cpsat(problem: ReconnectionProblem, time_limit: float | N
     bound = min(objective, solver.BestObjectiveBound() / COST_SCALE - slack)
     return ExactResult(OPTIMAL if status == cp_model.OPTIMAL else FEASIBLE, chosen, objective,
                        bound, seconds)
+
+
+def _solve_directed(p: ReconnectionProblem, model, time_limit: float | None, workers: int, t0: float) -> ExactResult:
+    """K = 2: each candidate is one arc already (carry item → placeholder, empty placeholder → item),
+    and each kept path one fixed arc from its first node to its last."""
+    from ortools.sat.python import cp_model
+
+    arcs, lits = [], []
+    for e, (u, v) in enumerate(p.edges):
+        lit = model.NewBoolVar("")
+        tail, head = (int(u), int(v)) if p.kind[e] == 0 else (int(v), int(u))
+        arcs.append((tail, head, lit))
+        lits.append(lit)
+        if p.fixed[e]:
+            model.Add(lit == 1)
+    for a, b in p.links:
+        lit = model.NewBoolVar("")
+        model.Add(lit == 1)
+        arcs.append((int(a), int(b), lit))
+    model.AddCircuit(arcs)
+    if p.min_kept > 0:
+        model.Add(sum(lits[e] for e in np.flatnonzero(p.tour_edge)) >= p.min_kept)
+    icost = np.rint(p.cost * COST_SCALE).astype(np.int64)
+    model.Minimize(sum(int(c) * lits[e] for e, c in enumerate(icost)))
+    if p.hint is not None:
+        for e, lit in enumerate(lits):
+            model.AddHint(lit, int(p.hint[e]))
+    solver = cp_model.CpSolver()
+    solver.parameters.num_workers = int(workers)
+    if time_limit is not None:
+        solver.parameters.max_time_in_seconds = max(0.01, float(time_limit))
+    status = solver.Solve(model)
+    seconds = time.perf_counter() - t0
+    if status == cp_model.INFEASIBLE:
+        return ExactResult(INFEASIBLE, None, None, None, seconds)
+    if status not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
+        return ExactResult(NO_SOLUTION, None, None, None, seconds)
+    chosen = np.array([bool(solver.Value(lit)) for lit in lits], bool)
+    objective = float(p.cost[chosen].sum())
+    bound = min(objective, solver.BestObjectiveBound() / COST_SCALE - 0.5 / COST_SCALE * p.n_nodes)
+    return ExactResult(OPTIMAL if status == cp_model.OPTIMAL else FEASIBLE, chosen, objective, bound, seconds)

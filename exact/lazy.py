@@ -16,7 +16,7 @@ import time
 import numpy as np
 
 from ..quiet import quiet_fds
-from .cuts import component_cuts, cut_coefficients, incidence
+from .cuts import component_cuts, cut_coefficients
 from .model import ReconnectionProblem
 
 
@@ -38,10 +38,10 @@ def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: fl
     x = [model.add_binary_variable() for _ in range(E)]
     for e in np.flatnonzero(p.fixed):
         x[e].lower_bound = 1.0
-    deg = incidence(p.n_nodes, p.edges)
-    for v in range(p.n_nodes):
-        at_v = deg.indices[deg.indptr[v]:deg.indptr[v + 1]]
-        model.add_linear_constraint(mathopt.fast_sum(x[e] for e in at_v) == int(p.degree[v]))
+    deg, rhs = p.degree_rows()
+    for r in range(deg.shape[0]):
+        at_r = deg.indices[deg.indptr[r]:deg.indptr[r + 1]]
+        model.add_linear_constraint(mathopt.fast_sum(x[e] for e in at_r) == int(rhs[r]))
     if p.min_kept > 0:
         model.add_linear_constraint(mathopt.fast_sum(x[e] for e in np.flatnonzero(p.tour_edge)) >= p.min_kept)
 

@@ -6,7 +6,12 @@ A :class:`ReconnectionProblem` is the paper's reduced JRA (sections 2.2, 2.5,
 * nodes are the free nodes V_S and the two end nodes of every partial path
   kept from the current tour; a node needs ``degree`` new edges (2 if free,
   1 if it ends a kept path);
-* candidate edges join an item node and a placeholder node, with costs;
+* candidate edges join an item node and a placeholder node, with costs.
+  On directed instances (K = 2, see :mod:`jra_jax.instance`) every pair has
+  two candidates, a carry arc and an empty arc, and a node needs at most
+  one of each kind: the degree rows are per node and kind, while the subtour
+  rows stay undirected (with one arc of each kind at every node, the flow
+  into a set equals the flow out of it, so x(δ(S)) ≥ 2 is the directed cut);
 * every kept path contributes one temporary edge L_t between its two ends.
   For ends of opposite sides this is the paper's L_t; for ends of one side it
   is not an item-placeholder edge, so it lives only in the connectivity rows
@@ -22,9 +27,10 @@ instance's nodes (items ``0..n``, placeholders ``m..2m-1``, m = n + 1).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
+from scipy.sparse import csr_matrix
 
 from ..errors import InputError, TourError
 from ..instance import Instance
@@ -39,18 +45,23 @@ class ReconnectionProblem:
     ----------
     n_items, n_places : int
         Node counts per side.
-    degree : (N,) int array
-        New edges each node needs (1 or 2), N = n_items + n_places.
+    degree : (N, K) int array
+        New edges of each kind each node needs, N = n_items + n_places. With
+        K = 1 (symmetric instances) 1 or 2 undirected edges; with K = 2 one
+        carry arc (kind 0) and one empty arc (kind 1) at most.
     edges : (E, 2) int array
         Candidate edges as (item node, placeholder node) in the unified numbering.
+    kind : (E,) int array
+        Kind of each candidate (0 with K = 1; 0 carry, 1 empty with K = 2).
     cost : (E,) float array
     links : (L, 2) int array
-        L_t: the two ends of each kept path (unified numbering).
+        L_t: the two ends of each kept path (unified numbering), in the
+        path's direction of travel when K = 2.
     fixed : (E,) bool array
         Candidates that must be chosen. The builder sets none: the start/goal
         pair is always in L_r, never a candidate.
     tour_edge : (E,) bool array
-        Candidates that are edges of the current tour (for Large-α and the hint).
+        Candidates that are edges of the current tour, of the same kind (for Large-α and the hint).
     min_kept : int
         Large-α: at least this many ``tour_edge`` candidates must be chosen (0: off).
     hint : (E,) bool array or None
@@ -76,10 +87,40 @@ class ReconnectionProblem:
     node_ids: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     kept_edges: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.int64))
     base_cost: float = 0.0
+    kind: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        degree = np.asarray(self.degree)
+        if degree.ndim == 1:
+            object.__setattr__(self, "degree", degree[:, None])
+        if self.kind is None:
+            object.__setattr__(self, "kind", np.zeros(len(self.edges), np.int64))
 
     @property
     def n_nodes(self) -> int:
         return self.n_items + self.n_places
+
+    @property
+    def kinds(self) -> int:
+        return int(self.degree.shape[1])
+
+    def degree_rows(self) -> tuple[csr_matrix, np.ndarray]:
+        """The degree constraints as (A, b) with A x = b: one row per node and kind.
+
+        Row ``v·K + k`` holds the kind-k candidates at node v and asks for
+        ``degree[v, k]`` of them.
+        """
+        K, E = self.kinds, len(self.edges)
+        cols = np.arange(E)
+        rows = np.concatenate([self.edges[:, 0] * K + self.kind, self.edges[:, 1] * K + self.kind])
+        A = csr_matrix((np.ones(2 * E), (rows, np.concatenate([cols, cols]))), shape=(self.n_nodes * K, E))
+        return A, self.degree.reshape(-1).astype(float)
+
+    def restrict(self, keep: np.ndarray) -> "ReconnectionProblem":
+        """The same problem on the candidates ``keep`` (a bool mask), e.g. after reduced-cost fixing."""
+        return replace(self, edges=self.edges[keep], cost=self.cost[keep], fixed=self.fixed[keep],
+                       tour_edge=self.tour_edge[keep], kind=self.kind[keep],
+                       hint=None if self.hint is None else self.hint[keep])
 
 
 def large_alpha_min_kept(m: int, alpha: float) -> int:
@@ -89,9 +130,21 @@ def large_alpha_min_kept(m: int, alpha: float) -> int:
     return int(math.ceil(2 * m * (1.0 - alpha) - 1e-9))
 
 
+def pair_mask(instance: Instance, mask: np.ndarray | None, name: str) -> np.ndarray | None:
+    """A (K, m, m) bool mask from ``mask`` given as (K, m, m) or, for K = 1, (m, m)."""
+    if mask is None:
+        return None
+    mask = np.asarray(mask, bool)
+    K, m = instance.kinds, instance.m
+    if mask.shape == (m, m) and K == 1:
+        return mask[None]
+    if mask.shape != (K, m, m):
+        raise InputError(f"{name}: expected a ({K}, {m}, {m}) mask of pairs per kind, got shape {mask.shape}")
+    return mask
+
+
 def reconnection_problem(instance: Instance, tour: Tour | None = None, free: np.ndarray | None = None,
-                         alpha: float | None = None, candidates: np.ndarray | None = None,
-                         forbidden: np.ndarray | None = None) -> ReconnectionProblem:
+                         alpha: float | None = None, candidates: np.ndarray | None = None) -> ReconnectionProblem:
     """Build the reduced problem G_PPR(tour, V_S) (paper eqs. 2-3).
 
     Parameters
@@ -106,96 +159,131 @@ def reconnection_problem(instance: Instance, tour: Tour | None = None, free: np.
         start/goal pair, which is never broken.
     alpha : float, optional
         Large-α: keep at least ⌈2m(1-α)⌉ of the tour's edges (needs ``tour``).
-    candidates : (m, m) bool array, optional
-        Restrict new edges to these local (item, placeholder) pairs; the tour's
-        edges are always allowed so that the current tour stays feasible.
-    forbidden : (m, m) bool array, optional
-        Local (item, placeholder) pairs that may not be used.
+    candidates : (K, m, m) bool array, optional
+        Restrict new edges to these (kind, item, placeholder) pairs ((m, m)
+        when K = 1); the tour's edges are always allowed so that the current
+        tour stays feasible. Forbidden arcs (infinite cost) never are.
     """
-    m = instance.m
+    m, K = instance.m, instance.kinds
     n = m - 1
+    candidates = pair_mask(instance, candidates, "candidates")
     if tour is None:
         if alpha is not None:
             raise InputError("Large-α needs a current tour")
-        tour_edges = np.array([[n, n]], np.int64)  # only the fixed pair is known
+        tour_edges = np.array([[0, n, n]], np.int64)  # only the fixed pair is known
         free_mask = np.ones(2 * m, bool)
     else:
-        tour_edges = tour.edges()
-        free_mask = np.zeros(2 * m, bool)
-        if free is None:
-            free_mask[:] = True
-        else:
-            free = np.asarray(free, dtype=np.int64)
-            if free.size and (free.min() < 0 or free.max() >= 2 * m):
-                raise InputError(f"free node ids must lie in 0..{2 * m - 1}")
-            free_mask[free] = True
-    # L_r: tour edges not touching V_S; the fixed pair always stays.
-    touch = free_mask[tour_edges[:, 0]] | free_mask[tour_edges[:, 1] + m]
-    is_fixed = (tour_edges[:, 0] == n) & (tour_edges[:, 1] == n)
-    kept = tour_edges[~touch | is_fixed]
-    kept_deg = np.bincount(np.concatenate([kept[:, 0], kept[:, 1] + m]), minlength=2 * m)
-    need = 2 - kept_deg
-    active = np.flatnonzero(need > 0)
+        tour_edges = tour.kind_edges(K)
+        free_mask = _free_mask(free, m)
+    kept, need = _kept_and_need(tour_edges, free_mask, m, K)
+    active = np.flatnonzero(need.sum(1) > 0)
     if tour is not None and len(active) == 0:
         raise InputError("V_S breaks no edge of the tour: nothing to reconnect")
-    links = _kept_path_ends(kept, kept_deg, m)
-
+    links = _kept_path_ends(kept, m, K)
     items = active[active < m]
     places = active[active >= m] - m
-    ni, npl = len(items), len(places)
+    ni = len(items)
     uid = -np.ones(2 * m, np.int64)
     uid[items] = np.arange(ni)
-    uid[places + m] = ni + np.arange(npl)
-    ii, pp = np.meshgrid(items, places, indexing="ij")
-    ii, pp = ii.ravel(), pp.ravel()
-    allowed = np.ones(len(ii), bool)
-    if forbidden is not None:
-        allowed &= ~np.asarray(forbidden, bool)[ii, pp]
-    in_tour = np.zeros((m, m), bool)
-    in_tour[tour_edges[:, 0], tour_edges[:, 1]] = True
-    if candidates is not None:
-        allowed &= np.asarray(candidates, bool)[ii, pp] | in_tour[ii, pp]
-    # A kept edge between two active nodes would only close its own path.
-    in_kept = np.zeros((m, m), bool)
-    in_kept[kept[:, 0], kept[:, 1]] = True
-    allowed &= ~in_kept[ii, pp]
-    ii, pp = ii[allowed], pp[allowed]
-    is_tour = in_tour[ii, pp]
-    edges = np.stack([uid[ii], uid[pp + m]], 1)
-    fixed = np.zeros(len(ii), bool)  # the fixed pair is in L_r, never a candidate
+    uid[places + m] = ni + np.arange(len(places))
+    kk, ii, pp, is_tour = _candidate_pairs(instance, tour_edges, kept, items, places, need, candidates)
+    E = len(ii)
     min_kept = 0
     if alpha is not None:  # kept edges are tour edges that stay by construction
         min_kept = max(0, large_alpha_min_kept(m, alpha) - len(kept))
-    hint = is_tour.copy() if tour is not None else None
-    degree = np.concatenate([need[items], need[places + m]])
+    costs = instance.arc_costs
     return ReconnectionProblem(
-        n_items=ni, n_places=npl, degree=degree, edges=edges, cost=instance.costs[ii, pp].copy(),
+        n_items=ni, n_places=len(places), degree=need[active], edges=np.stack([uid[ii], uid[pp + m]], 1),
+        cost=costs[kk, ii, pp].copy(), kind=kk,
         links=np.array([[uid[a], uid[b]] for a, b in links], dtype=np.int64).reshape(-1, 2),
-        fixed=fixed, tour_edge=is_tour, min_kept=min_kept, hint=hint,
-        node_ids=np.concatenate([items, places + m]), kept_edges=kept,
-        base_cost=float(instance.costs[kept[:, 0], kept[:, 1]].sum()))
+        fixed=np.zeros(E, bool), tour_edge=is_tour, min_kept=min_kept,
+        hint=is_tour.copy() if tour is not None else None,
+        node_ids=np.concatenate([items, places + m]), kept_edges=kept[:, 1:],
+        base_cost=float(costs[kept[:, 0], kept[:, 1], kept[:, 2]].sum()))
 
 
-def _kept_path_ends(kept: np.ndarray, kept_deg: np.ndarray, m: int) -> list[tuple[int, int]]:
-    """The two end nodes of each path of kept edges (node numbering)."""
-    adj: dict[int, list[int]] = {}
-    for i, p in kept:
-        adj.setdefault(int(i), []).append(int(p) + m)
-        adj.setdefault(int(p) + m, []).append(int(i))
+def _free_mask(free: np.ndarray | None, m: int) -> np.ndarray:
+    mask = np.zeros(2 * m, bool)
+    if free is None:
+        mask[:] = True
+        return mask
+    free = np.asarray(free, dtype=np.int64)
+    if free.size and (free.min() < 0 or free.max() >= 2 * m):
+        raise InputError(f"free node ids must lie in 0..{2 * m - 1}")
+    mask[free] = True
+    return mask
+
+
+def _kept_and_need(tour_edges: np.ndarray, free_mask: np.ndarray, m: int, K: int) -> tuple[np.ndarray, np.ndarray]:
+    """L_r (tour edges not touching V_S; the fixed pair always stays) and the (2m, K) edges each node still needs."""
+    n = m - 1
+    touch = free_mask[tour_edges[:, 1]] | free_mask[tour_edges[:, 2] + m]
+    is_fixed = (tour_edges[:, 1] == n) & (tour_edges[:, 2] == n) & (tour_edges[:, 0] == 0)
+    kept = tour_edges[~touch | is_fixed]
+    need = np.full((2 * m, K), 2 // K, np.int64)
+    np.subtract.at(need, (kept[:, 1], kept[:, 0]), 1)
+    np.subtract.at(need, (kept[:, 2] + m, kept[:, 0]), 1)
+    return kept, need
+
+
+def _candidate_pairs(instance: Instance, tour_edges, kept, items, places, need, candidates):
+    """(kind, item, placeholder) candidates among the active nodes, and which are tour edges.
+
+    A pair is a candidate of kind k when both ends still need a kind-k edge,
+    its cost is finite, it is allowed by ``candidates`` (or is a tour edge of
+    that kind), and it is not already kept: a kept pair between two active
+    nodes would only close its own path.
+    """
+    m, K = instance.m, instance.kinds
+    costs = instance.arc_costs
+    in_tour = np.zeros((K, m, m), bool)
+    in_tour[tour_edges[:, 0], tour_edges[:, 1], tour_edges[:, 2]] = True
+    in_kept = np.zeros((m, m), bool)
+    in_kept[kept[:, 1], kept[:, 2]] = True
+    out = []
+    for k in range(K):
+        ik = items[need[items, k] > 0]
+        pk = places[need[places + m, k] > 0]
+        ii, pp = np.meshgrid(ik, pk, indexing="ij")
+        ii, pp = ii.ravel(), pp.ravel()
+        allowed = np.isfinite(costs[k, ii, pp]) & ~in_kept[ii, pp]
+        if candidates is not None:
+            allowed &= candidates[k, ii, pp] | in_tour[k, ii, pp]
+        ii, pp = ii[allowed], pp[allowed]
+        out.append((np.full(len(ii), k, np.int64), ii, pp))
+    kk, ii, pp = (np.concatenate(parts) for parts in zip(*out))
+    return kk, ii, pp, in_tour[kk, ii, pp]
+
+
+def _kept_path_ends(kept: np.ndarray, m: int, K: int) -> list[tuple[int, int]]:
+    """The two end nodes of each path of kept edges (node numbering).
+
+    With K = 2 each pair is (first, last) in the direction of travel: a path
+    leaves its first node by that node's outgoing arc, which is the carry arc
+    of an item or the empty arc of a placeholder.
+    """
+    adj: dict[int, list[tuple[int, int]]] = {}
+    for k, i, p in kept:
+        adj.setdefault(int(i), []).append((int(p) + m, int(k)))
+        adj.setdefault(int(p) + m, []).append((int(i), int(k)))
     ends, seen = [], set()
-    for start in np.flatnonzero(kept_deg == 1):
-        start = int(start)
+    for start in sorted(v for v, nb in adj.items() if len(nb) == 1):
         if start in seen:
             continue
         prev, cur = -1, start
         while True:
             seen.add(cur)
-            nxt = [v for v in adj[cur] if v != prev]
+            nxt = [v for v, _ in adj[cur] if v != prev]
             if not nxt:
                 break
             prev, cur = cur, nxt[0]
         seen.add(cur)
-        ends.append((start, cur))
+        if K == 2:
+            kind = adj[start][0][1]
+            leaves = (kind == 0) == (start < m)  # an item's carry arc, or a placeholder's empty arc, goes out
+            ends.append((start, cur) if leaves else (cur, start))
+        else:
+            ends.append((start, cur))
     return ends
 
 

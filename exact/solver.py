@@ -20,35 +20,18 @@ returned as ``feasible`` with the best bound known.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import InputError, JRAError, SolverError
 from scipy.sparse import csr_matrix, vstack
 
-from .cuts import component_cuts, cut_coefficients, incidence, violated_cuts
+from .cuts import component_cuts, cut_coefficients, violated_cuts
 from .model import ReconnectionProblem
+from .result import ExactResult
 
-OPTIMAL, FEASIBLE, INFEASIBLE, NO_SOLUTION = "optimal", "feasible", "infeasible", "no_solution"
-
-
-@dataclass(frozen=True)
-class ExactResult:
-    """Outcome of an exact solve.
-
-    ``objective`` and ``bound`` are in the sub-problem's terms (chosen edges
-    only); add ``problem.base_cost`` for the full tour.
-    """
-
-    status: str
-    chosen: np.ndarray | None
-    objective: float | None
-    bound: float | None
-    seconds: float
-    lp_rounds: int = 0
-    mip_rounds: int = 0
-    cuts: int = 0
+from ..status import FEASIBLE, INFEASIBLE, NO_SOLUTION, OPTIMAL  # noqa: E402  (re-exported)
 
 
 def _lift(chosen: np.ndarray | None, keep: np.ndarray) -> np.ndarray | None:
@@ -75,9 +58,10 @@ class _Model:
 
     def __init__(self, problem: ReconnectionProblem):
         self.p = problem
-        self.rows = [incidence(problem.n_nodes, problem.edges)]
-        self.lb = [problem.degree.astype(float)]
-        self.ub = [problem.degree.astype(float)]
+        A, b = problem.degree_rows()
+        self.rows = [A]
+        self.lb = [b]
+        self.ub = [b.copy()]
         if problem.min_kept > 0:
             on = np.flatnonzero(problem.tour_edge)
             self._add_row(on, problem.min_kept, np.inf)
@@ -243,8 +227,7 @@ def solve_reconnection(problem: ReconnectionProblem, time_limit: float | None = 
     if hint_obj is not None and rc is not None:
         slack = hint_obj - lp_bound + 1e-7 * max(1.0, abs(hint_obj))
         keep = (rc <= slack) | p.hint | p.fixed
-        p = replace(p, edges=p.edges[keep], cost=p.cost[keep], fixed=p.fixed[keep],
-                    tour_edge=p.tour_edge[keep], hint=p.hint[keep])
+        p = p.restrict(keep)
     # Building the MIP is Python work of roughly 10 µs per pair that no solver
     # time limit can interrupt: without time for it, stop with the hint.
     if left() <= 1e-5 * len(p.edges):

@@ -21,6 +21,15 @@ whatever the solver's tolerance, and before pricing has finished; pricing
 (adding the negative rc_e and re-solving) only makes it tighter. Reduced-cost
 fixing follows from the same inequality: a tour of cost ≤ U contains no edge
 with rc_e > U − L.
+
+Directed instances (K = 2 kinds, see :mod:`jra_jax.instance`) give every
+pair a carry column and an empty column and every node one degree row per
+kind with right-hand side 1 (duals y_v^carry, y_v^empty); the subtour rows
+are unchanged, since with one arc of each kind at every node the undirected
+cut x(δ(S)) ≥ 2 is the directed cut x(δ⁺(S)) ≥ 1. The Lagrangian becomes
+Σ_k (2/K) Σ_v y_v^k + 2 Σ_S w_S + rc_fixed + Σ min(0, rc), summed over both
+kinds; with K = 1 it is the formula above. Forbidden arcs cost ``inf`` and
+never enter the LP or the sum.
 """
 
 from __future__ import annotations
@@ -34,7 +43,7 @@ import numpy as np
 from scipy.sparse import csr_matrix, vstack
 
 from .errors import InputError, SolverError
-from .exact.cuts import component_cuts, incidence, violated_cuts
+from .exact.cuts import component_cuts, violated_cuts
 from .instance import Instance
 from .kernels import nearest_candidates
 from .quiet import quiet_fds
@@ -71,12 +80,12 @@ class LowerBound:
     lp_value : float
         The LP optimum on the final candidate set (equals ``value`` up to
         tolerance once pricing has converged).
-    y_item, y_place : (m,) arrays
-        Degree duals.
+    y_item, y_place : (K, m) arrays
+        Degree duals, one row per kind.
     cuts : (s, 2m) bool array
         Subtour cut sets S in node numbering; ``w`` (s,) their duals.
-    candidates : (m, m) bool array
-        The final LP edge set L_c.
+    candidates : (K, m, m) bool array
+        The final LP column set L_c, per kind.
     rounds, priced : int
         LP solves, and pairs added by pricing.
     seconds : float
@@ -97,47 +106,50 @@ class LowerBound:
     stats: dict = field(default_factory=dict)
 
     def reduced_costs(self, instance: Instance) -> np.ndarray:
-        """(m, m) reduced costs of every pair under this bound's duals."""
-        return _priced(instance.costs, self.y_item, self.y_place, self.cuts, self.w)
+        """(K, m, m) reduced costs of every (kind, item, placeholder) under this bound's duals."""
+        return _priced(instance.arc_costs, self.y_item, self.y_place, self.cuts, self.w)
 
     def surviving_edges(self, instance: Instance, upper: float, tol: float = 1e-9) -> np.ndarray:
-        """(m, m) bool: pairs that can lie on a tour of cost ≤ ``upper`` (reduced-cost fixing)."""
+        """(K, m, m) bool: pairs that can lie on a tour of cost ≤ ``upper`` (reduced-cost fixing)."""
         rc = self.reduced_costs(instance)
         return rc <= (upper - self.value) + tol * max(1.0, abs(upper))
 
 
 def _priced(costs: np.ndarray, yi: np.ndarray, yp: np.ndarray, S: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """:func:`reduced_costs` without its (m, s) @ (s, m) product.
+    """:func:`reduced_costs` for every kind, without its (m, s) @ (s, m) product.
 
-    [i ∈ S] xor [j ∈ S] = a + b − 2ab. The a + b part is two dense vectors
-    (the dual weight of the cuts holding each node). The ab part is non-zero
-    only on pairs with both ends in one cut of w_S > 0: a sparse product, as
-    most cut sets hold a handful of nodes (n=2000: median 6 of 4,002). The
-    dense product was most of the bound's time at n=5000.
+    ``costs`` (K, m, m), ``yi`` and ``yp`` (K, m). [i ∈ S] xor [j ∈ S] =
+    a + b − 2ab. The a + b part is two dense vectors (the dual weight of the
+    cuts holding each node). The ab part is non-zero only on pairs with both
+    ends in one cut of w_S > 0: a sparse product, as most cut sets hold a
+    handful of nodes (n=2000: median 6 of 4,002). The dense product was most
+    of the bound's time at n=5000. The cut term is the same for every kind.
     """
-    m = costs.shape[0]
+    m = costs.shape[1]
     pos = w > 0
     Sp, wp = S[pos], w[pos]
     held = wp @ Sp if len(wp) else np.zeros(2 * m)
-    rc = costs - (yi + held[:m])[:, None] - (yp + held[m:])[None, :]
+    rc = costs - (yi + held[:m])[:, :, None] - (yp + held[m:])[:, None, :]
     if len(wp):
         k, v = np.nonzero(Sp)
         item = v < m
         A = csr_matrix((wp[k[item]], (k[item], v[item])), shape=(len(wp), m))
         B = csr_matrix((np.ones(int((~item).sum())), (k[~item], v[~item] - m)), shape=(len(wp), m))
         both = (A.T @ B).tocoo()
-        rc[both.row, both.col] += 2.0 * both.data
+        rc[:, both.row, both.col] += 2.0 * both.data
     return rc
 
 
-def _lagrangian(rc: np.ndarray, y_item, y_place, w, fixed: tuple[int, int]) -> float:
-    neg = np.minimum(rc, 0.0)
-    i, p = fixed
-    value = 2 * (y_item.sum() + y_place.sum() + w.sum()) + neg.sum() - neg[i, p] + rc[i, p]
+def _lagrangian(rc: np.ndarray, y_item, y_place, w, fixed: tuple[int, int, int]) -> float:
+    K = rc.shape[0]
+    finite = np.isfinite(rc)
+    neg = np.where(finite, np.minimum(rc, 0.0), 0.0)
+    k, i, p = fixed
+    value = (2.0 / K) * (y_item.sum() + y_place.sum()) + 2 * w.sum() + neg.sum() - neg[k, i, p] + rc[k, i, p]
     # Round-off: the sum runs over ~m² terms, and an integral LP puts the
     # exact value on the optimum, so without a margin float noise (1e-15)
     # can lift it just above. 1e-12 of the terms' magnitude covers it.
-    scale = 2 * (np.abs(y_item).sum() + np.abs(y_place).sum() + w.sum()) + np.abs(neg).sum() + abs(rc[i, p])
+    scale = 2 * (np.abs(y_item).sum() + np.abs(y_place).sum() + w.sum()) + np.abs(neg).sum() + abs(rc[k, i, p])
     return float(value - 1e-12 * scale)
 
 
@@ -161,8 +173,16 @@ def _silence_highs_banner() -> None:
 
 
 def _crossing(S: np.ndarray, pairs: np.ndarray, m: int) -> np.ndarray:
-    """(s, E) bool: pair e crosses cut set S_k (exactly one end inside), the subtour-row coefficients."""
-    return S[:, pairs[:, 0]] != S[:, pairs[:, 1] + m]
+    """(s, E) bool: column e (kind, item, placeholder) crosses cut set S_k (exactly one end inside)."""
+    return S[:, pairs[:, 1]] != S[:, pairs[:, 2] + m]
+
+
+def _degree_block(pairs: np.ndarray, m: int, K: int):
+    """(K·2m, E) incidence of (kind, item, placeholder) columns: row k·2m + v is node v's kind-k degree row."""
+    E = len(pairs)
+    cols = np.arange(E)
+    rows = np.concatenate([pairs[:, 0] * 2 * m + pairs[:, 1], pairs[:, 0] * 2 * m + m + pairs[:, 2]])
+    return csr_matrix((np.ones(2 * E), (rows, np.concatenate([cols, cols]))), shape=(K * 2 * m, E))
 
 
 class _CvxpyLP:
@@ -175,7 +195,7 @@ class _CvxpyLP:
 
     def __init__(self, instance: Instance, solver: str):
         self.instance, self.solver = instance, solver
-        self.cand = np.zeros((0, 2), np.int64)
+        self.cand = np.zeros((0, 3), np.int64)
         self.cuts: list[np.ndarray] = []
 
     def add_pairs(self, pairs: np.ndarray) -> None:
@@ -185,17 +205,17 @@ class _CvxpyLP:
         self.cuts += cuts
 
     def solve(self, time_limit: float | None = None):
-        """Returns x, y_item, y_place, w and the objective on the current pairs and cuts."""
+        """Returns x, y_item, y_place (K, m), w and the objective on the current pairs and cuts."""
         import cvxpy as cp
 
         instance, cand, cuts, solver = self.instance, self.cand, self.cuts, self.solver
-        m = instance.m
+        m, K = instance.m, instance.kinds
         E = len(cand)
-        c = instance.costs[cand[:, 0], cand[:, 1]]
-        A_deg = incidence(2 * m, np.stack([cand[:, 0], cand[:, 1] + m], 1))
+        c = instance.arc_costs[cand[:, 0], cand[:, 1], cand[:, 2]]
+        A_deg = _degree_block(cand, m, K)
         x = cp.Variable(E, name="x")
-        fixed = np.flatnonzero((cand[:, 0] == m - 1) & (cand[:, 1] == m - 1))
-        degree = A_deg @ x == 2
+        fixed = np.flatnonzero((cand[:, 0] == 0) & (cand[:, 1] == m - 1) & (cand[:, 2] == m - 1))
+        degree = A_deg @ x == 2 // K
         cons = [degree, x >= 0, x <= 1, x[fixed] == 1]
         subtour = None
         if cuts:
@@ -213,9 +233,9 @@ class _CvxpyLP:
             raise SolverError(f"LP solver {solver} returned status {prob.status}")
         # cvxpy reports equality duals with the opposite sign to y in
         # c - A^T y (checked for HiGHS and Clarabel alike).
-        y = -np.asarray(degree.dual_value, float)
+        y = -np.asarray(degree.dual_value, float).reshape(K, 2 * m)
         w = np.maximum(np.asarray(subtour.dual_value, float), 0.0) if subtour is not None else np.zeros(0)
-        return np.asarray(x.value, float), y[:m], y[m:], w, float(prob.value)
+        return np.asarray(x.value, float), y[:, :m], y[:, m:], w, float(prob.value)
 
 
 class _WarmLP:
@@ -232,7 +252,8 @@ class _WarmLP:
 
         self.instance = instance
         m = self.m = instance.m
-        self.cand = np.zeros((0, 2), np.int64)
+        K = self.K = instance.kinds
+        self.cand = np.zeros((0, 3), np.int64)
         self.cuts: list[np.ndarray] = []
         self._inf = highspy.kHighsInf
         with quiet_fds(1):  # the first Highs() of a process prints a banner
@@ -241,20 +262,21 @@ class _WarmLP:
             self.h.setOptionValue(name, value)
         self._ok = highspy.HighsModelStatus.kOptimal
         self._time_limit = highspy.HighsModelStatus.kTimeLimit
-        two = np.full(2 * m, 2.0)
-        self.h.addRows(2 * m, two, two, 0, np.zeros(2 * m, np.int32), np.zeros(0, np.int32), np.zeros(0))
+        rhs = np.full(K * 2 * m, 2.0 / K)
+        self.h.addRows(K * 2 * m, rhs, rhs, 0, np.zeros(K * 2 * m, np.int32), np.zeros(0, np.int32), np.zeros(0))
 
     def add_pairs(self, pairs: np.ndarray) -> None:
         if len(pairs) == 0:
             return
         m, E = self.m, len(pairs)
-        blocks = [incidence(2 * m, np.stack([pairs[:, 0], pairs[:, 1] + m], 1))]
+        blocks = [_degree_block(pairs, m, self.K)]
         if self.cuts:
             blocks.append(csr_matrix(_crossing(np.stack(self.cuts), pairs, m).astype(float)))
         A = vstack(blocks).tocsc()
         A.sort_indices()
-        lower = ((pairs[:, 0] == m - 1) & (pairs[:, 1] == m - 1)).astype(float)  # the fixed pair at 1
-        self.h.addCols(E, self.instance.costs[pairs[:, 0], pairs[:, 1]], lower, np.ones(E), A.nnz,
+        lower = ((pairs[:, 0] == 0) & (pairs[:, 1] == m - 1) & (pairs[:, 2] == m - 1)).astype(float)  # fixed pair
+        cost = self.instance.arc_costs[pairs[:, 0], pairs[:, 1], pairs[:, 2]]
+        self.h.addCols(E, cost, lower, np.ones(E), A.nnz,
                        A.indptr[:-1].astype(np.int32), A.indices.astype(np.int32), A.data)
         self.cand = np.concatenate([self.cand, pairs])
 
@@ -276,9 +298,26 @@ class _WarmLP:
             raise SolverError(f"LP solver HIGHS-WARM returned status {self.h.modelStatusToString(status)}")
         sol = self.h.getSolution()
         y = np.asarray(sol.row_dual, float)  # HiGHS: reduced cost = c - A^T y
-        m = self.m
-        return (np.asarray(sol.col_value, float), y[:m], y[m:2 * m], np.maximum(y[2 * m:], 0.0),
+        m, K = self.m, self.K
+        deg = y[:K * 2 * m].reshape(K, 2 * m)
+        return (np.asarray(sol.col_value, float), deg[:, :m], deg[:, m:], np.maximum(y[K * 2 * m:], 0.0),
                 float(self.h.getInfo().objective_function_value))
+
+
+def initial_columns(instance: Instance, tour: Tour | None, k: int) -> np.ndarray:
+    """(K, m, m) bool: each node's k cheapest allowed pairs of the other side per kind, plus the tour's edges."""
+    costs = instance.arc_costs
+    finite = np.isfinite(costs)
+    big = np.where(finite, costs, np.finfo(float).max / 4)
+    mask = np.stack([np.asarray(nearest_candidates(jnp.asarray(big[kk]), int(k))) for kk in range(len(costs))])
+    mask &= finite
+    if tour is None:  # the merged tour makes the LP feasible
+        from .merge import initial_tour
+
+        tour = initial_tour(instance).tour
+    te = tour.kind_edges(instance.kinds)
+    mask[te[:, 0], te[:, 1], te[:, 2]] = True
+    return mask
 
 
 def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, solver: str = "HIGHS-WARM",
@@ -308,17 +347,9 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
         raise InputError(f"unknown LP solver {solver!r}; choose one of {', '.join(LP_SOLVERS)}")
     t0 = time.perf_counter()
     m = instance.m
-    costs = instance.costs
-    cand_mask = np.array(nearest_candidates(jnp.asarray(costs), int(k)))
-    if tour is not None:
-        te = tour.edges()
-        cand_mask[te[:, 0], te[:, 1]] = True
-    else:  # the two-way assignment edges make the LP feasible
-        from .merge import two_way_assignment
-        fwd, bwd = two_way_assignment(costs)
-        cand_mask[np.arange(m), fwd] = True
-        cand_mask[bwd, np.arange(m)] = True
-    cand_mask[m - 1, m - 1] = True
+    costs = instance.arc_costs
+    cand_mask = initial_columns(instance, tour, k)
+    cand_mask[0, m - 1, m - 1] = True
     lp = _WarmLP(instance) if solver == "HIGHS-WARM" else _CvxpyLP(instance, solver)
     lp.add_pairs(np.argwhere(cand_mask))
     rounds = priced = 0
@@ -331,7 +362,7 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
         rounds += 1
         S = np.stack(lp.cuts) if lp.cuts else np.zeros((0, 2 * m), bool)
         rc = _priced(costs, yi, yp, S, w)
-        value = _lagrangian(rc, yi, yp, w, (m - 1, m - 1))
+        value = _lagrangian(rc, yi, yp, w, (0, m - 1, m - 1))
         if value > best:
             best, best_duals = value, (yi, yp, S, w)
         if time_limit is not None and time.perf_counter() - t0 > time_limit:
@@ -356,7 +387,7 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
 
 def _separate(m: int, cand: np.ndarray, x: np.ndarray, eps: float = 1e-6) -> list[np.ndarray]:
     """Violated subtour cuts as (2m,) bool node sets: components, then nearly-integral pieces, then a Gomory-Hu tree."""
-    edges = np.stack([cand[:, 0], cand[:, 1] + m], 1)
+    edges = np.stack([cand[:, 1], cand[:, 2] + m], 1)
     no_links = np.zeros((0, 2), np.int64)
     found = component_cuts(2 * m, edges, x, no_links)
     if not found:

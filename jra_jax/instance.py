@@ -1,4 +1,4 @@
-"""The problem data: n items, n placeholders, a start and a goal in the plane.
+"""The problem data: n items, n placeholders, a start and a goal, and the arc costs.
 
 Node numbering (the dataset's, used in every edge list this package emits):
 
@@ -14,18 +14,49 @@ node id               meaning
 The pair ``(n, 2n+1)`` is a fixed edge of every tour. Internally the solver
 works with *local* indices ``0..n`` on each side, so that item ``n`` is the
 goal and placeholder ``n`` is the start; ``m = n + 1`` is the side size.
+
+The general model
+-----------------
+The arm's tour is directed: from the start it moves *empty* to an item,
+*carries* it to a placeholder, moves empty to the next item, and so on, and
+finally moves empty to the goal; the fixed pair goal→start closes the cycle.
+
+* A **carry arc** item i → placeholder j costs ``load[i, j]`` and exists only
+  where i and j have the same type.
+* An **empty arc** placeholder j → item i costs ``empty[j, i]`` and is never
+  restricted by type.
+
+Costs come from coordinates under a ``metric`` (Euclidean, Manhattan,
+Chebyshev) or from explicit ``load_costs`` / ``empty_costs`` matrices, which
+override the metric. ``+inf`` (``null`` in JSON) forbids an arc.
+
+The solver sees every instance as ``K`` kinds of item–placeholder pair with
+costs :attr:`Instance.arc_costs` of shape ``(K, m, m)``, all indexed
+``[item, placeholder]``, and a degree of ``2 / K`` per node and kind:
+
+* ``K = 1`` (:attr:`Instance.directed` false): symmetric and untyped, the
+  paper's problem. One undirected edge per pair, every node of degree 2;
+  every tour can be run in either direction at the same cost, so the
+  orientation is irrelevant.
+* ``K = 2``: kind 0 are carry arcs (``load``, type-restricted), kind 1 are
+  empty arcs (``empty`` transposed); every node has one arc of each kind.
+  An alternating cycle with one carry and one empty arc at every node has
+  exactly one orientation in which carry arcs run item → placeholder, so the
+  undirected edge list still describes the directed tour.
 """
 
 from __future__ import annotations
 
 import os
-
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import Sequence
 
 import numpy as np
 
 from .errors import InputError
+
+METRICS = ("euclidean", "manhattan", "chebyshev")
 
 
 @dataclass(frozen=True, eq=False)
@@ -34,9 +65,9 @@ class Instance:
 
     Parameters
     ----------
-    items : (n, 2) array
-        Item positions.
-    placeholders : (n, 2) array
+    items : (n, 2) array or None
+        Item positions (None only when both cost matrices are given).
+    placeholders : (n, 2) array or None
         Placeholder positions; row order carries no pairing with ``items``.
     start, goal : (2,) array
         Start placeholder and goal item positions (the origin by default).
@@ -44,59 +75,229 @@ class Instance:
         Where the instance came from (a path, ``"generated"`` or ``"demo"``).
     experiment : int or None
         The dataset's ``Experiment`` value, if any.
+    item_types, placeholder_types : sequence of str or int, keyword-only
+        Type of each item and each placeholder (compared as strings); both
+        sides must hold the same multiset of types. None: untyped.
+    metric : str, keyword-only
+        ``"euclidean"`` (default), ``"manhattan"`` or ``"chebyshev"``
+        (XY gantries: both axes move at once).
+    load_costs : (n+1, n+1) array, keyword-only
+        ``load_costs[i, j]``: carrying item i to placeholder j; row n is the
+        goal and column n the start, so ``[n, n]`` is the fixed goal→start
+        arc. ``inf`` or ``nan``-free ``None`` entries forbid an arc.
+    empty_costs : (n+1, n+1) array, keyword-only
+        ``empty_costs[j, i]``: moving empty from placeholder j to item i; row
+        n is the start and column n the goal.
+    directed : bool or None, keyword-only
+        None (default) picks the undirected formulation exactly when the
+        instance is symmetric and untyped; True forces the directed one (the
+        same optimum, for comparisons and tests).
     """
 
-    items: np.ndarray
-    placeholders: np.ndarray
+    items: np.ndarray | None
+    placeholders: np.ndarray | None
     start: np.ndarray = field(default_factory=lambda: np.zeros(2))
     goal: np.ndarray = field(default_factory=lambda: np.zeros(2))
     source: str = "memory"
     experiment: int | None = None
+    item_types: Sequence | None = field(default=None, kw_only=True)
+    placeholder_types: Sequence | None = field(default=None, kw_only=True)
+    metric: str = field(default="euclidean", kw_only=True)
+    load_costs: np.ndarray | None = field(default=None, kw_only=True)
+    empty_costs: np.ndarray | None = field(default=None, kw_only=True)
+    directed: bool | None = field(default=None, kw_only=True)
 
     def __post_init__(self) -> None:
-        items = _as_points(self.items, "items")
-        places = _as_points(self.placeholders, "placeholders")
-        if len(items) != len(places):
-            raise InputError(
-                f"{self.source}: {len(items)} items but {len(places)} placeholders; "
-                "a JRA instance needs as many of each"
-            )
-        if len(items) == 0:
-            raise InputError(f"{self.source}: the instance has no items (n = 0)")
-        start = _as_points(np.reshape(self.start, (1, 2)), "start")[0]
-        goal = _as_points(np.reshape(self.goal, (1, 2)), "goal")[0]
-        for name, value in (("items", items), ("placeholders", places),
-                            ("start", start), ("goal", goal)):
-            value.setflags(write=False)
-            object.__setattr__(self, name, value)
+        src = self.source
+        if self.metric not in METRICS:
+            raise InputError(f"{src}: metric: {self.metric!r} is not one of {', '.join(METRICS)}")
+        has_matrices = self.load_costs is not None or self.empty_costs is not None
+        if has_matrices and (self.load_costs is None or self.empty_costs is None):
+            raise InputError(f"{src}: give both load_costs and empty_costs, or neither")
+        if self.items is None or self.placeholders is None:
+            if not has_matrices:
+                raise InputError(f"{src}: items and placeholders need coordinates unless both cost matrices are given")
+            if self.items is not None or self.placeholders is not None:
+                raise InputError(f"{src}: give coordinates for both items and placeholders, or for neither")
+        else:
+            items = _as_points(self.items, "items")
+            places = _as_points(self.placeholders, "placeholders")
+            if len(items) != len(places):
+                raise InputError(f"{src}: {len(items)} items but {len(places)} placeholders; "
+                                 "a JRA instance needs as many of each")
+            start = _as_points(np.reshape(self.start, (1, 2)), "start")[0]
+            goal = _as_points(np.reshape(self.goal, (1, 2)), "goal")[0]
+            for name, value in (("items", items), ("placeholders", places), ("start", start), ("goal", goal)):
+                value.setflags(write=False)
+                object.__setattr__(self, name, value)
+        if has_matrices:
+            n = len(self.items) if self.items is not None else np.shape(self.load_costs)[0] - 1
+            for name in ("load_costs", "empty_costs"):
+                object.__setattr__(self, name, _as_cost_matrix(getattr(self, name), name, n, src))
+        if self.n == 0:
+            raise InputError(f"{src}: the instance has no items (n = 0)")
+        for name in ("item_types", "placeholder_types"):
+            value = getattr(self, name)
+            if value is not None:
+                value = tuple(str(t) for t in value)
+                if len(value) != self.n:
+                    raise InputError(f"{src}: {name}: {len(value)} types for {self.n} "
+                                     f"{'items' if name == 'item_types' else 'placeholders'}")
+                object.__setattr__(self, name, value)
+        if (self.item_types is None) != (self.placeholder_types is None):
+            raise InputError(f"{src}: give item_types and placeholder_types together, or neither")
+        if self.item_types is not None:
+            _check_type_counts(self.item_types, self.placeholder_types, src)
+        if has_matrices:
+            _check_rows(self, src)
+
+    @classmethod
+    def from_matrices(cls, load_costs, empty_costs, *, item_types=None, placeholder_types=None,
+                      source: str = "memory", experiment: int | None = None,
+                      directed: bool | None = None) -> "Instance":
+        """An instance from its two cost matrices alone (no coordinates, no plot)."""
+        return cls(None, None, source=source, experiment=experiment, item_types=item_types,
+                   placeholder_types=placeholder_types, load_costs=load_costs, empty_costs=empty_costs,
+                   directed=directed)
 
     @property
     def n(self) -> int:
         """Number of items (and of placeholders), without start and goal."""
-        return len(self.items)
+        if self.items is not None:
+            return len(self.items)
+        return np.shape(self.load_costs)[0] - 1
 
     @property
     def m(self) -> int:
         """Side size ``n + 1``: items with the goal, placeholders with the start."""
-        return len(self.items) + 1
+        return self.n + 1
+
+    @property
+    def has_coordinates(self) -> bool:
+        """Whether items and placeholders have positions (plots, circles, grids need them)."""
+        return self.items is not None
+
+    @property
+    def typed(self) -> bool:
+        """Whether types restrict the carry arcs (more than one type present)."""
+        return self.item_types is not None and len(set(self.item_types)) > 1
 
     @cached_property
     def item_xy(self) -> np.ndarray:
         """(m, 2) positions of the item side; row ``n`` is the goal."""
+        self._need_coordinates("item positions")
         return np.vstack([self.items, self.goal[None, :]])
 
     @cached_property
     def place_xy(self) -> np.ndarray:
         """(m, 2) positions of the placeholder side; row ``n`` is the start."""
+        self._need_coordinates("placeholder positions")
         return np.vstack([self.placeholders, self.start[None, :]])
+
+    def _need_coordinates(self, what: str) -> None:
+        if not self.has_coordinates:
+            raise InputError(f"{self.label()}: {what} are needed here, but the instance is given by cost matrices only")
+
+    @cached_property
+    def compatible(self) -> np.ndarray:
+        """(m, m) bool: item i may be carried to placeholder j (same type); rest pairs only to each other."""
+        m, n = self.m, self.n
+        ok = np.zeros((m, m), bool)
+        if self.item_types is None:
+            ok[:n, :n] = True
+        else:
+            ok[:n, :n] = np.asarray(self.item_types)[:, None] == np.asarray(self.placeholder_types)[None, :]
+        ok[n, n] = True
+        return ok
+
+    @cached_property
+    def _metric_costs(self) -> np.ndarray:
+        """(m, m) distances between the item side and the placeholder side under ``metric``."""
+        from .kernels import distance_matrix, metric_matrix
+
+        check_dense_fits(self.m)
+        if self.metric == "euclidean":
+            return np.asarray(distance_matrix(self.item_xy, self.place_xy))
+        return np.asarray(metric_matrix(self.item_xy, self.place_xy, self.metric))
+
+    @cached_property
+    def load(self) -> np.ndarray:
+        """(m, m) carry costs ``load[i, j]`` item i → placeholder j, ``inf`` where forbidden.
+
+        Only the arcs a tour can use are finite: compatible item–placeholder
+        pairs and the fixed goal→start arc ``[n, n]``.
+        """
+        base = self.load_costs if self.load_costs is not None else self._metric_costs
+        out = np.where(self.compatible, base, np.inf)
+        out.setflags(write=False)
+        return out
+
+    @cached_property
+    def empty(self) -> np.ndarray:
+        """(m, m) empty-move costs ``empty[j, i]`` placeholder j → item i, ``inf`` where forbidden.
+
+        The start→goal arc ``[n, n]`` is never on a tour (n ≥ 1), so it is forbidden.
+        """
+        out = np.array(self.empty_costs if self.empty_costs is not None else self._metric_costs.T, float)
+        out[self.n, self.n] = np.inf
+        out.setflags(write=False)
+        return out
+
+    @cached_property
+    def symmetric(self) -> bool:
+        """Untyped, nothing forbidden, and every carry arc costs what its reverse empty move costs."""
+        if self.typed:
+            return False
+        if self.load_costs is None:
+            return True  # every metric here is symmetric
+        n = self.n
+        L, E = self.load_costs, self.empty_costs
+        inner = L[:n, :n]
+        return bool(np.isfinite(inner).all() and np.isfinite(E[:n + 1, :n]).all() and np.isfinite(E[:n, n]).all()
+                    and np.isfinite(L[n, n]) and np.array_equal(inner, E[:n, :n].T))
+
+    @property
+    def is_directed(self) -> bool:
+        """Whether the solver uses the directed (K = 2) formulation; see the module docstring."""
+        if self.directed is not None:
+            return bool(self.directed)
+        return not self.symmetric
+
+    @property
+    def kinds(self) -> int:
+        """K: 1 for the undirected formulation, 2 for carry and empty arcs."""
+        return 2 if self.is_directed else 1
 
     @cached_property
     def costs(self) -> np.ndarray:
-        """(m, m) Euclidean costs, ``costs[i, j]`` from item i to placeholder j."""
-        from .kernels import distance_matrix
+        """(m, m) symmetric edge costs of the undirected formulation (K = 1).
 
-        check_dense_fits(self.m)
-        return np.asarray(distance_matrix(self.item_xy, self.place_xy))
+        ``costs[i, j]`` is the cost of the edge item i – placeholder j in
+        either direction. Only defined when the instance is symmetric: a
+        directed instance has two costs per pair (:attr:`arc_costs`).
+        """
+        if not self.symmetric:
+            raise InputError(f"{self.label()}: the instance is typed or asymmetric; it has load and empty costs, "
+                             "not one cost per edge")
+        if self.load_costs is None:
+            out = self._metric_costs
+        else:
+            n = self.n
+            out = np.array(self.empty_costs.T, float)  # edges at the rest positions are empty moves
+            out[:n, :n] = self.load_costs[:n, :n]
+            out[n, n] = self.load_costs[n, n]
+        out.setflags(write=False)
+        return out
+
+    @cached_property
+    def arc_costs(self) -> np.ndarray:
+        """(K, m, m) pair costs indexed ``[kind, item, placeholder]``; see the module docstring."""
+        if not self.is_directed:
+            out = self.costs[None]
+        else:
+            out = np.stack([self.load, self.empty.T])
+        out.setflags(write=False)
+        return out
 
     def label(self) -> str:
         """A short human name: the source and the experiment."""
@@ -117,6 +318,58 @@ def _as_points(value: object, name: str) -> np.ndarray:
         row, col = np.argwhere(bad)[0]
         raise InputError(f"{name}: row {row}, {'xy'[col]} is {arr[row, col]}, not a finite number")
     return arr
+
+
+def _as_cost_matrix(value: object, name: str, n: int, src: str) -> np.ndarray:
+    """An (n+1, n+1) float matrix with None / +inf for forbidden arcs; NaN and negatives refused."""
+    try:
+        arr = np.array([[np.inf if v is None else v for v in row] for row in value], dtype=np.float64) \
+            if not isinstance(value, np.ndarray) else np.array(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"{src}: {name}: not a matrix of numbers (null for a forbidden arc)") from None
+    if arr.ndim != 2 or arr.shape != (n + 1, n + 1):
+        raise InputError(f"{src}: {name}: expected shape ({n + 1}, {n + 1}) for n = {n}, got {arr.shape}")
+    if np.isnan(arr).any():
+        r, c = np.argwhere(np.isnan(arr))[0]
+        raise InputError(f"{src}: {name}[{r}][{c}] is NaN; use null (or inf) for a forbidden arc")
+    if (arr < 0).any():
+        r, c = np.argwhere(arr < 0)[0]
+        raise InputError(f"{src}: {name}[{r}][{c}] is {arr[r, c]:g}; costs must be >= 0")
+    arr.setflags(write=False)
+    return arr
+
+
+def _check_type_counts(item_types: tuple, place_types: tuple, src: str) -> None:
+    from collections import Counter
+
+    ci, cp = Counter(item_types), Counter(place_types)
+    for t in sorted(set(ci) | set(cp)):
+        if ci[t] != cp[t]:
+            raise InputError(f"{src}: type {t!r}: {ci[t]} items but {cp[t]} placeholders; "
+                             "each type needs as many placeholders as items")
+
+
+def _check_rows(instance: Instance, src: str) -> None:
+    """Every node must keep at least one allowed arc of each kind it needs."""
+    n = instance.n
+    L = np.where(instance.compatible, instance.load_costs, np.inf)
+    if not np.isfinite(instance.load_costs[n, n]):
+        raise InputError(f"{src}: load_costs[{n}][{n}] (the fixed goal→start arc) must be a number")
+    for axis, what in ((1, "row"), (0, "column")):
+        dead = ~np.isfinite(L[:n, :n]).any(axis=axis)
+        if dead.any():
+            k = int(np.flatnonzero(dead)[0])
+            who = f"item {k}" if axis == 1 else f"placeholder {k}"
+            raise InputError(f"{src}: load_costs {what} {k}: {who} has no allowed carry arc "
+                             f"(every entry is null or of another type)")
+    E = np.array(instance.empty_costs)
+    E[n, n] = np.inf
+    for axis, what in ((1, "row"), (0, "column")):
+        dead = ~np.isfinite(E).any(axis=axis)
+        if dead.any():
+            k = int(np.flatnonzero(dead)[0])
+            raise InputError(f"{src}: empty_costs {what} {k}: no allowed empty move "
+                             f"{'from' if axis == 1 else 'to'} this node")
 
 
 #: Bytes per pair the dense stages hold at once: the cost matrix, the kernel's
@@ -141,15 +394,34 @@ def check_dense_fits(m: int, memory: int | None = None) -> None:
                          f"of this machine's {memory / 2**30:.1f} GiB; split the instance or use a larger machine")
 
 
-def generate(n: int, seed: int = 0) -> Instance:
+def generate(n: int, seed: int = 0, *, types: int = 0, metric: str = "euclidean",
+             carry_factor: float | None = None) -> Instance:
     """A random instance like the dataset's: uniform in the unit square.
 
-    Start and goal are at the origin. The same ``(n, seed)`` always gives the
-    same instance.
+    Start and goal are at the origin. The same arguments always give the
+    same instance. ``types`` > 0 draws item types uniformly from that many
+    and gives the placeholders a seeded permutation of the same multiset;
+    ``carry_factor`` makes carry moves that many times the empty move's
+    Euclidean length (explicit matrices: a slower loaded arm).
     """
     if not isinstance(n, (int, np.integer)) or n < 1:
         raise InputError(f"generate: n must be a positive integer, got {n!r}")
     rng = np.random.default_rng(seed)
     items = rng.random((n, 2))
     places = rng.random((n, 2))
-    return Instance(items, places, source=f"generated(n={n}, seed={seed})")
+    kwargs: dict = {"metric": metric}
+    name = f"generated(n={n}, seed={seed}"
+    if types:
+        t = rng.integers(0, int(types), n)
+        kwargs.update(item_types=[f"t{v}" for v in t], placeholder_types=[f"t{v}" for v in rng.permutation(t)])
+        name += f", types={types}"
+    if metric != "euclidean":
+        name += f", metric={metric}"
+    if carry_factor is not None:
+        probe = Instance(items, places, metric=metric)
+        D = probe._metric_costs
+        load = D * float(carry_factor)
+        load[n, n] = 0.0
+        kwargs.update(load_costs=load, empty_costs=D.T.copy())
+        name += f", carry={carry_factor:g}"
+    return Instance(items, places, source=name + ")", **kwargs)

@@ -11,11 +11,20 @@ Optimal CSV
     Columns ``experiment_id,best_cost,dt,edges``; ``experiment_id`` k is
     ``Experiment`` 1000+k; ``edges`` lists ``(item, placeholder)`` pairs in the
     node numbering of :mod:`jra_jax.instance`.
-JSON instance (``"format": "jra-instance"``, ``"version": 1``)
-    ``{"format": "jra-instance", "version": 1, "name": str, "experiment":
+    Optional columns ``pType,tType``: the types (strings) of the row's item
+    and placeholder; both sides must hold the same multiset of types.
+JSON instance (``"format": "jra-instance"``, ``"version": 1`` or ``2``)
+    ``{"format": "jra-instance", "version": 2, "name": str, "experiment":
     int|null, "items": [[x, y], ...], "placeholders": [[x, y], ...],
-    "start": [x, y], "goal": [x, y]}``; ``start`` and ``goal`` are optional
-    (default the origin).
+    "start": [x, y], "goal": [x, y], "item_types": [str|int, ...],
+    "placeholder_types": [...], "metric": "euclidean" | "manhattan" |
+    "chebyshev", "load_costs": [[...]], "empty_costs": [[...]]}``.
+    ``start`` and ``goal`` are optional (default the origin); version 1
+    has the coordinate fields only. ``load_costs[i][j]`` (n+1)×(n+1) is
+    carrying item i to placeholder j (row n the goal, column n the start);
+    ``empty_costs[j][i]`` the empty move from placeholder j to item i (row n
+    the start, column n the goal); ``null`` forbids an arc. The matrices
+    override the metric; with both, coordinates may be omitted.
 
 Every problem with a file raises :class:`~jra_jax.errors.InputError` whose
 message names the file, the line and the field.
@@ -37,6 +46,8 @@ from .errors import InputError
 from .instance import Instance
 
 DATA_COLUMNS = ("Experiment", "Egg_ID", "pX", "pY", "tX", "tY")
+#: Optional dataset columns: the type of the row's item and of its placeholder.
+TYPE_COLUMNS = ("pType", "tType")
 OPTIMAL_COLUMNS = ("experiment_id", "best_cost", "dt", "edges")
 #: experiment_id k of an optimal file is Experiment EXPERIMENT_OFFSET + k.
 EXPERIMENT_OFFSET = 1000
@@ -53,7 +64,8 @@ class KnownOptimum:
     edges: np.ndarray  # (2m, 2) [item, placeholder] in node numbering
 
 
-def _read_rows(path: Path, columns: tuple[str, ...]) -> list[tuple[int, dict[str, str]]]:
+def _read_rows(path: Path, columns: tuple[str, ...],
+               optional: tuple[str, ...] = ()) -> list[tuple[int, dict[str, str]]]:
     try:
         with open(path, newline="", encoding="utf-8") as fh:
             reader = csv.DictReader(fh)
@@ -62,7 +74,12 @@ def _read_rows(path: Path, columns: tuple[str, ...]) -> list[tuple[int, dict[str
                 raise InputError(f"{path}: the file is empty")
             header = [h.strip() for h in header]
             missing = [c for c in columns if c not in header]
-            extra = [c for c in header if c not in columns]
+            extra = [c for c in header if c not in columns and c not in optional]
+            present = [c for c in optional if c in header]
+            if present and len(present) != len(optional):
+                raise InputError(f"{path}: line 1: column(s) {', '.join(present)} without "
+                                 f"{', '.join(c for c in optional if c not in header)}; give both or neither")
+            columns = columns + tuple(present)
             if missing:
                 raise InputError(f"{path}: line 1: missing column(s) {', '.join(missing)}")
             if extra:
@@ -97,30 +114,49 @@ def _number(path: Path, line: int, row: dict[str, str], col: str, kind=float):
     return value
 
 
-def read_dataset(path: str | os.PathLike) -> dict[int, Instance]:
-    """All experiments of a dataset CSV, keyed by their ``Experiment`` value (file order)."""
+def read_dataset(path: str | os.PathLike, metric: str = "euclidean") -> dict[int, Instance]:
+    """All experiments of a dataset CSV, keyed by their ``Experiment`` value (file order).
+
+    Optional columns ``pType,tType`` give the types of the row's item and
+    placeholder; ``metric`` applies to the coordinates.
+    """
     path = Path(path)
     blocks: dict[int, list[tuple[int, dict[str, str]]]] = {}
-    for line, row in _read_rows(path, DATA_COLUMNS):
+    typed = False
+    for line, row in _read_rows(path, DATA_COLUMNS, TYPE_COLUMNS):
         exp = _number(path, line, row, "Experiment", int)
         blocks.setdefault(exp, []).append((line, row))
+        typed = "pType" in row
     out = {}
     for exp, rows in blocks.items():
         seen: dict[int, int] = {}
         pts = np.empty((len(rows), 4))
+        types: list[tuple[str, str]] = []
         for k, (line, row) in enumerate(rows):
             egg = _number(path, line, row, "Egg_ID", int)
             if egg in seen:
                 raise InputError(f"{path}: line {line}, column Egg_ID: {egg} repeats line {seen[egg]} in experiment {exp}")
             seen[egg] = line
             pts[k] = [_number(path, line, row, c) for c in ("pX", "pY", "tX", "tY")]
-        out[exp] = Instance(pts[:, :2], pts[:, 2:], source=str(path), experiment=exp)
+            if typed:
+                pair = (row["pType"].strip(), row["tType"].strip())
+                for col, value in zip(TYPE_COLUMNS, pair):
+                    if not value:
+                        raise InputError(f"{path}: line {line}, column {col}: empty type")
+                types.append(pair)
+        kwargs = {"metric": metric}
+        if typed:
+            kwargs.update(item_types=[t for t, _ in types], placeholder_types=[t for _, t in types])
+        try:
+            out[exp] = Instance(pts[:, :2], pts[:, 2:], source=str(path), experiment=exp, **kwargs)
+        except InputError as exc:
+            raise InputError(f"{exc} (experiment {exp})") from None
     return out
 
 
-def read_experiment(path: str | os.PathLike, experiment: int | None = None) -> Instance:
+def read_experiment(path: str | os.PathLike, experiment: int | None = None, metric: str = "euclidean") -> Instance:
     """One experiment of a dataset CSV; the first one in the file by default."""
-    data = read_dataset(path)
+    data = read_dataset(path, metric)
     if experiment is None:
         return next(iter(data.values()))
     if experiment not in data:
@@ -131,15 +167,22 @@ def read_experiment(path: str | os.PathLike, experiment: int | None = None) -> I
 
 def write_dataset(path: str | os.PathLike, instances: list[Instance]) -> None:
     """Write instances (start and goal at the origin) in the dataset CSV format."""
+    typed = any(inst.item_types is not None for inst in instances)
+    for inst in instances:
+        if not inst.has_coordinates or inst.load_costs is not None:
+            raise InputError(f"{inst.label()}: the dataset CSV format holds coordinates only; use JSON for cost matrices")
+        if inst.start.any() or inst.goal.any():
+            raise InputError("the dataset CSV format has start and goal at the origin; use JSON")
+        if typed and inst.item_types is None:
+            raise InputError(f"{inst.label()}: untyped instance in a typed file; write typed and untyped files apart")
     with open(path, "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
-        w.writerow(DATA_COLUMNS)
+        w.writerow(DATA_COLUMNS + (TYPE_COLUMNS if typed else ()))
         for k, inst in enumerate(instances):
-            if inst.start.any() or inst.goal.any():
-                raise InputError("the dataset CSV format has start and goal at the origin; use JSON")
             exp = inst.experiment if inst.experiment is not None else EXPERIMENT_OFFSET + k
             for i in range(inst.n):
-                w.writerow([exp, i, *(repr(float(v)) for v in (*inst.items[i], *inst.placeholders[i]))])
+                extra = [inst.item_types[i], inst.placeholder_types[i]] if typed else []
+                w.writerow([exp, i, *(repr(float(v)) for v in (*inst.items[i], *inst.placeholders[i])), *extra])
 
 
 def read_optimal(path: str | os.PathLike) -> dict[int, KnownOptimum]:
@@ -180,17 +223,29 @@ def check_optimum(instance: Instance, known: KnownOptimum, rtol: float = 1e-6):
     return tour
 
 
+def _matrix_to_json(arr: np.ndarray) -> list:
+    return [[None if not np.isfinite(v) else float(v) for v in row] for row in arr]
+
+
 def instance_to_dict(instance: Instance) -> dict:
-    return {
-        "format": INSTANCE_FORMAT,
-        "version": 1,
-        "name": instance.source,
-        "experiment": instance.experiment,
-        "items": instance.items.tolist(),
-        "placeholders": instance.placeholders.tolist(),
-        "start": instance.start.tolist(),
-        "goal": instance.goal.tolist(),
-    }
+    """The JSON instance object: version 1 for the paper's plain case, version 2 otherwise."""
+    doc: dict = {"format": INSTANCE_FORMAT, "version": 1, "name": instance.source, "experiment": instance.experiment}
+    if instance.has_coordinates:
+        doc.update(items=instance.items.tolist(), placeholders=instance.placeholders.tolist(),
+                   start=instance.start.tolist(), goal=instance.goal.tolist())
+    general = False
+    if instance.item_types is not None:
+        doc.update(item_types=list(instance.item_types), placeholder_types=list(instance.placeholder_types))
+        general = True
+    if instance.metric != "euclidean":
+        doc["metric"] = instance.metric
+        general = True
+    if instance.load_costs is not None:
+        doc.update(load_costs=_matrix_to_json(instance.load_costs), empty_costs=_matrix_to_json(instance.empty_costs))
+        general = True
+    if general:
+        doc["version"] = 2
+    return doc
 
 
 def write_json(path: str | os.PathLike, instance: Instance) -> None:
@@ -198,8 +253,13 @@ def write_json(path: str | os.PathLike, instance: Instance) -> None:
     Path(path).write_text(json.dumps(instance_to_dict(instance), indent=1), encoding="utf-8")
 
 
+JSON_VERSIONS = (1, 2)
+_V1_KEYS = {"format", "version", "name", "experiment", "items", "placeholders", "start", "goal"}
+_V2_KEYS = _V1_KEYS | {"item_types", "placeholder_types", "metric", "load_costs", "empty_costs"}
+
+
 def read_json(path: str | os.PathLike) -> Instance:
-    """Read an instance in the JSON instance format."""
+    """Read an instance in the JSON instance format (versions 1 and 2)."""
     path = Path(path)
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
@@ -207,29 +267,75 @@ def read_json(path: str | os.PathLike) -> Instance:
         raise InputError(f"{path}: no such file") from None
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise InputError(f"{path}: not valid JSON ({exc})") from None
+    except IsADirectoryError:
+        raise InputError(f"{path}: is a folder, not a file") from None
+    return instance_from_dict(doc, str(path))
+
+
+def instance_from_dict(doc: dict, source: str = "memory") -> Instance:
+    """An instance from a parsed JSON instance object; errors name ``source`` and the field."""
+    path = source
     if not isinstance(doc, dict) or doc.get("format") != INSTANCE_FORMAT:
         raise InputError(f'{path}: not a JRA instance (needs "format": "{INSTANCE_FORMAT}")')
-    if doc.get("version") != 1:
-        raise InputError(f"{path}: field version: unsupported version {doc.get('version')!r} (this reader knows 1)")
+    version = doc.get("version")
+    if version not in JSON_VERSIONS:
+        raise InputError(f"{path}: field version: unsupported version {version!r} (this reader knows 1 and 2)")
+    unknown = set(doc) - (_V1_KEYS if version == 1 else _V2_KEYS)
+    if unknown:
+        raise InputError(f"{path}: unknown field(s) {', '.join(sorted(unknown))} for version {version}")
+    matrices = "load_costs" in doc or "empty_costs" in doc
     for key in ("items", "placeholders"):
-        if key not in doc:
+        if key not in doc and not matrices:
             raise InputError(f"{path}: missing field {key}")
     exp = doc.get("experiment")
-    if exp is not None and not isinstance(exp, int):
+    if exp is not None and (not isinstance(exp, int) or isinstance(exp, bool)):
         raise InputError(f"{path}: field experiment: must be an integer or null")
-    kwargs = {}
+    kwargs: dict = {}
     for key in ("start", "goal"):
         if key in doc:
             kwargs[key] = _field_points(path, doc[key], key, single=True)
-    items = _field_points(path, doc["items"], "items")
-    places = _field_points(path, doc["placeholders"], "placeholders")
+    items = _field_points(path, doc["items"], "items") if "items" in doc else None
+    places = _field_points(path, doc["placeholders"], "placeholders") if "placeholders" in doc else None
+    for key in ("item_types", "placeholder_types"):
+        if key in doc:
+            value = doc[key]
+            if not isinstance(value, list) or not all(isinstance(t, (str, int)) and not isinstance(t, bool)
+                                                      for t in value):
+                raise InputError(f"{path}: field {key}: must be a list of strings or integers")
+            kwargs[key] = value
+    if "metric" in doc:
+        kwargs["metric"] = doc["metric"]
+    for key in ("load_costs", "empty_costs"):
+        if key in doc:
+            kwargs[key] = _field_matrix(path, doc[key], key)
     try:
-        return Instance(items, places, source=str(path), experiment=exp, **kwargs)
+        return Instance(items, places, source=source, experiment=exp, **kwargs)
     except InputError as exc:
-        raise InputError(f"{path}: {exc}") from None
+        msg = str(exc)
+        raise InputError(msg if msg.startswith(f"{source}:") else f"{source}: {msg}") from None
 
 
-def _field_points(path: Path, value, key: str, single: bool = False) -> np.ndarray:
+def _field_matrix(path: str, value, key: str) -> np.ndarray:
+    """A JSON matrix with null for forbidden arcs, as floats with inf; one-line errors on bad entries."""
+    if not isinstance(value, list) or not all(isinstance(r, list) for r in value):
+        raise InputError(f"{path}: field {key}: must be a list of rows")
+    out = np.empty((len(value), len(value[0]) if value else 0))
+    for r, row in enumerate(value):
+        if len(row) != out.shape[1]:
+            raise InputError(f"{path}: field {key}: row {r} has {len(row)} entries, row 0 has {out.shape[1]}")
+        for c, v in enumerate(row):
+            if v is None:
+                out[r, c] = np.inf
+            elif isinstance(v, (int, float)) and not isinstance(v, bool):
+                if not np.isfinite(v):
+                    raise InputError(f"{path}: field {key}[{r}][{c}]: {v} is not finite; use null for a forbidden arc")
+                out[r, c] = v
+            else:
+                raise InputError(f"{path}: field {key}[{r}][{c}]: {v!r} is not a number or null")
+    return out
+
+
+def _field_points(path: str, value, key: str, single: bool = False) -> np.ndarray:
     try:
         arr = np.array(value, dtype=np.float64)
     except (TypeError, ValueError):
@@ -245,14 +351,28 @@ def _field_points(path: Path, value, key: str, single: bool = False) -> np.ndarr
     return arr
 
 
-def read_instance(path: str | os.PathLike, experiment: int | None = None) -> Instance:
-    """Read a dataset CSV (one experiment) or a JSON instance, by file name."""
+def read_instance(path: str | os.PathLike, experiment: int | None = None, metric: str | None = None) -> Instance:
+    """Read a dataset CSV (one experiment) or a JSON instance, by file name.
+
+    ``metric`` applies to a CSV's coordinates; for a JSON instance it
+    replaces the file's ``metric`` (matrices in the file still override it).
+    """
     path = Path(path)
     if path.suffix.lower() == ".json":
         if experiment is not None:
             raise InputError(f"{path}: a JSON instance holds one instance; --experiment does not apply")
-        return read_json(path)
-    return read_experiment(path, experiment)
+        inst = read_json(path)
+        if metric is not None and metric != inst.metric:
+            inst = with_metric(inst, metric)
+        return inst
+    return read_experiment(path, experiment, metric or "euclidean")
+
+
+def with_metric(instance: Instance, metric: str) -> Instance:
+    """The same instance with another metric on its coordinates."""
+    import dataclasses
+
+    return dataclasses.replace(instance, metric=metric)
 
 
 def demo_instance() -> Instance:
@@ -261,3 +381,4 @@ def demo_instance() -> Instance:
     with resources.as_file(ref) as p:
         inst = read_json(p)
     return Instance(inst.items, inst.placeholders, inst.start, inst.goal, source="demo", experiment=None)
+

@@ -24,6 +24,17 @@ def distance_matrix(a: jax.Array, b: jax.Array) -> jax.Array:
     return jnp.sqrt(jnp.sum(diff * diff, axis=-1))
 
 
+@partial(jax.jit, static_argnames="metric")
+def metric_matrix(a: jax.Array, b: jax.Array, metric: str) -> jax.Array:
+    """Distances under ``metric``: ``"euclidean"``, ``"manhattan"`` (sum of axes) or ``"chebyshev"`` (largest axis)."""
+    diff = jnp.abs(a[:, None, :] - b[None, :, :])
+    if metric == "manhattan":
+        return jnp.sum(diff, axis=-1)
+    if metric == "chebyshev":
+        return jnp.max(diff, axis=-1)
+    return jnp.sqrt(jnp.sum(diff * diff, axis=-1))
+
+
 #: Distance matrices of a batch: (B, p, 2) x (B, q, 2) -> (B, p, q).
 batch_distance_matrix = jax.jit(jax.vmap(distance_matrix))
 
@@ -296,3 +307,19 @@ def nearest_candidates(costs: jax.Array, k: int) -> jax.Array:
     mask = jnp.zeros((m, m), bool)
     mask = mask.at[jnp.arange(m)[:, None], rows].set(True)
     return mask.at[cols, jnp.arange(m)[:, None]].set(True)
+
+
+def nearest_pairs(costs, k: int):
+    """(K, m, m) bool: :func:`nearest_candidates` for each kind of ``costs`` (K, m, m) or (m, m).
+
+    Forbidden pairs (``inf``) never qualify, even where a row has fewer than
+    k allowed ones.
+    """
+    import numpy as np
+
+    costs = np.asarray(costs)
+    if costs.ndim == 2:
+        costs = costs[None]
+    finite = np.isfinite(costs)
+    big = np.where(finite, costs, np.finfo(float).max / 4)
+    return np.stack([np.asarray(nearest_candidates(jnp.asarray(c), int(k))) for c in big]) & finite

@@ -11,21 +11,24 @@ neighbourhood*, not for the instance.
 
 from __future__ import annotations
 
-import jax.numpy as jnp
 import numpy as np
 
 from .errors import InputError
 from .instance import Instance
-from .kernels import nearest_candidates
+from .kernels import nearest_pairs
 from .ppr import PPRResult, ppr
 from .tour import Tour
 
 
 def candidate_edges(instance: Instance, k: int) -> np.ndarray:
-    """(m, m) bool: the k-nearest candidate set (see :func:`jra_jax.kernels.nearest_candidates`)."""
+    """(K, m, m) bool: the k-nearest candidate set per kind (see :func:`jra_jax.kernels.nearest_pairs`).
+
+    "Nearest" is by cost, not by position, so it holds for instances given
+    by matrices and for asymmetric costs.
+    """
     if k < 1:
         raise InputError(f"k (candidate neighbours) must be at least 1, got {k}")
-    return np.asarray(nearest_candidates(jnp.asarray(instance.costs), int(k)))
+    return nearest_pairs(instance.arc_costs, int(k))
 
 
 def large_alpha(instance: Instance, tour: Tour, alpha: float | None, *, k: int = 10,
@@ -41,7 +44,7 @@ def large_alpha(instance: Instance, tour: Tour, alpha: float | None, *, k: int =
     k : int
         Candidate neighbours per node when ``candidates`` is not given;
         ``k >= m`` allows every edge.
-    candidates : (m, m) bool array, optional
+    candidates : (K, m, m) bool array, optional
         An explicit candidate set, e.g. the pairs that survive reduced-cost
         fixing (:meth:`jra_jax.bounds.LowerBound.surviving_edges`); with it
         the neighbourhood holds every tour cheaper than ``tour``.

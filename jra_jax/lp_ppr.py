@@ -22,13 +22,12 @@ import time
 from concurrent.futures import BrokenExecutor, Executor
 from dataclasses import dataclass
 
-import jax.numpy as jnp
 import numpy as np
 
 from .errors import InputError, SolverError, TourError
 from .exact.solver import solve_problem
 from .instance import Instance
-from .kernels import nearest_candidates
+from .kernels import nearest_pairs
 from .ppr import finish, ppr, prepare
 from .stop import NoLimit, StoppingCriterion
 from .tour import Tour
@@ -47,14 +46,42 @@ SCHEDULE_MID: tuple[tuple[int, int], ...] = ((4, 50), (4, 100), (6, 150), (4, 30
 
 
 def priced_neighbours(rc: np.ndarray, k: int) -> np.ndarray:
-    """(m, m) bool: pair (i, j) is among the k lowest reduced costs of item i's row or placeholder j's column.
+    """(K, m, m) bool: pair (i, j) of kind κ is among the k lowest reduced costs of item i's or placeholder j's kind-κ pairs.
 
     The k-nearest candidate rule of :func:`jra_jax.kernels.nearest_candidates`
-    with reduced costs in place of distances.
+    with reduced costs in place of distances, per kind; forbidden arcs
+    (``inf``) never qualify. ``rc`` may be (m, m) for one kind.
     """
     if k < 1:
         raise InputError(f"k (priced neighbours) must be at least 1, got {k}")
-    return np.asarray(nearest_candidates(jnp.asarray(rc), int(k)))
+    return nearest_pairs(rc, int(k))
+
+
+def tour_windows(tour: Tour, per_cell: float, shift: float = 0.0) -> tuple[list[np.ndarray], np.ndarray]:
+    """V_S of consecutive runs of about ``per_cell`` pairs along the tour, for instances without coordinates.
+
+    The neighbourhood that needs no geometry (and no symmetry): the nodes of
+    pairs close on the tour. ``shift`` (in windows) moves the window borders.
+    Returns the windows and, like :func:`grid`, a (windows, 2) array whose
+    row sums alternate in parity from window to window.
+    """
+    m = tour.m
+    size = max(1, int(round(per_cell)))
+    count = max(1, math.ceil(m / size))
+    size = math.ceil(m / count)
+    start = int(round(shift * size)) % m
+    order = np.roll(np.arange(m), -start)
+    parts = [order[k * size:(k + 1) * size] for k in range(count)]
+    cells = [np.sort(np.concatenate([tour.q_I[p], tour.q_P[p] + m])) for p in parts if len(p)]
+    where = np.stack([np.arange(len(cells)), np.zeros(len(cells), np.int64)], 1)
+    return cells, where
+
+
+def cells_for(instance: Instance, tour: Tour, per_cell: float, shift: float) -> tuple[list[np.ndarray], np.ndarray]:
+    """Grid cells where the instance has coordinates, windows along the tour where it has only matrices."""
+    if instance.has_coordinates:
+        return grid(instance, per_cell, shift)
+    return tour_windows(tour, per_cell, shift)
 
 
 def grid_cells(instance: Instance, per_cell: float, shift: float = 0.0) -> list[np.ndarray]:
@@ -112,7 +139,7 @@ def lp_ppr_pass(instance: Instance, tour: Tour, rc: np.ndarray, k: int = 4, per_
 
     Parameters
     ----------
-    rc : (m, m) array
+    rc : (K, m, m) array
         Reduced costs, e.g. :meth:`jra_jax.bounds.LowerBound.reduced_costs`.
     k : int
         Priced neighbours per node (both sides).
@@ -139,7 +166,7 @@ def lp_ppr_pass(instance: Instance, tour: Tour, rc: np.ndarray, k: int = 4, per_
     opts = {"cuts": cuts, "backend": backend, "threads": threads}
     for shift in shifts:
         # Fewer than 4 nodes cannot hold a cheaper reconnection worth a solve.
-        cells, where = grid(instance, per_cell, shift)
+        cells, where = cells_for(instance, tour, per_cell, shift)
         big = [i for i, free in enumerate(cells) if free.size >= 4]
         cells, where = [cells[i] for i in big], where[big]
         if pool is not None and len(cells) > 1:
@@ -167,8 +194,8 @@ def lp_ppr_pass(instance: Instance, tour: Tour, rc: np.ndarray, k: int = 4, per_
 
 def _with_tour(allowed: np.ndarray, tour: Tour) -> np.ndarray:
     cand = allowed.copy()
-    e = tour.edges()
-    cand[e[:, 0], e[:, 1]] = True
+    e = tour.kind_edges(len(cand))
+    cand[e[:, 0], e[:, 1], e[:, 2]] = True
     return cand
 
 
@@ -219,7 +246,7 @@ def _parallel_grid(instance: Instance, tour: Tour, cells: list[np.ndarray], allo
         count["not_proven"] += res.status != "optimal"
         if not res.improved:
             continue
-        moved = transplant(base, res.tour, tour)
+        moved = transplant(base, res.tour, tour, instance.kinds)
         if moved is None:
             count["redone"] += 1
             again = ppr(instance, tour, free, candidates=_with_tour(allowed, tour),
@@ -231,7 +258,7 @@ def _parallel_grid(instance: Instance, tour: Tour, cells: list[np.ndarray], allo
     return tour
 
 
-def transplant(base: Tour, changed: Tour, current: Tour) -> Tour | None:
+def transplant(base: Tour, changed: Tour, current: Tour, kinds: int = 1) -> Tour | None:
     """Apply the edge exchange that turned ``base`` into ``changed`` to ``current``.
 
     Returns None when it does not fit: an edge it removes is gone from
@@ -239,13 +266,16 @@ def transplant(base: Tour, changed: Tour, current: Tour) -> Tour | None:
     Hamiltonian cycle through the fixed pair.
     """
     m = base.m
-    code = lambda t: np.sort(t.edges() @ np.array([m, 1]))  # noqa: E731
+    # Edges are coded with their kind (carry or empty): a transplanted tour
+    # whose edges swapped roles would be another tour, with another cost.
+    code = lambda t: np.sort(t.kind_edges(kinds) @ np.array([m * m, m, 1]))  # noqa: E731
     b, c, cur = code(base), code(changed), code(current)
     removed, added = np.setdiff1d(b, c), np.setdiff1d(c, b)
     if not np.isin(removed, cur).all() or np.isin(added, cur).any():
         return None
     edges = np.concatenate([np.setdiff1d(cur, removed), added])
     try:
-        return Tour.from_edges(m, np.stack([edges // m, edges % m], 1))
+        out = Tour.from_edges(m, np.stack([(edges // m) % m, edges % m], 1))
     except TourError:
         return None
+    return out if np.array_equal(code(out), np.sort(edges)) else None

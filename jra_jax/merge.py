@@ -14,9 +14,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from .instance import Instance
 import jax.numpy as jnp
 
+from .errors import InputError
+from .instance import Instance
 from .kernels import greedy_merge, greedy_merge_near
 from .tour import Tour
 
@@ -86,11 +87,17 @@ NEAR_K = 24
 def initial_tour(instance: Instance, near: int | None = None) -> MergeResult:
     """Two-way assignment followed by greedy cycle merging (paper Algorithm 1).
 
+    Directed instances (typed or asymmetric, K = 2) take
+    :func:`directed_initial_tour`; the rest of this docstring is the
+    symmetric case.
+
     ``near`` = K restricts each merge step to pairs of an edge and one of its
     K nearest edges (by item position), with a full-evaluation fallback; by
     default it is used only above :data:`NEAR_ABOVE` pairs, where the (E, E)
     evaluation per merge dominates (n=1000: 19 s). ``near=0`` forces the exact greedy.
     """
+    if instance.is_directed:
+        return directed_initial_tour(instance)
     m = instance.m
     costs = instance.costs
     forward, backward = two_way_assignment(costs)
@@ -117,3 +124,95 @@ def initial_tour(instance: Instance, near: int | None = None) -> MergeResult:
     rows, cols = linear_sum_assignment(costs)
     bound = float(costs[np.arange(m), forward].sum() + costs[rows, cols].sum())
     return MergeResult(tour=tour, n_clc=n_clc.astype(np.int64), n_cycles=n_cycles, lower_bound=bound)
+
+
+#: Stand-in for forbidden arcs in the assignments: scipy refuses rows of inf only.
+_BIG = 1e15
+
+
+def _assign(cost: np.ndarray, what: str) -> np.ndarray:
+    """``linear_sum_assignment`` with forbidden (inf) entries, or InputError when no assignment avoids them."""
+    finite = np.isfinite(cost)
+    rows, cols = linear_sum_assignment(np.where(finite, cost, _BIG))
+    if not finite[rows, cols].all():
+        raise InputError(f"no {what} avoids the forbidden arcs (types or null costs): the instance has no tour")
+    out = np.empty(len(rows), np.int64)
+    out[rows] = cols
+    return out
+
+
+def directed_initial_tour(instance: Instance) -> MergeResult:
+    """Algorithm 1 on directed instances: carry and empty assignments, then greedy patching.
+
+    The carry assignment (``load`` on compatible pairs, the fixed pair
+    forced) fixes which placeholder each item goes to; the empty assignment
+    (``empty``) then sends every placeholder to the next item. Their union is
+    a set of directed cycles, a permutation σ on the items: item i is carried
+    to ``forward[i]``, then the arm moves to item σ(i). Two moves join two
+    cycles, each by swapping σ(a) and σ(b) of items a, b on different cycles:
+
+    * exchanging the heads of their empty arcs (always type-safe), cost
+      change ``E[f(a), σ(b)] + E[f(b), σ(a)] − E[f(a), σ(a)] − E[f(b), σ(b)]``;
+    * exchanging their placeholders (only for items of one type),
+      ``L[a, f(b)] + L[b, f(a)] − L[a, f(a)] − L[b, f(b)]``.
+
+    Segment reversal, the third option of the symmetric merge, would turn
+    carry arcs into empty ones and is not used. Each step takes the cheapest
+    joining move over all pairs (the paper's greedy). The bound is the sum of
+    the two assignments: every tour is one carry and one empty assignment.
+    """
+    m, n = instance.m, instance.n
+    L, E = instance.load, instance.empty  # L[i, j] item→placeholder, E[j, i] placeholder→item
+    forward = _assign(L, "assignment of items to placeholders of their type")
+    if forward[n] != n:  # the fixed pair is the goal's only finite carry arc
+        raise InputError("bug: the carry assignment does not hold the fixed goal→start pair")
+    backward = _assign(E, "empty-move assignment")  # backward[j]: item after placeholder j
+    bound = float(L[np.arange(m), forward].sum() + E[np.arange(m), backward].sum())
+    sigma = backward[forward]
+    label = _cycle_labels(sigma)
+    n_cycles = int(label.max()) + 1
+    touched: list[np.ndarray] = []
+    same = instance.compatible[:, forward]  # same[a, b]: item a may take b's placeholder
+    movable = np.ones(m, bool)
+    movable[n] = False  # the goal's carry arc is the fixed pair
+    for _ in range(n_cycles - 1):
+        f, s_ = forward, sigma
+        own_e = E[f, s_]
+        d_empty = E[f[:, None], s_[None, :]] + E[f[None, :], s_[:, None]] - own_e[:, None] - own_e[None, :]
+        own_l = L[np.arange(m), f]
+        d_carry = L[np.arange(m)[:, None], f[None, :]] + L[np.arange(m)[None, :], f[:, None]] \
+            - own_l[:, None] - own_l[None, :]
+        d_carry = np.where(same & same.T & movable[:, None] & movable[None, :], d_carry, np.inf)
+        delta = np.minimum(d_empty, d_carry)
+        delta[label[:, None] == label[None, :]] = np.inf
+        a, b = np.unravel_index(int(np.argmin(delta)), delta.shape)
+        if not np.isfinite(delta[a, b]):
+            raise InputError("no exchange joins the cycles without a forbidden arc: the instance may have no tour")
+        if d_carry[a, b] < d_empty[a, b]:
+            forward = forward.copy()
+            forward[a], forward[b] = forward[b], forward[a]
+        touched.append(np.array([a, b, s_[a], s_[b], m + f[a], m + f[b]]))
+        sigma = sigma.copy()
+        sigma[a], sigma[b] = sigma[b], sigma[a]
+        label[label == label[b]] = label[a]
+    q_I = np.empty(m, np.int64)
+    q_I[0] = n
+    for k in range(1, m):
+        q_I[k] = sigma[q_I[k - 1]]
+    tour = Tour.from_sequences(q_I, forward[q_I])
+    n_clc = np.unique(np.concatenate(touched)) if touched else np.zeros(0, np.int64)
+    return MergeResult(tour=tour, n_clc=n_clc.astype(np.int64), n_cycles=n_cycles, lower_bound=bound)
+
+
+def _cycle_labels(sigma: np.ndarray) -> np.ndarray:
+    """Cycle index of every element of the permutation ``sigma``."""
+    label = -np.ones(len(sigma), np.int64)
+    c = 0
+    for v in range(len(sigma)):
+        if label[v] >= 0:
+            continue
+        while label[v] < 0:
+            label[v] = c
+            v = sigma[v]
+        c += 1
+    return label

@@ -17,6 +17,7 @@ import numpy as np
 from .errors import InputError, SolverError, TourError
 from .instance import Instance
 from .merge import MergeResult, initial_tour
+from .local_search import local_search
 from .moves import two_opt_tour
 from .result import Result, Stage
 from .stop import NoLimit, StoppingCriterion
@@ -53,9 +54,16 @@ def _merge_stages(instance: Instance, ctx: SolveContext, two_opt: bool) -> tuple
     tour = merged.tour
     if two_opt and not ctx.stop():
         t0 = time.perf_counter()
-        tour, moves = two_opt_tour(instance, tour)
-        ctx.stage("2-opt", instance, tour, t0)
-        ctx.stats["two_opt_moves"] = moves
+        if instance.is_directed:
+            # 2-opt reverses segments, which turns carry arcs into empty
+            # moves; or-opt and same-type swaps keep every arc's direction.
+            tour, moves = local_search(instance, tour)
+            ctx.stage("or-opt", instance, tour, t0)
+            ctx.stats["or_opt_moves"] = moves
+        else:
+            tour, moves = two_opt_tour(instance, tour)
+            ctx.stage("2-opt", instance, tour, t0)
+            ctx.stats["two_opt_moves"] = moves
     return merged, tour
 
 
@@ -130,7 +138,11 @@ def _paper_method(instance: Instance, ctx: SolveContext) -> Tour:
     radius = opt["radius"] if opt["n_in"] is None else adaptive_radius(instance.n, float(opt["n_in"]))
     ctx.stats["radius"] = radius
     memo = PolishMemo(instance.m) if opt["skip_unchanged"] else None
-    for r in range(int(opt["polish_rounds"])):
+    rounds = int(opt["polish_rounds"])
+    if rounds and not instance.has_coordinates:
+        ctx.stats["polish"] = "skipped: SLPPR circles need coordinates"
+        rounds = 0
+    for r in range(rounds):
         if ctx.stop():
             break
         t0 = time.perf_counter()

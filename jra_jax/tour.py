@@ -111,10 +111,23 @@ class Tour:
         inner = np.stack([self.q_I[1:], self.q_P[1:] + m], 1).ravel()
         return np.concatenate([[2 * m - 1], inner, [m - 1]])
 
+    def kind_edges(self, kinds: int) -> np.ndarray:
+        """(2m, 3) ``(kind, item, placeholder)`` rows: :meth:`edges` with the kind of each.
+
+        With ``kinds == 2`` the first m edges (item ``q_I[k]`` carried to
+        ``q_P[k]``) are carry arcs, kind 0, and the next m (``q_P[k]`` to
+        ``q_I[k+1]``) empty moves, kind 1; with one kind all are kind 0.
+        """
+        e = self.edges()
+        kind = np.zeros(2 * self.m, np.int64)
+        if kinds == 2:
+            kind[self.m:] = 1
+        return np.concatenate([kind[:, None], e], 1)
+
     def cost(self, instance: Instance) -> float:
-        """Total Euclidean length of the tour on ``instance``."""
-        c = instance.costs
-        return float(c[self.q_I, self.q_P].sum() + c[np.roll(self.q_I, -1), self.q_P].sum())
+        """Total cost of the tour on ``instance``: carry arcs plus empty moves."""
+        ke = self.kind_edges(instance.kinds)
+        return float(instance.arc_costs[ke[:, 0], ke[:, 1], ke[:, 2]].sum())
 
 
 def validate(tour: Tour, instance: Instance) -> None:
@@ -130,6 +143,13 @@ def validate(tour: Tour, instance: Instance) -> None:
     n = instance.n
     if not (tour.q_I[0] == n and tour.q_P[0] == n):
         raise TourError("tour is not canonical: it must start with the fixed goal/start pair")
+    ke = tour.kind_edges(instance.kinds)
+    bad = ~np.isfinite(instance.arc_costs[ke[:, 0], ke[:, 1], ke[:, 2]])
+    if bad.any():
+        k, i, p = ke[np.flatnonzero(bad)[0]]
+        what = "carries item" if k == 0 else "moves empty between item"
+        raise TourError(f"the tour {what} {i} and placeholder {p}, a forbidden arc "
+                        f"({'types differ' if k == 0 and i < n and p < n and instance.typed else 'no such arc'})")
 
 
 def tour_from_global_edges(instance: Instance, edges) -> Tour:

@@ -35,7 +35,7 @@ def test_bound_below_known_optimum_and_fixing_keeps_optimal_edges(data_dir, solv
         opt = tour_from_global_edges(inst, known.edges)
         survivors = b.surviving_edges(inst, heur.cost(inst))
         e = opt.edges()
-        assert survivors[e[:, 0], e[:, 1]].all()
+        assert survivors[0, e[:, 0], e[:, 1]].all()
         assert survivors.sum() < 0.5 * inst.m ** 2  # fixing removes most pairs
 
 
@@ -85,7 +85,7 @@ def test_sparse_pricing_equals_the_dense_kernel():
         S = rng.random((s, 2 * m)) < rng.random((s, 1))
         w = np.where(rng.random(s) < 0.3, 0.0, rng.random(s))
         ref = np.asarray(reduced_costs(c, yi, yp, S[:, :m], S[:, m:], w)) if s else c - yi[:, None] - yp[None, :]
-        assert np.allclose(_priced(c, yi, yp, S, w), ref, atol=1e-12)
+        assert np.allclose(_priced(c[None], yi[None], yp[None], S, w)[0], ref, atol=1e-12)
 
 
 def test_bound_is_valid_for_arbitrary_duals():
@@ -101,7 +101,7 @@ def test_bound_is_valid_for_arbitrary_duals():
         S = rng.random((2, 2 * m)) < 0.5
         w = rng.random(2)
         rc = np.asarray(reduced_costs(inst.costs, yi, yp, S[:, :m], S[:, m:], w))
-        assert _lagrangian(rc, yi, yp, w, (m - 1, m - 1)) <= best + 1e-9
+        assert _lagrangian(rc[None], yi, yp, w, (0, m - 1, m - 1)) <= best + 1e-9
 
 
 def test_unknown_lp_solver():

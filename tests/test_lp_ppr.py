@@ -25,7 +25,7 @@ def test_grid_cells_partition_every_node(per_cell):
 def test_priced_neighbours_takes_k_lowest_from_both_sides():
     rng = np.random.default_rng(3)
     rc = rng.random((9, 9))
-    keep = priced_neighbours(rc, 2)
+    keep = priced_neighbours(rc, 2)[0]
     for i in range(9):
         assert keep[i, np.argsort(rc[i])[:2]].all()
         assert keep[np.argsort(rc[:, i])[:2], i].all()

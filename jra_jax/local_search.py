@@ -1,0 +1,142 @@
+"""Orientation-keeping local search in JAX: or-opt and same-type swaps on the pair sequence.
+
+A tour is the sequence of pairs ``(q_I[k], q_P[k])``: item ``q_I[k]`` is
+carried to ``q_P[k]`` (cost ``L[q_I[k], q_P[k]]``), then the arm moves empty
+to ``q_I[k+1]`` (cost ``E[q_P[k], q_I[k+1]]``). Pair 0 is the fixed
+goal/start pair. Three move families keep every arc's direction, so they are
+valid on directed, typed and asymmetric instances alike (2-opt is not: it
+reverses a segment and turns its carry arcs into empty moves):
+
+* **or-opt**: move a run of 1..``max_len`` pairs to between two other pairs.
+  Only empty moves change, so the assignment and the types are untouched;
+  cost change ``E[P[s-1], I[e+1]] + E[P[t], I[s]] + E[P[e], I[t+1]]`` minus
+  the three empty moves removed.
+* **placeholder swap**: pairs a and b exchange placeholders (their items must
+  fit both, so only placeholders of one type trade places: other swaps cost
+  ``inf`` through ``L``). Two carry arcs and two empty moves change.
+* **item swap**: pairs a and b exchange items; the same carry arcs change,
+  and the two empty moves *into* the items.
+
+Every candidate move of a step is evaluated at once as (m, m) matrices built
+from two gathers of the cost matrices; the best is applied (best
+improvement) inside one ``lax.while_loop``.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .instance import Instance
+from . import kernels  # noqa: F401  (switches JAX to 64-bit floats first)
+from .tour import Tour
+
+#: Or-opt run lengths tried, in pairs.
+MAX_RUN = 3
+
+
+def _move_deltas(L: jax.Array, E: jax.Array, I: jax.Array, P: jax.Array, max_len: int):
+    """Cost change of every move: (max_len + 2, m, m), or-opt runs first, then the two swaps.
+
+    Or-opt entry ``[l-1, s, t]`` moves the run of l pairs starting at s to
+    after pair t; swap entries ``[a, b]`` exchange the placeholders (or
+    items) of pairs a and b. Invalid moves are ``+inf``.
+    """
+    m = I.shape[0]
+    M = E[P[:, None], I[None, :]]          # M[t, s] = E[P[t], I[s]]
+    M2 = jnp.roll(M, -1, axis=1)           # M2[e, t] = E[P[e], I[t+1]]
+    d = jnp.diagonal(M2)                   # empty move after pair k
+    idx = jnp.arange(m)
+    out = []
+    s, t = idx[:, None], idx[None, :]
+    for l in range(1, max_len + 1):
+        e = jnp.minimum(idx + l - 1, m - 1)   # last pair of the run starting at s (clipped; masked below)
+        before = (idx - 1) % m
+        delta = (M2[before, e] - d[before] - d[e])[:, None] + M.T + M2[e, :] - d[None, :]
+        valid = (s >= 1) & (s + l - 1 <= m - 1) & ((t < s - 1) | (t > s + l - 1))
+        out.append(jnp.where(valid, delta, jnp.inf))
+    LP = L[I[:, None], P[None, :]]         # LP[a, b] = L[I[a], P[b]]
+    c = jnp.diagonal(LP)
+    carry = LP + LP.T - c[:, None] - c[None, :]
+    both = (idx[:, None] >= 1) & (idx[None, :] >= 1) & (idx[:, None] < idx[None, :])
+    place = carry + M2 + M2.T - d[:, None] - d[None, :]
+    Mp = jnp.roll(M, 1, axis=0)            # Mp[a, b] = E[P[a-1], I[b]]
+    dp = jnp.roll(d, 1)                    # empty move into pair k
+    item = carry + Mp + Mp.T - dp[:, None] - dp[None, :]
+    out += [jnp.where(both, place, jnp.inf), jnp.where(both, item, jnp.inf)]
+    return jnp.stack(out)
+
+
+def _apply(I: jax.Array, P: jax.Array, kind: jax.Array, a: jax.Array, b: jax.Array, max_len: int):
+    """The sequence after move (kind, a, b) of :func:`_move_deltas`."""
+    m = I.shape[0]
+    idx = jnp.arange(m)
+
+    def oropt(_):
+        l = kind + 1
+        inside = (idx >= a) & (idx < a + l)
+        # Pairs of the run sort right after pair b, in their order.
+        key = jnp.where(inside, b + 0.5 + (idx - a) / (2.0 * m), idx.astype(jnp.float64))
+        order = jnp.argsort(key)
+        return I[order], P[order]
+
+    def swap_place(_):
+        return I, P.at[a].set(P[b]).at[b].set(P[a])
+
+    def swap_item(_):
+        return I.at[a].set(I[b]).at[b].set(I[a]), P
+
+    branch = jnp.where(kind < max_len, 0, jnp.where(kind == max_len, 1, 2))
+    return jax.lax.switch(branch, (oropt, swap_place, swap_item), None)
+
+
+@partial(jax.jit, static_argnames=("max_moves", "max_len"))
+def oriented_search(L: jax.Array, E: jax.Array, q_I: jax.Array, q_P: jax.Array,
+                    max_moves: int = 100_000, max_len: int = MAX_RUN, tol: float = 1e-12):
+    """Best-improvement or-opt and same-type swaps to a local optimum.
+
+    ``L`` (m, m) carry costs ``L[i, j]``, ``E`` (m, m) empty costs ``E[j, i]``
+    (``inf`` forbids); ``q_I``, ``q_P`` the canonical tour. Returns the new
+    sequences and the number of moves applied.
+    """
+    m = q_I.shape[0]
+    scale = jnp.sum(jnp.where(jnp.isfinite(L), L, 0.0)) / m + 1.0
+
+    def best(state):
+        I, P, _ = state
+        D = _move_deltas(L, E, I, P, max_len)
+        flat = jnp.argmin(D)
+        kind, a, b = jnp.unravel_index(flat, D.shape)
+        return D[kind, a, b], kind, a, b
+
+    def cond(state):
+        I, P, k = state
+        delta, *_ = best(state)
+        return (delta < -tol * scale) & (k < max_moves)
+
+    def body(state):
+        I, P, k = state
+        _, kind, a, b = best(state)
+        I, P = _apply(I, P, kind, a, b, max_len)
+        return I, P, k + 1
+
+    I, P, k = jax.lax.while_loop(cond, body, (q_I, q_P, jnp.int64(0)))
+    return I, P, k
+
+
+def local_search(instance: Instance, tour: Tour, max_moves: int = 100_000,
+                 max_len: int = MAX_RUN) -> tuple[Tour, int]:
+    """:func:`oriented_search` on ``instance``; returns the improved tour and the move count.
+
+    Works on every instance (it never reverses a segment); on symmetric
+    instances 2-opt (:func:`jra_jax.moves.two_opt_tour`) adds the reversals.
+    """
+    if instance.m < 3:
+        return tour, 0
+    I, P, k = oriented_search(jnp.asarray(instance.load), jnp.asarray(instance.empty),
+                              jnp.asarray(tour.q_I), jnp.asarray(tour.q_P), max_moves=max_moves,
+                              max_len=max_len)
+    return Tour.from_sequences(np.asarray(I), np.asarray(P)), int(k)
