@@ -1,7 +1,8 @@
 """``jra``: a thin command line over :func:`jra_jax.solve.solve`.
 
 Exit status: 0 on success, 2 on bad input (one line on stderr naming file,
-row and field), 1 on an internal error. ``--debug`` shows tracebacks.
+row and field), 3 when the instance is proven to have no tour, 1 on an
+internal error. ``--debug`` shows tracebacks.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ import sys
 import traceback
 
 from ..errors import InputError, JRAError
+from ..instance import METRICS
 
 
 def _positive_float(text: str) -> float:
@@ -41,6 +43,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("solve", help="solve one instance")
     p.add_argument("instance", nargs="?", help="dataset CSV or JSON instance (default: the built-in demo)")
     p.add_argument("--experiment", type=int, help="Experiment value in a dataset CSV (default: the first)")
+    p.add_argument("--metric", choices=METRICS, help="distance on the coordinates (default euclidean, or the JSON's)")
     from ..solve import METHODS
 
     p.add_argument("--method", default="auto", choices=sorted(METHODS), help="solution method (default auto)")
@@ -82,6 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bound", help="print the subtour-LP lower bound of one instance")
     b.add_argument("instance", nargs="?", help="dataset CSV or JSON instance (default: the built-in demo)")
     b.add_argument("--experiment", type=int, help="Experiment value in a dataset CSV (default: the first)")
+    b.add_argument("--metric", choices=METRICS, help="distance on the coordinates (default euclidean, or the JSON's)")
     b.add_argument("--lp-solver", default="HIGHS-WARM", choices=["HIGHS-WARM", "HIGHS", "CLARABEL"],
                    help="HIGHS-WARM: warm-started highspy (default); HIGHS, CLARABEL: the cvxpy model")
     b.add_argument("--k", type=int, default=8, help="nearest neighbours in the initial LP edge set")
@@ -96,8 +100,13 @@ def _load(args: argparse.Namespace):
     if args.instance is None:
         if args.experiment is not None:
             raise InputError("--experiment needs an INSTANCE file")
-        return demo_instance()
-    return read_instance(args.instance, args.experiment)
+        instance = demo_instance()
+        if getattr(args, "metric", None):
+            from ..io import with_metric
+
+            instance = with_metric(instance, args.metric)
+        return instance
+    return read_instance(args.instance, args.experiment, getattr(args, "metric", None))
 
 
 def _cmd_bound(args: argparse.Namespace) -> int:
@@ -141,6 +150,8 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     from ..stop import MaxRuntime
 
     instance = _load(args)
+    if args.plot and not instance.has_coordinates:
+        raise InputError(f"--plot: {instance.label()} has no coordinates (cost matrices only), so there is nothing to draw")
     stop = MaxRuntime(args.time_limit) if args.time_limit is not None else None
     options = {}
     if args.method in ("merge", "exact") and args.no_two_opt:
@@ -167,6 +178,9 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     print(result.summary())
     if args.json:
         result.write_json(args.json)
+    if result.tour is None:
+        print(f"jra: no tour: {result.status}", file=sys.stderr)
+        return 3 if result.status == "infeasible" else 1
     if args.plot:
         from ..plotting import save_tour_plot
 

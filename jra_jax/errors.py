@@ -23,3 +23,11 @@ class TourError(JRAError):
 
 class SolverError(JRAError):
     """An optimisation back end failed in a way we could not recover from."""
+
+
+class NoTourFound(InputError):
+    """The construction heuristic found no tour avoiding the forbidden arcs.
+
+    Not a proof: :func:`jra_jax.solve.solve` then hands the whole instance to
+    the exact layer, which either finds a tour or proves there is none.
+    """

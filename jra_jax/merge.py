@@ -16,7 +16,7 @@ from scipy.optimize import linear_sum_assignment
 
 import jax.numpy as jnp
 
-from .errors import InputError
+from .errors import InputError, NoTourFound
 from .instance import Instance
 from .kernels import greedy_merge, greedy_merge_near
 from .tour import Tour
@@ -187,7 +187,7 @@ def directed_initial_tour(instance: Instance) -> MergeResult:
         delta[label[:, None] == label[None, :]] = np.inf
         a, b = np.unravel_index(int(np.argmin(delta)), delta.shape)
         if not np.isfinite(delta[a, b]):
-            raise InputError("no exchange joins the cycles without a forbidden arc: the instance may have no tour")
+            raise NoTourFound("no exchange joins the cycles without a forbidden arc: the instance may have no tour")
         if d_carry[a, b] < d_empty[a, b]:
             forward = forward.copy()
             forward[a], forward[b] = forward[b], forward[a]

@@ -10,10 +10,10 @@
       "cost": float,                  # tour length
       "lower_bound": float | null,    # a proven lower bound, if any
       "gap": float | null,            # (cost - lower_bound) / cost
-      "status": "optimal" | "feasible",   # optimal only when proven
+      "status": "optimal" | "feasible" | "infeasible" | "no_solution",  # optimal only when proven
       "seconds": float,               # wall time of the solve, JIT included
       "stages": [{"name": str, "cost": float, "seconds": float}, ...],
-      "sequence": [int, ...],         # start, item, placeholder, ..., goal
+      "sequence": [int, ...],         # visiting order: start, item, placeholder, ..., goal
       "edges": [[item, placeholder], ...]  # node numbering, fixed pair included
     }
 """
@@ -55,7 +55,7 @@ class Result:
 
     instance: Instance
     method: str
-    tour: Tour
+    tour: Tour | None
     cost: float
     seconds: float
     stages: tuple[Stage, ...] = ()
@@ -75,14 +75,14 @@ class Result:
             "version": RESULT_VERSION,
             "instance": {"source": inst.source, "experiment": inst.experiment, "n": inst.n},
             "method": self.method,
-            "cost": self.cost,
+            "cost": self.cost if self.tour is not None else None,
             "lower_bound": self.lower_bound,
             "gap": self.gap,
             "status": self.status,
             "seconds": self.seconds,
             "stages": [{"name": s.name, "cost": s.cost, "seconds": s.seconds} for s in self.stages],
-            "sequence": self.tour.sequence().tolist(),
-            "edges": self.tour.global_edges().tolist(),
+            "sequence": self.tour.sequence().tolist() if self.tour is not None else [],
+            "edges": self.tour.global_edges().tolist() if self.tour is not None else [],
         }
 
     def write_json(self, path: str | os.PathLike) -> None:

@@ -14,12 +14,13 @@ from typing import Callable
 
 import numpy as np
 
-from .errors import InputError, SolverError, TourError
+from .errors import InputError, NoTourFound, SolverError, TourError
 from .instance import Instance
 from .merge import MergeResult, initial_tour
 from .local_search import local_search
 from .moves import two_opt_tour
 from .result import Result, Stage
+from .status import FEASIBLE, INFEASIBLE, NO_SOLUTION, OPTIMAL
 from .stop import NoLimit, StoppingCriterion
 from .tour import Tour, validate
 
@@ -288,6 +289,32 @@ def _auto_method(instance: Instance, ctx: SolveContext) -> Tour:
     return tour
 
 
+def _from_scratch(instance: Instance, ctx: SolveContext) -> Tour | None:
+    """The whole instance on the exact layer with no starting tour (when the merge finds none).
+
+    Returns the tour, or None with ``ctx.status`` ``infeasible`` (proven:
+    no tour avoids the forbidden arcs) or ``no_solution`` (out of time).
+    """
+    from .exact.model import expand, reconnection_problem
+    from .exact.solver import solve_problem
+
+    t0 = time.perf_counter()
+    problem = reconnection_problem(instance)
+    res = solve_problem(problem, time_limit=ctx.stop.time_limit(), backend=ctx.options.get("backend", "mip"),
+                        threads=int(ctx.options.get("threads", 1)))
+    ctx.stats.update(exact_status=res.status)
+    if res.chosen is None:
+        ctx.status = INFEASIBLE if res.status == INFEASIBLE else NO_SOLUTION
+        ctx.stages.append(Stage("exact", float("inf"), time.perf_counter() - t0))
+        return None
+    tour = expand(problem, res.chosen, instance.m)
+    ctx.stage("exact", instance, tour, t0)
+    if res.bound is not None:
+        ctx.lower_bound = min(problem.base_cost + res.bound, tour.cost(instance))
+    ctx.status = OPTIMAL if res.status == OPTIMAL else FEASIBLE
+    return tour
+
+
 METHODS: dict[str, Method] = {"merge": _merge_method, "exact": _exact_method, "paper": _paper_method, "auto": _auto_method}
 
 
@@ -343,7 +370,11 @@ def solve(instance: Instance, method: str = "auto", stop: StoppingCriterion | No
     t0 = time.perf_counter()
     stop.start()
     try:
-        tour = METHODS[method](instance, ctx)
+        try:
+            tour = METHODS[method](instance, ctx)
+        except NoTourFound as exc:
+            ctx.stats["merge"] = f"failed: {exc}"
+            tour = _from_scratch(instance, ctx)
     except SolverError as exc:
         # A solver failed mid-way (numerical trouble, a crash inside OR-Tools
         # or cvxpy): report it and return the best tour of the stages so far.
@@ -354,6 +385,9 @@ def solve(instance: Instance, method: str = "auto", stop: StoppingCriterion | No
         ctx.status = "feasible"
         ctx.stats["error"] = str(exc)
     seconds = time.perf_counter() - t0
+    if tour is None:  # proven infeasible, or nothing found in time
+        return Result(instance=instance, method=method, tour=None, cost=float("inf"), seconds=seconds,
+                      stages=tuple(ctx.stages), lower_bound=None, status=ctx.status, stats=dict(ctx.stats))
     validate(tour, instance)
     cost = tour.cost(instance)
     if ctx.lower_bound is not None and ctx.lower_bound > cost * (1 + 1e-9) + 1e-12:

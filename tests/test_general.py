@@ -203,3 +203,45 @@ def test_no_compatible_assignment_is_an_input_error():
     load = np.array([[np.inf, 1.0, np.inf], [np.inf, 1.0, np.inf], [1.0, 1.0, 0.0]])
     with pytest.raises(InputError, match="no allowed carry arc|avoids the forbidden arcs"):
         solve(Instance.from_matrices(load, np.ones((3, 3))), "auto")
+
+
+def _no_tour_instance():
+    inf = np.inf
+    load = np.array([[1.0, inf, inf], [inf, 1.0, inf], [inf, inf, 0.0]])
+    # p0 -> goal only, p1 -> item 1 only, start -> item 0 only: the carry
+    # assignment is forced to the identity and no order of the two pairs works.
+    empty = np.array([[inf, inf, 1.0], [inf, 1.0, inf], [1.0, inf, inf]])
+    return Instance.from_matrices(load, empty, source="no-tour")
+
+
+def test_proven_infeasible_instance_has_no_tour():
+    inst = _no_tour_instance()
+    assert brute_force_general(inst.load_costs, inst.empty_costs)[0] == np.inf
+    res = solve(inst, "auto")
+    assert res.status == "infeasible" and res.tour is None
+    doc = res.to_dict()
+    assert doc["edges"] == [] and doc["cost"] is None
+
+
+def test_cli_exit_3_when_infeasible_and_metric_flag(tmp_path, data_dir):
+    from jra_jax.cli.main import main
+
+    path = tmp_path / "none.json"
+    write_json(path, _no_tour_instance())
+    assert main(["solve", str(path)]) == 3
+    out = tmp_path / "r.json"
+    assert main(["solve", str(data_dir / "n10_data.csv"), "--metric", "chebyshev", "--json", str(out)]) == 0
+    cheb = json.loads(out.read_text())
+    inst = read_instance(data_dir / "n10_data.csv", metric="chebyshev")
+    best = solve(inst, "exact")
+    assert cheb["cost"] == pytest.approx(best.cost) and cheb["status"] == "optimal"
+    assert main(["solve", str(path), "--plot", str(tmp_path / "x.png")]) == 2  # no coordinates: refused before solving
+
+
+def test_plot_draws_typed_tour(tmp_path):
+    from jra_jax.plotting import save_tour_plot
+
+    inst = generate(12, 1, types=3)
+    res = solve(inst, "merge")
+    save_tour_plot(tmp_path / "t.png", inst, res.tour, title="x" * 200)
+    assert (tmp_path / "t.png").stat().st_size > 10_000
