@@ -1,9 +1,16 @@
 """Peer solvers for side-by-side benchmarks: LKH-3 (elkai) and OR-Tools routing.
 
-The JRA becomes a symmetric TSP on 2n+1 nodes: the fixed start/goal pair
-collapses into one depot (exact: that edge is in every tour), same-side edges
-cost a penalty no valid tour pays, and every other edge is the Euclidean
-cost scaled to integers.
+Symmetric instances become a symmetric TSP on 2n+1 nodes: the fixed
+start/goal pair collapses into one depot (exact: that edge is in every
+tour), same-side edges cost a penalty no valid tour pays, and every other
+edge is the cost scaled to integers.
+
+Directed instances (types, asymmetric or forbidden arcs) become an ATSP on
+the same 2n+1 nodes: depot → item i costs the empty move from the start,
+item i → placeholder j the carry arc, placeholder j → item i the empty move,
+placeholder j → depot the move to the goal; same-side arcs and forbidden
+arcs (other types, null costs) get the penalty. elkai sends an asymmetric
+matrix to LKH-3 as TYPE ATSP.
 """
 
 from __future__ import annotations
@@ -49,19 +56,61 @@ def tour_from_tsp(instance: Instance, order: list[int]) -> Tour:
     return Tour.from_sequences(np.concatenate([[n], items]), np.concatenate([[n], places]))
 
 
-def lkh(instance: Instance, runs: int = 1) -> Tour:
-    """LKH-3 through elkai with default parameters."""
-    import elkai
+def atsp_matrix(instance: Instance) -> np.ndarray:
+    """Integer (2n+1, 2n+1) ATSP matrix of a directed instance (see the module docstring)."""
+    n = instance.n
+    L, E = instance.load, instance.empty
+    finite = np.concatenate([L[np.isfinite(L)], E[np.isfinite(E)]])
+    big = int(3 * SCALE * (finite.max() + 1e-3))
+    N = 2 * n + 1
+    M = np.full((N, N), big, dtype=np.int64)
+    np.fill_diagonal(M, 0)
 
-    M = tsp_matrix(instance)
-    return tour_from_tsp(instance, elkai.DistanceMatrix(M.tolist()).solve_tsp(runs=runs))
+    def scaled(a):
+        return np.where(np.isfinite(a), np.rint(np.where(np.isfinite(a), a, 0) * SCALE), big).astype(np.int64)
+
+    M[1:n + 1, n + 1:] = scaled(L[:n, :n])       # carry item i -> placeholder j
+    M[n + 1:, 1:n + 1] = scaled(E[:n, :n])       # empty placeholder j -> item i
+    M[0, 1:n + 1] = scaled(E[n, :n])             # start -> item i
+    M[n + 1:, 0] = scaled(E[:n, n])              # placeholder j -> goal
+    return M
+
+
+def peer_matrix(instance: Instance) -> np.ndarray:
+    return atsp_matrix(instance) if instance.is_directed else tsp_matrix(instance)
+
+
+def tour_from_atsp(instance: Instance, order: list[int]) -> Tour:
+    """Our tour from a directed TSP node order (depot first, in the direction of travel)."""
+    n = instance.n
+    k = order.index(0)
+    order = [v for v in order[k:] + order[:k] if v != 0]
+    if len(order) != 2 * n or order[0] > n:
+        raise ValueError("ATSP tour does not alternate item, placeholder from the depot")
+    return tour_from_tsp(instance, order)
+
+
+def lkh(instance: Instance, runs: int = 1, time_limit: float | None = None) -> Tour:
+    """LKH-3 through elkai's solver with default parameters (plus ``TIME_LIMIT`` when given)."""
+    from elkai import _elkai
+
+    M = peer_matrix(instance)
+    params = f"RUNS = {runs}\nPROBLEM_FILE = :stdin:\n"
+    if time_limit is not None:
+        params += f"TIME_LIMIT = {float(time_limit)}\n"
+    kind = "ATSP" if instance.is_directed else "TSP"
+    rows = "\n".join(" ".join(map(str, r)) for r in M.tolist())
+    problem = (f"TYPE : {kind}\nDIMENSION : {len(M)}\nEDGE_WEIGHT_TYPE : EXPLICIT\n"
+               f"EDGE_WEIGHT_FORMAT : FULL_MATRIX\nEDGE_WEIGHT_SECTION\n{rows}\n")
+    order = [v - 1 for v in _elkai.solve_problem(params, problem)]
+    return tour_from_atsp(instance, order) if instance.is_directed else tour_from_tsp(instance, order)
 
 
 def ortools_routing(instance: Instance, seconds: float = 30.0) -> Tour:
     """OR-Tools routing: cheapest-arc start, guided local search for ``seconds``."""
     from ortools.constraint_solver import pywrapcp, routing_enums_pb2
 
-    M = tsp_matrix(instance)
+    M = peer_matrix(instance)
     manager = pywrapcp.RoutingIndexManager(len(M), 1, 0)
     routing = pywrapcp.RoutingModel(manager)
     Ml = M.tolist()
@@ -79,7 +128,7 @@ def ortools_routing(instance: Instance, seconds: float = 30.0) -> Tour:
     while not routing.IsEnd(idx):
         order.append(manager.IndexToNode(idx))
         idx = sol.Value(routing.NextVar(idx))
-    return tour_from_tsp(instance, order)
+    return tour_from_atsp(instance, order) if instance.is_directed else tour_from_tsp(instance, order)
 
 
 PEERS = {"lkh": lkh, "ortools": ortools_routing}

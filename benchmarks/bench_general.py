@@ -1,0 +1,141 @@
+"""The general model side by side with LKH-3 (ATSP) and OR-Tools routing: types, metrics, matrices.
+
+Families (``--family``, comma list):
+
+========== ==================================================================
+chess      ``typed/chess_n_32_typed_data.csv``: chess set-ups, 12 piece types
+typed100   ``typed/random_n_100_k5_typed_data.csv``: uniform points, 5 types
+typed300   ``typed/random_n_300_k3_typed_data.csv``: uniform points, 3 types
+cheb300    ``experimental_n_300_data.csv`` under the Chebyshev metric (XY gantry)
+carry200   ``experimental_n_200_data.csv`` as matrices, carry moves 1.5× the empty move
+typed1000  generated n=1000 with 4 types (``--seed``), under ``--time-limit``
+========== ==================================================================
+
+Per instance: jra-jax ``auto`` (cost, status, proven gap, seconds), LKH-3
+through elkai (default parameters, ``RUNS = 1``) and OR-Tools routing
+(guided local search for ``--ortools-seconds``), every tour validated and
+costed by jra-jax. ``--write DIR`` also writes the built instances as JSON v2.
+Example::
+
+    python benchmarks/bench_general.py --family chess,typed100,typed300,cheb300,carry200 --count 10 --peers lkh
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import numpy as np  # noqa: E402
+
+from jra_jax import Instance, generate  # noqa: E402
+from jra_jax.io import read_dataset, write_json  # noqa: E402
+from jra_jax.solve import solve  # noqa: E402
+from jra_jax.stop import MaxRuntime  # noqa: E402
+from jra_jax.tour import validate  # noqa: E402
+
+DEFAULT_DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
+CARRY_FACTOR = 1.5
+
+
+def carry_matrices(inst: Instance, factor: float = CARRY_FACTOR) -> Instance:
+    """The instance as explicit matrices, carrying ``factor`` times slower than moving empty."""
+    D = inst.costs
+    load = D * factor
+    load[inst.n, inst.n] = D[inst.n, inst.n]
+    return Instance(inst.items, inst.placeholders, source=f"{inst.source} carry×{factor:g}",
+                    experiment=inst.experiment, load_costs=load, empty_costs=D.T.copy())
+
+
+def family(name: str, data: Path, count: int, seeds: list[int]) -> list[Instance]:
+    typed = data / "typed"
+    if name == "chess":
+        return list(read_dataset(typed / "chess_n_32_typed_data.csv").values())[:count]
+    if name == "typed100":
+        return list(read_dataset(typed / "random_n_100_k5_typed_data.csv").values())[:count]
+    if name == "typed300":
+        return list(read_dataset(typed / "random_n_300_k3_typed_data.csv").values())[:count]
+    if name == "cheb300":
+        return list(read_dataset(data / "experimental_n_300_data.csv", metric="chebyshev").values())[:count]
+    if name == "carry200":
+        return [carry_matrices(i) for i in list(read_dataset(data / "experimental_n_200_data.csv").values())[:count]]
+    if name == "typed1000":
+        return [generate(1000, s, types=4) for s in seeds]
+    raise SystemExit(f"unknown family {name!r}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", type=Path, default=DEFAULT_DATA)
+    ap.add_argument("--family", default="chess,typed100,typed300,cheb300,carry200")
+    ap.add_argument("--count", type=int, default=10, help="instances per dataset family")
+    ap.add_argument("--seed", default="1", help="seeds of the generated family (comma list)")
+    ap.add_argument("--time-limit", type=float, default=None, help="seconds per jra-jax solve")
+    ap.add_argument("--peers", default="lkh", help="comma list of lkh, ortools, or none")
+    ap.add_argument("--ortools-seconds", type=float, default=10.0)
+    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--write", type=Path, help="write every built instance as JSON v2 into this folder")
+    args = ap.parse_args()
+    from peers import lkh, ortools_routing
+
+    peers = [p for p in args.peers.split(",") if p and p != "none"]
+    seeds = [int(s) for s in args.seed.split(",")]
+    summary = []
+    for fam in args.family.split(","):
+        rows = []
+        print(f"\n### {fam}\n")
+        head = "| instance | n | K | jra cost | status | gap % | seconds |"
+        sep = "|---|---|---|---|---|---|---|"
+        for p in peers:
+            head += f" {p} cost | {p} s | jra − {p} % |"
+            sep += "---|---|---|"
+        print(head)
+        print(sep)
+        for inst in family(fam, args.data, args.count, seeds):
+            if args.write:
+                args.write.mkdir(parents=True, exist_ok=True)
+                write_json(args.write / f"{fam}_{inst.experiment or 0}.json", inst)
+            stop = MaxRuntime(args.time_limit) if args.time_limit else None
+            opts = {"workers": args.workers} if args.workers > 1 else {}
+            res = solve(inst, "auto", stop=stop, **opts)
+            validate(res.tour, inst)
+            row = {"res": res, "peers": {}}
+            line = (f"| {inst.experiment if inst.experiment is not None else inst.source} | {inst.n} | {inst.kinds} "
+                    f"| {res.cost:.6f} | {res.status} | {100 * (res.gap or 0):.4f} | {res.seconds:.2f} |")
+            for p in peers:
+                t = time.perf_counter()
+                tour = lkh(inst) if p == "lkh" else ortools_routing(inst, args.ortools_seconds)
+                secs = time.perf_counter() - t
+                validate(tour, inst)
+                cost = tour.cost(inst)
+                row["peers"][p] = (cost, secs)
+                line += f" {cost:.6f} | {secs:.2f} | {100 * (res.cost / cost - 1):+.4f} |"
+            print(line, flush=True)
+            rows.append(row)
+        secs = [r["res"].seconds for r in rows]
+        certified = sum(r["res"].status == "optimal" for r in rows)
+        cells = [fam, str(len(rows)), f"{certified}/{len(rows)}", f"{statistics.median(secs):.2f}",
+                 f"{max(secs):.2f}", f"{100 * max(r['res'].gap or 0 for r in rows):.4f}"]
+        for p in peers:
+            le = sum(r["res"].cost <= r["peers"][p][0] * (1 + 1e-9) for r in rows)
+            cells += [f"{le}/{len(rows)}", f"{statistics.median(r['peers'][p][1] for r in rows):.2f}",
+                      f"{np.mean([100 * (r['peers'][p][0] / r['res'].cost - 1) for r in rows]):+.4f}"]
+        summary.append(cells)
+    print("\n### summary\n")
+    head = "| family | instances | certified | median s | max s | max gap % |"
+    sep = "|---|---|---|---|---|---|"
+    for p in peers:
+        head += f" jra ≤ {p} | {p} median s | {p} mean excess % |"
+        sep += "---|---|---|"
+    print(head)
+    print(sep)
+    for cells in summary:
+        print("| " + " | ".join(cells) + " |")
+
+
+if __name__ == "__main__":
+    main()
