@@ -13,6 +13,7 @@ import traceback
 
 from ..errors import InputError, JRAError
 from ..instance import METRICS
+from ..status import ERROR, INFEASIBLE, OPTIMAL
 
 
 def _positive_float(text: str) -> float:
@@ -73,6 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
     bt = sub.add_parser("batch", help="solve many instances, one output row each")
     bt.add_argument("input", help="dataset CSV (every experiment) or a folder of CSV/JSON instance files")
     bt.add_argument("--method", default="auto", choices=sorted(METHODS), help="solution method (default auto)")
+    bt.add_argument("--metric", choices=METRICS, help="distance on every instance's coordinates")
     bt.add_argument("--time-limit", type=_positive_float, metavar="S", help="wall-time limit per instance")
     bt.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
     bt.add_argument("--out", default="results.csv", help="output .csv or .jsonl (default results.csv)")
@@ -126,7 +128,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     from ..batch import run_batch, tasks_from
     from ..io import read_optimal
 
-    tasks = tasks_from(args.input)
+    tasks = tasks_from(args.input, args.metric)
     optima = read_optimal(args.optimal) if args.optimal else None
     try:
         rows = run_batch(tasks, args.out, method=args.method, time_limit=args.time_limit, workers=args.workers,
@@ -135,8 +137,8 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print(f"\njra: interrupted; finished rows are in {args.out} (rerun with --resume)", file=sys.stderr)
         return 130
-    solved = [r for r in rows if r["status"] != "error"]
-    n_opt = sum(r["status"] == "optimal" for r in rows)
+    solved = [r for r in rows if r["status"] != ERROR]
+    n_opt = sum(r["status"] == OPTIMAL for r in rows)
     print(f"{len(rows)} solved now ({len(tasks) - len(rows)} already in {args.out}), {n_opt} optimal, "
           f"{len(rows) - len(solved)} errors; rows in {args.out}")
     if solved and any(r["deviation"] is not None for r in solved):
@@ -180,7 +182,7 @@ def _cmd_solve(args: argparse.Namespace) -> int:
         result.write_json(args.json)
     if result.tour is None:
         print(f"jra: no tour: {result.status}", file=sys.stderr)
-        return 3 if result.status == "infeasible" else 1
+        return 3 if result.status == INFEASIBLE else 1
     if args.plot:
         from ..plotting import save_tour_plot
 

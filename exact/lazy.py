@@ -16,18 +16,18 @@ import time
 import numpy as np
 
 from ..quiet import quiet_fds
+from ..status import FEASIBLE, INFEASIBLE, NO_SOLUTION, OPTIMAL
 from .cuts import component_cuts, cut_coefficients
 from .model import ReconnectionProblem
+from .result import MIPOutcome
 
 
 def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: float, threads: int = 1,
-               gap: float = 1e-9, scip_cuts: bool = True) -> dict:
+               gap: float = 1e-9, scip_cuts: bool = True) -> MIPOutcome:
     """Solve ``problem`` with ``cuts`` as rows and further subtour rows added lazily.
 
-    ``scip_cuts=False`` turns SCIP's own cutting planes off. Returns a dict with
-    ``reason`` (``optimal``, ``feasible``, ``infeasible``,
-    ``no_solution``), ``x`` (bool mask or None), ``objective``, ``bound`` and
-    ``lazy`` (rows added in callbacks).
+    ``scip_cuts=False`` turns SCIP's own cutting planes off. Returns a
+    :class:`~jra_jax.exact.result.MIPOutcome`.
     """
     from ortools.math_opt.python import mathopt
 
@@ -82,19 +82,16 @@ def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: fl
                             callback_reg=registration, cb=callback)
     T = mathopt.TerminationReason
     reason = res.termination.reason
-    out = {"x": None, "objective": None, "bound": None, "lazy": lazy[0]}
     bound = res.termination.objective_bounds.dual_bound
-    out["bound"] = float(bound) if np.isfinite(bound) else None
+    chosen = objective = None
     if res.has_primal_feasible_solution():
         values = res.variable_values()
-        out["x"] = np.array([values[v] > 0.5 for v in x], bool)
-        out["objective"] = float(p.cost[out["x"]].sum())
+        chosen = np.array([values[v] > 0.5 for v in x], bool)
+        objective = float(p.cost[chosen].sum())
     if reason == T.OPTIMAL:
-        out["reason"] = "optimal"
+        status = OPTIMAL
     elif reason == T.INFEASIBLE:
-        out["reason"] = "infeasible"
-    elif out["x"] is not None:
-        out["reason"] = "feasible"
+        status = INFEASIBLE
     else:
-        out["reason"] = "no_solution"
-    return out
+        status = FEASIBLE if chosen is not None else NO_SOLUTION
+    return MIPOutcome(status, chosen, objective, float(bound) if np.isfinite(bound) else None, lazy[0])

@@ -23,3 +23,20 @@ class ExactResult:
     lp_rounds: int = 0
     mip_rounds: int = 0
     cuts: int = 0
+
+
+
+@dataclass(frozen=True)
+class MIPOutcome:
+    """What one branch-and-cut run returned (:func:`jra_jax.exact.lazy.solve_lazy`).
+
+    ``reason`` is a status of :mod:`jra_jax.status`; ``x`` the best integer
+    choice (bool mask, possibly not one cycle) or None; ``lazy`` the subtour
+    rows added in callbacks.
+    """
+
+    reason: str
+    x: np.ndarray | None
+    objective: float | None
+    bound: float | None
+    lazy: int = 0

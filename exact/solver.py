@@ -20,7 +20,6 @@ returned as ``feasible`` with the best bound known.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -31,7 +30,7 @@ from .cuts import component_cuts, cut_coefficients, violated_cuts
 from .model import ReconnectionProblem
 from .result import ExactResult
 
-from ..status import FEASIBLE, INFEASIBLE, NO_SOLUTION, OPTIMAL  # noqa: E402  (re-exported)
+from ..status import FEASIBLE, INFEASIBLE, NO_SOLUTION, OPTIMAL, meets, slack  # noqa: F401  (re-exported)
 
 
 def _lift(chosen: np.ndarray | None, keep: np.ndarray) -> np.ndarray | None:
@@ -134,21 +133,21 @@ def _lazy_phase(p: ReconnectionProblem, keep: np.ndarray, cuts: list[np.ndarray]
     # nodes: 1.3-1.7x faster without them); on above, where they pay (n=2000
     # LP-PPR cells of ~1,300 nodes: two cells not proven in 30 s without them).
     out = solve_lazy(p, cuts, seconds, threads, scip_cuts=p.n_nodes > SCIP_CUTS_ABOVE)
-    counts = (lp_rounds, 1, len(cuts) + out["lazy"])
-    bound = out["bound"]
+    counts = (lp_rounds, 1, len(cuts) + out.lazy)
+    bound = out.bound
     if lp_bound is not None:
         bound = lp_bound if bound is None else max(bound, lp_bound)
-    if out["reason"] == INFEASIBLE:
+    if out.reason == INFEASIBLE:
         return _done(INFEASIBLE, None, None, bound, t0, *counts)
     best, best_obj = (p.hint.copy(), hint_obj) if p.hint is not None else (None, None)
-    x = out["x"]
-    if x is not None and not _subtours(p, x.astype(float)) and (best_obj is None or out["objective"] < best_obj):
-        best, best_obj = x, out["objective"]
+    x = out.x
+    if x is not None and not _subtours(p, x.astype(float)) and (best_obj is None or out.objective < best_obj):
+        best, best_obj = x, out.objective
     if best is None:
         return _done(NO_SOLUTION, None, None, bound, t0, *counts)
-    if out["reason"] == OPTIMAL:
-        bound = best_obj if bound is None else max(bound, min(out["objective"], best_obj))
-    if bound is not None and best_obj <= bound + 1e-9 * max(1.0, abs(bound)):
+    if out.reason == OPTIMAL:
+        bound = best_obj if bound is None else max(bound, min(out.objective, best_obj))
+    if meets(best_obj, bound):
         return _done(OPTIMAL, _lift(best, keep), best_obj, min(bound, best_obj), t0, *counts)
     return _done(FEASIBLE, _lift(best, keep), best_obj, bound, t0, *counts)
 
@@ -189,7 +188,6 @@ def solve_reconnection(problem: ReconnectionProblem, time_limit: float | None = 
     if len(p.edges) == 0:
         return _done(INFEASIBLE, None, None, None, t0)
     hint_obj = float(p.cost[p.hint].sum()) if p.hint is not None else None
-    tol = lambda v: 1e-9 * max(1.0, abs(v))  # noqa: E731
     cuts = [np.asarray(S, np.int64) for S in (cuts or [])]
     # LP phase: cuts on fractional points.
     lp = _Model(p)
@@ -219,21 +217,21 @@ def solve_reconnection(problem: ReconnectionProblem, time_limit: float | None = 
     mip_rounds = 0
     # The hint already meets the LP bound: nothing cheaper exists (the usual
     # outcome when polishing a good tour).
-    if hint_obj is not None and lp_bound is not None and hint_obj <= lp_bound + tol(lp_bound):
+    if hint_obj is not None and lp_bound is not None and meets(hint_obj, lp_bound):
         return _done(OPTIMAL, p.hint.copy(), hint_obj, min(lp_bound, hint_obj), t0, *counts())
     # Reduced-cost fixing: with the LP bound L and the hint's cost U, an edge
     # whose reduced cost exceeds U - L is in no solution cheaper than the hint.
     keep = np.ones(len(p.edges), bool)
     if hint_obj is not None and rc is not None:
-        slack = hint_obj - lp_bound + 1e-7 * max(1.0, abs(hint_obj))
-        keep = (rc <= slack) | p.hint | p.fixed
+        gap = hint_obj - lp_bound + slack(hint_obj, 1e-7)
+        keep = (rc <= gap) | p.hint | p.fixed
         p = p.restrict(keep)
     # Building the MIP is Python work of roughly 10 µs per pair that no solver
     # time limit can interrupt: without time for it, stop with the hint.
     if left() <= 1e-5 * len(p.edges):
         if p.hint is None:
             return _done(NO_SOLUTION, None, None, lp_bound, t0, *counts())
-        status = OPTIMAL if lp_bound is not None and hint_obj <= lp_bound + tol(lp_bound) else FEASIBLE
+        status = OPTIMAL if meets(hint_obj, lp_bound) else FEASIBLE
         return _done(status, _lift(p.hint.copy(), keep), hint_obj, lp_bound, t0, *counts())
     if mip_backend == "scip":
         return _lazy_phase(p, keep, cuts, left(), threads, lp_bound, hint_obj, t0, lp_rounds)
@@ -270,7 +268,7 @@ def solve_reconnection(problem: ReconnectionProblem, time_limit: float | None = 
     best = _lift(best, keep)
     if best is None:
         return _done(NO_SOLUTION, None, None, bound, t0, *counts())
-    if bound is not None and best_obj <= bound + tol(bound):
+    if meets(best_obj, bound):
         return _done(OPTIMAL, best, best_obj, bound, t0, *counts())
     return _done(FEASIBLE, best, best_obj, bound, t0, *counts())
 

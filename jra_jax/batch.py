@@ -21,6 +21,7 @@ from typing import Callable, Iterable
 
 from .errors import InputError
 from .workers import spawn_pool
+from .status import ERROR
 
 COLUMNS = ("key", "experiment", "n", "method", "cost", "lower_bound", "gap", "status", "seconds",
            "optimum", "deviation", "error")
@@ -32,14 +33,18 @@ class Task:
 
     path: str
     experiment: int | None
+    metric: str | None = None
 
     @property
     def key(self) -> str:
         return f"{Path(self.path).name}:{self.experiment}" if self.experiment is not None else Path(self.path).name
 
 
-def tasks_from(source: str | os.PathLike) -> list[Task]:
-    """Tasks of a dataset CSV (one per experiment) or of a folder of CSV/JSON instance files."""
+def tasks_from(source: str | os.PathLike, metric: str | None = None) -> list[Task]:
+    """Tasks of a dataset CSV (one per experiment) or of a folder of CSV/JSON instance files.
+
+    ``metric`` applies to every instance's coordinates (see :func:`jra_jax.io.read_instance`).
+    """
     from .io import read_dataset
 
     source = Path(source)
@@ -54,9 +59,9 @@ def tasks_from(source: str | os.PathLike) -> list[Task]:
     tasks = []
     for f in files:
         if f.suffix.lower() == ".json":
-            tasks.append(Task(str(f), None))
+            tasks.append(Task(str(f), None, metric))
         else:
-            tasks += [Task(str(f), e) for e in read_dataset(f)]
+            tasks += [Task(str(f), e, metric) for e in read_dataset(f)]
     return tasks
 
 
@@ -71,7 +76,7 @@ def solve_task(task: Task, method: str = "auto", time_limit: float | None = None
     row.update(key=task.key, experiment=task.experiment, method=method)
     t0 = time.perf_counter()
     try:
-        inst = read_instance(task.path, task.experiment)
+        inst = read_instance(task.path, task.experiment, task.metric)
         row["n"] = inst.n
         stop = MaxRuntime(time_limit) if time_limit is not None else None
         res = solve(inst, method, stop=stop, **(options or {}))
@@ -81,7 +86,7 @@ def solve_task(task: Task, method: str = "auto", time_limit: float | None = None
             opt = optima[task.experiment].cost
             row.update(optimum=opt, deviation=(res.cost - opt) / opt)
     except Exception as exc:  # a batch must outlive any one instance
-        row.update(status="error", error=f"{type(exc).__name__}: {exc}", seconds=time.perf_counter() - t0)
+        row.update(status=ERROR, error=f"{type(exc).__name__}: {exc}", seconds=time.perf_counter() - t0)
     return row
 
 
@@ -126,11 +131,11 @@ def done_keys(path: str | os.PathLike) -> set[str]:
                     row = json.loads(line)
                 except json.JSONDecodeError:
                     continue  # a line cut short by a kill
-                if row.get("status") != "error":
+                if row.get("status") != ERROR:
                     keys.add(row["key"])
         else:
             for row in csv.DictReader(fh):
-                if row.get("key") and row.get("status") not in ("error", "", None):
+                if row.get("key") and row.get("status") not in (ERROR, "", None):
                     keys.add(row["key"])
     return keys
 
@@ -145,7 +150,7 @@ class Progress:
 
     def update(self, row: dict) -> None:
         self.done += 1
-        if row.get("status") == "error":
+        if row.get("status") == ERROR:
             self.errors += 1
         elif row.get("gap") is not None:
             self.gaps.append(row["gap"])

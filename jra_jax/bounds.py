@@ -43,6 +43,7 @@ import numpy as np
 from scipy.sparse import csr_matrix, vstack
 
 from .errors import InputError, SolverError
+from .status import slack
 from .exact.cuts import component_cuts, violated_cuts
 from .instance import Instance
 from .kernels import nearest_candidates
@@ -112,7 +113,7 @@ class LowerBound:
     def surviving_edges(self, instance: Instance, upper: float, tol: float = 1e-9) -> np.ndarray:
         """(K, m, m) bool: pairs that can lie on a tour of cost ≤ ``upper`` (reduced-cost fixing)."""
         rc = self.reduced_costs(instance)
-        return rc <= (upper - self.value) + tol * max(1.0, abs(upper))
+        return rc <= (upper - self.value) + slack(upper, tol)
 
 
 def _priced(costs: np.ndarray, yi: np.ndarray, yp: np.ndarray, S: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -369,7 +370,7 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
             break
         # Price and separate in the same round: a cut found on an incomplete
         # edge set is still a valid row, and one LP solve serves both.
-        neg = (rc < -tol * max(1.0, abs(lp_value))) & ~cand_mask
+        neg = (rc < -slack(lp_value, tol)) & ~cand_mask
         new = _separate(m, lp.cand, x)
         if not neg.any() and not new:
             break

@@ -43,6 +43,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
+from .status import slack
 from .instance import Instance
 
 DATA_COLUMNS = ("Experiment", "Egg_ID", "pX", "pY", "tX", "tY")
@@ -218,7 +219,7 @@ def check_optimum(instance: Instance, known: KnownOptimum, rtol: float = 1e-6):
     except TourError as exc:
         raise InputError(f"{where} does not fit {instance.label()}: {exc}") from None
     cost = tour.cost(instance)
-    if abs(cost - known.cost) > rtol * max(1.0, abs(known.cost)):
+    if abs(cost - known.cost) > slack(known.cost, rtol):
         raise InputError(f"{where}: its edges cost {cost:.9g} on {instance.label()}, the file says {known.cost:.9g}")
     return tour
 

@@ -31,6 +31,7 @@ from .kernels import nearest_pairs
 from .ppr import finish, ppr, prepare
 from .stop import NoLimit, StoppingCriterion
 from .tour import Tour
+from .status import OPTIMAL
 
 #: (k, items per cell) of the passes ``auto`` runs, in order: cheap and local
 #: first, then larger cells that catch what crosses the small ones' borders.
@@ -186,7 +187,7 @@ def lp_ppr_pass(instance: Instance, tour: Tour, rc: np.ndarray, k: int = 4, per_
                       time_limit=stop.time_limit(cell_time_limit or None), **opts)
             count["solved"] += 1
             count["improved"] += res.improved
-            count["not_proven"] += res.status != "optimal"
+            count["not_proven"] += res.status != OPTIMAL
             tour = res.tour
     return tour, LPPPRPass(tour.cost(instance), time.perf_counter() - t0, count["solved"], count["improved"],
                            count["not_proven"], int(k), float(per_cell), count["redone"])
@@ -243,7 +244,7 @@ def _parallel_grid(instance: Instance, tour: Tour, cells: list[np.ndarray], allo
             raise SolverError(f"an LP-PPR worker process failed: {exc}") from exc
         res = finish(instance, base, problem, solved, time.perf_counter())  # its seconds go unused
         count["solved"] += 1
-        count["not_proven"] += res.status != "optimal"
+        count["not_proven"] += res.status != OPTIMAL
         if not res.improved:
             continue
         moved = transplant(base, res.tour, tour, instance.kinds)

@@ -25,6 +25,7 @@ from .kernels import circle_members
 from .ppr import ppr
 from .stop import NoLimit, StoppingCriterion
 from .tour import Tour
+from .status import OPTIMAL
 
 
 def adaptive_radius(n: int, n_in: float, area: float = 1.0) -> float:
@@ -134,7 +135,7 @@ def slppr_pass(instance: Instance, tour: Tour, radius: float, step: int = 3, *,
                   backend=backend, threads=threads)
         solved += 1
         improved += res.improved
-        not_proven += res.status != "optimal"
+        not_proven += res.status != OPTIMAL
         if memo is not None:
             if res.improved:
                 memo.touch(tour, res.tour)

@@ -30,6 +30,7 @@ import numpy as np
 from .errors import InputError
 from .instance import Instance
 from .tour import Tour
+from .status import FEASIBLE
 
 RESULT_FORMAT = "jra-result"
 RESULT_VERSION = 1
@@ -60,7 +61,7 @@ class Result:
     seconds: float
     stages: tuple[Stage, ...] = ()
     lower_bound: float | None = None
-    status: str = "feasible"
+    status: str = FEASIBLE
     stats: dict = field(default_factory=dict)
 
     @property

@@ -20,7 +20,7 @@ from .merge import MergeResult, initial_tour
 from .local_search import local_search
 from .moves import two_opt_tour
 from .result import Result, Stage
-from .status import FEASIBLE, INFEASIBLE, NO_SOLUTION, OPTIMAL
+from .status import FEASIBLE, INFEASIBLE, NO_SOLUTION, OPTIMAL, meets
 from .stop import NoLimit, StoppingCriterion
 from .tour import Tour, validate
 
@@ -34,7 +34,7 @@ class SolveContext:
     options: dict
     stages: list[Stage] = field(default_factory=list)
     lower_bound: float | None = None
-    status: str = "feasible"
+    status: str = FEASIBLE
     stats: dict = field(default_factory=dict)
 
     def stage(self, name: str, instance: Instance, tour: Tour, t0: float) -> None:
@@ -88,7 +88,7 @@ def _exact_method(instance: Instance, ctx: SolveContext) -> Tour:
     if res.bound is not None:
         ctx.lower_bound = max(ctx.lower_bound, min(problem.base_cost + res.bound, tour.cost(instance)))
     if res.status == OPTIMAL:
-        ctx.status = "optimal"
+        ctx.status = OPTIMAL
     ctx.stage("exact", instance, tour, t0)
     ctx.stats.update(exact_status=res.status, lp_rounds=res.lp_rounds, mip_rounds=res.mip_rounds, cuts=res.cuts)
     return tour
@@ -248,7 +248,7 @@ def _auto_method(instance: Instance, ctx: SolveContext) -> Tour:
     if ctx.stop():
         return tour
     survivors, bound = _bound_stage(instance, tour, ctx, opt.get("lp_solver", "HIGHS-WARM"))
-    proven = lambda: ctx.lower_bound is not None and tour.cost(instance) <= ctx.lower_bound * (1 + 1e-9)  # noqa: E731
+    proven = lambda: meets(tour.cost(instance), ctx.lower_bound)  # noqa: E731
     if schedule and not proven() and not ctx.stop():
         rc = bound.reduced_costs(instance)
         # Cells of one grid share no nodes: with workers > 1 they are solved
@@ -272,7 +272,7 @@ def _auto_method(instance: Instance, ctx: SolveContext) -> Tour:
         survivors = bound.surviving_edges(instance, tour.cost(instance))
         ctx.stats["surviving_edges"] = int(survivors.sum())
     if proven():
-        ctx.status = "optimal"
+        ctx.status = OPTIMAL
         return tour
     if ctx.stop():
         return tour
@@ -284,8 +284,8 @@ def _auto_method(instance: Instance, ctx: SolveContext) -> Tour:
     ctx.stats["certify_status"] = res.status
     if res.lower_bound is not None:
         ctx.lower_bound = max(ctx.lower_bound, res.lower_bound)
-    if res.status == "optimal":
-        ctx.status, ctx.lower_bound = "optimal", tour.cost(instance)
+    if res.status == OPTIMAL:
+        ctx.status, ctx.lower_bound = OPTIMAL, tour.cost(instance)
     return tour
 
 
@@ -382,7 +382,7 @@ def solve(instance: Instance, method: str = "auto", stop: StoppingCriterion | No
         if not done:
             raise
         tour = min(done, key=lambda st: st.cost).tour
-        ctx.status = "feasible"
+        ctx.status = FEASIBLE
         ctx.stats["error"] = str(exc)
     seconds = time.perf_counter() - t0
     if tour is None:  # proven infeasible, or nothing found in time

@@ -16,3 +16,16 @@ NO_SOLUTION = "no_solution"
 ERROR = "error"
 
 STATUSES = (OPTIMAL, FEASIBLE, INFEASIBLE, NO_SOLUTION, ERROR)
+
+#: Relative tolerance of every "proven" and "improved" comparison of costs.
+RTOL = 1e-9
+
+
+def slack(value: float, rtol: float = RTOL) -> float:
+    """Absolute tolerance for comparing costs near ``value``: ``rtol · max(1, |value|)``."""
+    return rtol * max(1.0, abs(value))
+
+
+def meets(upper: float, lower: float | None, rtol: float = RTOL) -> bool:
+    """Whether a tour of cost ``upper`` is proven optimal by the bound ``lower``."""
+    return lower is not None and upper <= lower + slack(lower, rtol)

@@ -3,7 +3,7 @@ import json
 
 import pytest
 
-from jra_jax.batch import done_keys, run_batch, solve_task, tasks_from
+from jra_jax.batch import done_keys, run_batch, tasks_from
 from jra_jax.cli.main import main
 from jra_jax.errors import InputError
 from jra_jax.io import read_optimal, write_json

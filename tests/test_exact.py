@@ -5,7 +5,7 @@ import pytest
 
 from jra_jax import generate, validate
 from jra_jax.exact.model import expand, large_alpha_min_kept, reconnection_problem
-from jra_jax.exact.solver import OPTIMAL, solve_problem, solve_reconnection
+from jra_jax.exact.solver import OPTIMAL, solve_problem
 from jra_jax.io import check_optimum, read_dataset, read_optimal
 from jra_jax.solve import solve
 from jra_jax.tour import Tour
