@@ -77,6 +77,8 @@ def main() -> None:
     ap.add_argument("--time-limit", type=float, default=None, help="seconds per jra-jax solve")
     ap.add_argument("--peers", default="lkh", help="comma list of lkh, ortools, or none")
     ap.add_argument("--ortools-seconds", type=float, default=10.0)
+    ap.add_argument("--lkh-time-limit", type=float, default=None,
+                    help="LKH-3 TIME_LIMIT in seconds (default none: its own stopping rules)")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--write", type=Path, help="write every built instance as JSON v2 into this folder")
     args = ap.parse_args()
@@ -108,7 +110,8 @@ def main() -> None:
                     f"| {res.cost:.6f} | {res.status} | {100 * (res.gap or 0):.4f} | {res.seconds:.2f} |")
             for p in peers:
                 t = time.perf_counter()
-                tour = lkh(inst) if p == "lkh" else ortools_routing(inst, args.ortools_seconds)
+                tour = lkh(inst, time_limit=args.lkh_time_limit) if p == "lkh" else \
+                    ortools_routing(inst, args.ortools_seconds)
                 secs = time.perf_counter() - t
                 validate(tour, inst)
                 cost = tour.cost(inst)

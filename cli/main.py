@@ -13,6 +13,7 @@ import traceback
 
 from ..errors import InputError, JRAError
 from ..instance import METRICS
+from ..options import BACKENDS, LP_SOLVERS, ROUTES
 from ..status import ERROR, INFEASIBLE, OPTIMAL
 
 
@@ -24,16 +25,6 @@ def _positive_float(text: str) -> float:
     if not value >= 0 or value == float("inf"):
         raise argparse.ArgumentTypeError(f"{text!r} must be a finite number >= 0")
     return value
-
-
-def _alpha_list(text: str) -> tuple[float, ...]:
-    try:
-        values = tuple(float(a) for a in text.split(","))
-    except ValueError:
-        raise InputError(f"--alpha: {text!r} is not a comma list of numbers") from None
-    if not all(0 <= a <= 1 for a in values):
-        raise InputError(f"--alpha: every value must lie in [0, 1], got {text!r}")
-    return values
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -48,11 +39,11 @@ def build_parser() -> argparse.ArgumentParser:
     from ..solve import METHODS
 
     p.add_argument("--method", default="auto", choices=sorted(METHODS), help="solution method (default auto)")
-    p.add_argument("--no-two-opt", action="store_true", help="merge method: skip the 2-opt clean-up")
+    p.add_argument("--no-two-opt", action="store_true",
+                   help="skip the local search after the merge (with --method paper: the paper as published)")
     p.add_argument("--json", metavar="PATH", help="write the result object as JSON")
     p.add_argument("--plot", metavar="PATH", help="write a PNG of the tour")
     p.add_argument("--time-limit", type=_positive_float, metavar="S", help="wall-time limit in seconds")
-    p.add_argument("--seed", type=int, default=0, help="random seed")
     g = p.add_argument_group("paper method (--method paper)")
     r = g.add_mutually_exclusive_group()
     r.add_argument("--radius", type=_positive_float, help="SLPPR circle radius r_r (default 0.2)")
@@ -60,6 +51,9 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--step", type=int, help="n_stp: pairs between waypoints (default 3)")
     g.add_argument("--polish-rounds", type=int, help="SLPPR passes (default 2)")
     g.add_argument("--alpha", help="Large-α fraction(s), comma list run in turn (default 0.15; 'none' skips)")
+    p.add_argument("--route", choices=ROUTES,
+                   help="auto method: 'size' (default: exact below 150 items, else certify), 'exact' or 'certify'")
+    p.add_argument("--lp-solver", choices=LP_SOLVERS, help="LP of the bound (default HIGHS-WARM)")
     g.add_argument("--k", type=int, help="candidate neighbours per node for Large-α (default 10)")
     p.add_argument("--lp-ppr", metavar="K@CELL,...",
                    help="auto method: LP-PPR passes, e.g. 4@250,6@600 (default 4@50,4@100,6@150,4@300 below 500 items, "
@@ -67,7 +61,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int,
                    help="auto method: processes for the LP-PPR cells (default 1; 2 on this kind of 2-core machine "
                         "halves LP-PPR from ~1000 items on)")
-    p.add_argument("--backend", choices=["mip", "mip-highs", "cpsat"], help="exact-layer backend (default mip)")
+    p.add_argument("--backend", choices=BACKENDS, help="exact-layer backend (default mip)")
     p.add_argument("--threads", type=int, help="threads for the exact layer (default 1)")
     p.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
 
@@ -88,7 +82,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("instance", nargs="?", help="dataset CSV or JSON instance (default: the built-in demo)")
     b.add_argument("--experiment", type=int, help="Experiment value in a dataset CSV (default: the first)")
     b.add_argument("--metric", choices=METRICS, help="distance on the coordinates (default euclidean, or the JSON's)")
-    b.add_argument("--lp-solver", default="HIGHS-WARM", choices=["HIGHS-WARM", "HIGHS", "CLARABEL"],
+    b.add_argument("--lp-solver", default="HIGHS-WARM", choices=LP_SOLVERS,
                    help="HIGHS-WARM: warm-started highspy (default); HIGHS, CLARABEL: the cvxpy model")
     b.add_argument("--k", type=int, default=8, help="nearest neighbours in the initial LP edge set")
     b.add_argument("--time-limit", type=_positive_float, metavar="S", help="stop separating/pricing after S seconds")
@@ -147,36 +141,33 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     return 1 if len(solved) < len(rows) else 0
 
 
+#: ``jra solve`` flags that become method options (attribute of the parsed args -> option name).
+#: Which method takes which is decided by :func:`jra_jax.options.options_for`, not here.
+OPTION_FLAGS = {"radius": "radius", "n_in": "n_in", "step": "step", "polish_rounds": "polish_rounds",
+                "k": "k", "backend": "backend", "threads": "threads", "lp_ppr": "lp_ppr",
+                "workers": "workers", "route": "route", "alpha": "alpha", "lp_solver": "lp_solver"}
+
+
+def solve_options(args: argparse.Namespace) -> dict:
+    """The method options given on the command line (only the flags actually set)."""
+    options = {name: getattr(args, attr) for attr, name in OPTION_FLAGS.items() if getattr(args, attr) is not None}
+    if args.no_two_opt:
+        options["two_opt"] = False
+    return options
+
+
 def _cmd_solve(args: argparse.Namespace) -> int:
+    from ..options import options_for
     from ..solve import solve
     from ..stop import MaxRuntime
 
+    options = solve_options(args)
+    options_for(args.method, options)  # bad or misplaced options fail before the instance is even read
     instance = _load(args)
     if args.plot and not instance.has_coordinates:
         raise InputError(f"--plot: {instance.label()} has no coordinates (cost matrices only), so there is nothing to draw")
     stop = MaxRuntime(args.time_limit) if args.time_limit is not None else None
-    options = {}
-    if args.method in ("merge", "exact") and args.no_two_opt:
-        options["two_opt"] = False
-    for name in ("radius", "n_in", "step", "polish_rounds", "k", "backend", "threads"):
-        value = getattr(args, name)
-        if value is not None:
-            if args.method != "paper" and name not in ("backend", "threads"):
-                raise InputError(f"--{name.replace('_', '-')} applies to --method paper only")
-            options[name] = value
-    if args.alpha is not None:
-        if args.method != "paper":
-            raise InputError("--alpha applies to --method paper only")
-        options["alpha"] = None if args.alpha.lower() == "none" else _alpha_list(args.alpha)
-    if args.lp_ppr is not None:
-        if args.method != "auto":
-            raise InputError("--lp-ppr applies to --method auto only")
-        options["lp_ppr"] = args.lp_ppr
-    if args.workers is not None:
-        if args.method != "auto":
-            raise InputError("--workers applies to --method auto only")
-        options["workers"] = args.workers
-    result = solve(instance, method=args.method, stop=stop, seed=args.seed, **options)
+    result = solve(instance, method=args.method, stop=stop, **options)
     print(result.summary())
     if args.json:
         result.write_json(args.json)

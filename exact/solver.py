@@ -273,7 +273,7 @@ def solve_reconnection(problem: ReconnectionProblem, time_limit: float | None = 
     return _done(FEASIBLE, best, best_obj, bound, t0, *counts())
 
 
-BACKENDS = ("mip", "mip-highs", "cpsat")
+from ..options import BACKENDS  # noqa: E402  (one list for the API, the CLI and here)
 
 
 def solve_problem(problem: ReconnectionProblem, time_limit: float | None = None,

@@ -50,7 +50,7 @@ from .kernels import nearest_candidates
 from .quiet import quiet_fds
 from .tour import Tour
 
-LP_SOLVERS = ("HIGHS-WARM", "HIGHS", "CLARABEL")
+from .options import LP_SOLVERS  # noqa: E402  (one list for the API, the CLI and here)
 # One thread: the machine has two cores and batch runs use both.
 _SOLVER_OPTIONS = {"HIGHS": {"threads": 1, "output_flag": False}, "CLARABEL": {"max_threads": 1}}
 

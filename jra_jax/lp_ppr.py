@@ -28,7 +28,7 @@ from .errors import InputError, SolverError, TourError
 from .exact.solver import solve_problem
 from .instance import Instance
 from .kernels import nearest_pairs
-from .ppr import finish, ppr, prepare
+from .ppr import RegionTally, finish, ppr, prepare, reconnect_regions
 from .stop import NoLimit, StoppingCriterion
 from .tour import Tour
 from .status import OPTIMAL
@@ -123,7 +123,7 @@ class LPPPRPass:
 
     cost: float
     seconds: float
-    cells: int
+    regions: int
     improved: int
     not_proven: int
     k: int
@@ -145,7 +145,8 @@ def lp_ppr_pass(instance: Instance, tour: Tour, rc: np.ndarray, k: int = 4, per_
     k : int
         Priced neighbours per node (both sides).
     per_cell : float
-        At most about this many items per cell: the grid is g × g with g = ⌈√(n / per_cell)⌉.
+        At most about this many items per cell: the grid is g × g with g = ⌈√(n / per_cell)⌉
+        (windows of that many pairs along the tour when the instance has no coordinates).
     cuts : (s, 2m) bool array, optional
         The bound's subtour sets, to seed each cell's LP.
     stop : StoppingCriterion, optional
@@ -163,7 +164,7 @@ def lp_ppr_pass(instance: Instance, tour: Tour, rc: np.ndarray, k: int = 4, per_
     stop = stop if stop is not None else NoLimit()
     t0 = time.perf_counter()
     allowed = priced_neighbours(np.asarray(rc), int(k))
-    count = {"solved": 0, "improved": 0, "not_proven": 0, "redone": 0}
+    tally = RegionTally()
     opts = {"cuts": cuts, "backend": backend, "threads": threads}
     for shift in shifts:
         # Fewer than 4 nodes cannot hold a cheaper reconnection worth a solve.
@@ -178,19 +179,12 @@ def lp_ppr_pass(instance: Instance, tour: Tour, rc: np.ndarray, k: int = 4, per_
             colour = where.sum(1) % 2
             for c in (0, 1):
                 group = [free for free, col in zip(cells, colour) if col == c]
-                tour = _parallel_grid(instance, tour, group, allowed, stop, cell_time_limit, pool, opts, count)
+                tour = _parallel_grid(instance, tour, group, allowed, stop, cell_time_limit, pool, opts, tally)
             continue
-        for free in cells:
-            if stop():
-                break
-            res = ppr(instance, tour, free, candidates=_with_tour(allowed, tour),
-                      time_limit=stop.time_limit(cell_time_limit or None), **opts)
-            count["solved"] += 1
-            count["improved"] += res.improved
-            count["not_proven"] += res.status != OPTIMAL
-            tour = res.tour
-    return tour, LPPPRPass(tour.cost(instance), time.perf_counter() - t0, count["solved"], count["improved"],
-                           count["not_proven"], int(k), float(per_cell), count["redone"])
+        tour = reconnect_regions(instance, tour, cells, tally, stop=stop, region_time_limit=cell_time_limit,
+                                 candidates=lambda t: _with_tour(allowed, t), **opts)
+    return tour, LPPPRPass(tour.cost(instance), time.perf_counter() - t0, tally.regions, tally.improved,
+                           tally.not_proven, int(k), float(per_cell), tally.redone)
 
 
 def _with_tour(allowed: np.ndarray, tour: Tour) -> np.ndarray:
@@ -212,7 +206,7 @@ def _solve_cell(problem, seed_cuts, deadline: float | None, cell_time_limit: flo
 
 def _parallel_grid(instance: Instance, tour: Tour, cells: list[np.ndarray], allowed: np.ndarray,
                    stop: StoppingCriterion, cell_time_limit: float | None, pool: Executor, opts: dict,
-                   count: dict) -> Tour:
+                   tally: RegionTally) -> Tour:
     """The cells of one grid solved at once, all from the same tour, then applied in order.
 
     A cell's reconnection replaces the edges at its own nodes, so it usually
@@ -243,19 +237,19 @@ def _parallel_grid(instance: Instance, tour: Tour, cells: list[np.ndarray], allo
         except BrokenExecutor as exc:  # a worker died (killed, out of memory): solve() keeps the best tour so far
             raise SolverError(f"an LP-PPR worker process failed: {exc}") from exc
         res = finish(instance, base, problem, solved, time.perf_counter())  # its seconds go unused
-        count["solved"] += 1
-        count["not_proven"] += res.status != OPTIMAL
+        tally.regions += 1
+        tally.not_proven += res.status != OPTIMAL
         if not res.improved:
             continue
         moved = transplant(base, res.tour, tour, instance.kinds)
         if moved is None:
-            count["redone"] += 1
+            tally.redone += 1
             again = ppr(instance, tour, free, candidates=_with_tour(allowed, tour),
                         time_limit=stop.time_limit(cell_time_limit or None), **opts)
             moved = again.tour if again.improved else None
         if moved is not None and moved.cost(instance) < tour.cost(instance):
             tour = moved
-            count["improved"] += 1
+            tally.improved += 1
     return tour
 
 

@@ -22,10 +22,9 @@ import numpy as np
 from .errors import InputError
 from .instance import Instance
 from .kernels import circle_members
-from .ppr import ppr
+from .ppr import RegionTally, reconnect_regions
 from .stop import NoLimit, StoppingCriterion
 from .tour import Tour
-from .status import OPTIMAL
 
 
 def adaptive_radius(n: int, n_in: float, area: float = 1.0) -> float:
@@ -82,11 +81,11 @@ class PolishMemo:
 
 @dataclass(frozen=True)
 class PolishPass:
-    """What one pass did: cost after it, seconds, circles solved, improved, skipped."""
+    """What one pass did: cost after it, seconds, circles solved, improved, not proven, skipped."""
 
     cost: float
     seconds: float
-    circles: int
+    regions: int
     improved: int
     not_proven: int
     skipped: int = 0
@@ -120,27 +119,21 @@ def slppr_pass(instance: Instance, tour: Tour, radius: float, step: int = 3, *,
     t0 = time.perf_counter()
     centres = waypoints(tour, step)
     members = circles(instance, instance.item_xy[centres], radius)
-    solved = improved = not_proven = skipped = 0
-    for k, free in enumerate(members):
-        if stop():
-            break
-        if free.size == 0:
-            continue
+    tally = RegionTally()
+
+    def skip(k: int, free: np.ndarray) -> bool:
         centre = int(centres[k])
-        if memo is not None and centre in memo.solved_at and \
-                memo.changed_at[free].max() <= memo.solved_at[centre]:
-            skipped += 1
-            continue
-        res = ppr(instance, tour, free, time_limit=stop.time_limit(circle_time_limit or None),
-                  backend=backend, threads=threads)
-        solved += 1
-        improved += res.improved
-        not_proven += res.status != OPTIMAL
+        return memo is not None and centre in memo.solved_at and memo.changed_at[free].max() <= memo.solved_at[centre]
+
+    def after(k: int, old: Tour, res) -> None:
         if memo is not None:
             if res.improved:
-                memo.touch(tour, res.tour)
-            memo.solved_at[centre] = memo.clock
-        tour = res.tour
+                memo.touch(old, res.tour)
+            memo.solved_at[int(centres[k])] = memo.clock
         if progress is not None:
-            progress(k + 1, len(members), tour.cost(instance))
-    return tour, PolishPass(tour.cost(instance), time.perf_counter() - t0, solved, improved, not_proven, skipped)
+            progress(k + 1, len(members), res.tour.cost(instance))
+
+    tour = reconnect_regions(instance, tour, members, tally, stop=stop, region_time_limit=circle_time_limit,
+                             skip=skip, after=after, backend=backend, threads=threads)
+    return tour, PolishPass(tour.cost(instance), time.perf_counter() - t0, tally.regions, tally.improved,
+                            tally.not_proven, tally.skipped)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Callable, Iterable
 
 import numpy as np
 
@@ -18,6 +19,7 @@ from .exact.model import ReconnectionProblem, expand, reconnection_problem
 from .exact.solver import OPTIMAL, ExactResult, solve_problem
 from .instance import Instance
 from .merge import MergeResult
+from .stop import StoppingCriterion
 from .tour import Tour
 
 
@@ -113,6 +115,57 @@ def finish(instance: Instance, tour: Tour, problem: ReconnectionProblem, res: Ex
     bound = None if res.bound is None else min(problem.base_cost + res.bound, best.cost(instance))
     return PPRResult(best, improved, res.status, bound, time.perf_counter() - t0,
                      problem.n_nodes, len(problem.edges))
+
+
+@dataclass
+class RegionTally:
+    """What a pass over regions (SLPPR circles, LP-PPR cells) did.
+
+    ``regions`` solved, ``improved`` (a cheaper tour kept), ``not_proven``
+    (the exact layer stopped before proving its reconnection optimal),
+    ``skipped`` (left alone by a memo), ``redone`` (parallel cells solved
+    again on the current tour).
+    """
+
+    regions: int = 0
+    improved: int = 0
+    not_proven: int = 0
+    skipped: int = 0
+    redone: int = 0
+
+    def count(self, res: PPRResult) -> None:
+        self.regions += 1
+        self.improved += res.improved
+        self.not_proven += res.status != OPTIMAL
+
+
+def reconnect_regions(instance: Instance, tour: Tour, regions: Iterable[np.ndarray], tally: RegionTally, *,
+                      stop: StoppingCriterion, region_time_limit: float | None = None,
+                      candidates: Callable[[Tour], np.ndarray | None] | None = None,
+                      skip: Callable[[int, np.ndarray], bool] | None = None,
+                      after: Callable[[int, Tour, PPRResult], None] | None = None, **ppr_options) -> Tour:
+    """PPR on each region in turn, each on the tour the previous ones left; counts into ``tally``.
+
+    ``candidates(tour)`` gives the allowed new pairs for the current tour;
+    ``skip(k, free)`` leaves region k alone; ``after(k, old_tour, result)``
+    sees each solve. Stops before a region when ``stop`` fires. Never
+    returns a worse tour than it was given.
+    """
+    for k, free in enumerate(regions):
+        if stop():
+            break
+        if free.size == 0:
+            continue
+        if skip is not None and skip(k, free):
+            tally.skipped += 1
+            continue
+        res = ppr(instance, tour, free, time_limit=stop.time_limit(region_time_limit or None),
+                  candidates=candidates(tour) if candidates is not None else None, **ppr_options)
+        tally.count(res)
+        if after is not None:
+            after(k, tour, res)
+        tour = res.tour
+    return tour
 
 
 def jar_merge(instance: Instance, merged: MergeResult, **kwargs) -> PPRResult:

@@ -1,9 +1,13 @@
-"""The solver's entry point: ``solve(instance, method, stop, seed) -> Result``.
+"""The solver's entry point: ``solve(instance, method, stop, **options) -> Result``.
 
 A method is a function that takes the instance and a :class:`SolveContext`
 and returns the best tour; it records its stages on the context as it goes.
-``solve`` times the whole call, validates the tour and builds the
+``solve`` validates the options (:mod:`jra_jax.options`) before any stage
+runs, times the whole call, validates the tour and builds the
 :class:`~jra_jax.result.Result`.
+
+Every method is deterministic: the same instance and options give the same
+tour. (There is no ``seed``: no stage makes a random choice.)
 """
 
 from __future__ import annotations
@@ -16,22 +20,23 @@ import numpy as np
 
 from .errors import InputError, NoTourFound, SolverError, TourError
 from .instance import Instance
-from .merge import MergeResult, initial_tour
 from .local_search import local_search
+from .merge import MergeResult, initial_tour
 from .moves import two_opt_tour
+from .options import (EXACT_BELOW_ITEMS, LARGE_FROM_ITEMS, TWO_OPT_NEAR_ABOVE_PAIRS, AutoOptions, ExactOptions,
+                      MergeOptions, PaperOptions, options_for)
 from .result import Result, Stage
-from .status import FEASIBLE, INFEASIBLE, NO_SOLUTION, OPTIMAL, meets
+from .status import FEASIBLE, INFEASIBLE, NO_SOLUTION, OPTIMAL, meets, slack
 from .stop import NoLimit, StoppingCriterion
 from .tour import Tour, validate
 
 
 @dataclass
 class SolveContext:
-    """What a method may use and record: stop criterion, seed, options, stages."""
+    """What a method may use and record: stop criterion, typed options, stages, bound, status."""
 
     stop: StoppingCriterion
-    seed: int
-    options: dict
+    options: MergeOptions
     stages: list[Stage] = field(default_factory=list)
     lower_bound: float | None = None
     status: str = FEASIBLE
@@ -41,19 +46,25 @@ class SolveContext:
         """Record that stage ``name`` started at ``t0`` and produced ``tour``."""
         self.stages.append(Stage(name, tour.cost(instance), time.perf_counter() - t0, tour))
 
+    def raise_bound(self, value: float | None, tour: Tour, instance: Instance) -> None:
+        """Keep the best lower bound known (never above the tour's cost)."""
+        if value is not None:
+            value = min(value, tour.cost(instance))
+            self.lower_bound = value if self.lower_bound is None else max(self.lower_bound, value)
+
 
 Method = Callable[[Instance, SolveContext], Tour]
 
 
-def _merge_stages(instance: Instance, ctx: SolveContext, two_opt: bool) -> tuple[MergeResult, Tour]:
-    """Algorithm 1 (stage "merge", with the two-matching bound), then optionally 2-opt."""
+def _merge_stages(instance: Instance, ctx: SolveContext) -> tuple[MergeResult, Tour]:
+    """Algorithm 1 (stage "merge", with the two-matching bound), then the local search."""
     t0 = time.perf_counter()
     merged = initial_tour(instance)
     ctx.stage("merge", instance, merged.tour, t0)
     ctx.stats.update(n_cycles=merged.n_cycles, n_clc=int(len(merged.n_clc)))
     ctx.lower_bound = merged.lower_bound
     tour = merged.tour
-    if two_opt and not ctx.stop():
+    if ctx.options.two_opt and not ctx.stop():
         t0 = time.perf_counter()
         if instance.is_directed:
             # 2-opt reverses segments, which turns carry arcs into empty
@@ -69,24 +80,24 @@ def _merge_stages(instance: Instance, ctx: SolveContext, two_opt: bool) -> tuple
 
 
 def _merge_method(instance: Instance, ctx: SolveContext) -> Tour:
-    return _merge_stages(instance, ctx, ctx.options.get("two_opt", True))[1]
+    return _merge_stages(instance, ctx)[1]
 
 
 def _exact_method(instance: Instance, ctx: SolveContext) -> Tour:
     from .exact.model import expand, reconnection_problem
-    from .exact.solver import OPTIMAL, solve_problem
+    from .exact.solver import solve_problem
 
+    opt: ExactOptions = ctx.options  # type: ignore[assignment]
     tour = _merge_method(instance, ctx)
     t0 = time.perf_counter()
     problem = reconnection_problem(instance, tour)
-    res = solve_problem(problem, time_limit=ctx.stop.time_limit(),
-                        backend=ctx.options.get("backend", "mip"), threads=int(ctx.options.get("threads", 1)))
+    res = solve_problem(problem, time_limit=ctx.stop.time_limit(), backend=opt.backend, threads=opt.threads)
     if res.chosen is not None:
         candidate = expand(problem, res.chosen, instance.m)
         if candidate.cost(instance) <= tour.cost(instance):
             tour = candidate
     if res.bound is not None:
-        ctx.lower_bound = max(ctx.lower_bound, min(problem.base_cost + res.bound, tour.cost(instance)))
+        ctx.raise_bound(problem.base_cost + res.bound, tour, instance)
     if res.status == OPTIMAL:
         ctx.status = OPTIMAL
     ctx.stage("exact", instance, tour, t0)
@@ -94,92 +105,92 @@ def _exact_method(instance: Instance, ctx: SolveContext) -> Tour:
     return tour
 
 
-PAPER_DEFAULTS = {"two_opt": True, "jar_merge": True, "jar_k": None, "radius": 0.2, "n_in": None, "step": 3, "polish_rounds": 2, "alpha": (0.15,), "k": 10,
-                  "candidates": "lp", "circle_time_limit": 10.0, "skip_unchanged": True, "backend": "mip", "threads": 1,
-                  "lp_solver": "HIGHS-WARM"}
-
-
-def _alphas(value) -> tuple[float, ...]:
-    if value is None:
-        return ()
-    if isinstance(value, (int, float)):
-        return (float(value),)
-    if isinstance(value, str):
-        return tuple(float(a) for a in value.split(",") if a.strip())
-    return tuple(float(a) for a in value)
-
-
-def _paper_method(instance: Instance, ctx: SolveContext) -> Tour:
-    """Merge → JAR-merge → SLPPR passes → Large-α, each stage recorded."""
-    from .large_alpha import candidate_edges, large_alpha
-    from .moves import NEAR_ABOVE
-    from .polish import PolishMemo, adaptive_radius, slppr_pass
+def _jar_merge_stage(instance: Instance, ctx: SolveContext, merged: MergeResult, tour: Tour) -> Tour:
+    """PPR on N_clc, the nodes the merge touched (paper 2.4)."""
+    from .large_alpha import candidate_edges
     from .ppr import ppr
 
-    opt = {**PAPER_DEFAULTS, **ctx.options}
-    unknown = set(ctx.options) - set(PAPER_DEFAULTS)
-    if unknown:
-        raise InputError(f"unknown option(s) for method 'paper': {', '.join(sorted(unknown))}")
-    backend, threads = opt["backend"], int(opt["threads"])
-    # Beyond the paper: the JAX 2-opt takes merge from about +1.2 % to +0.8 %
-    # in well under a second, and JAR-merge then starts closer.
-    merged, tour = _merge_stages(instance, ctx, opt["two_opt"])
-    if opt["jar_merge"] and not ctx.stop():
-        t0 = time.perf_counter()
-        # Above NEAR_ABOVE pairs the dense reconnection of N_clc is the slow
-        # part (n=1000: 80 s; n=2000: no result in 300 s); on the k nearest
-        # it takes 2 s and 8 s, and later stages recover the difference.
-        jar_k = opt["jar_k"] if opt["jar_k"] is not None else (10 if instance.m > NEAR_ABOVE else None)
-        cand = candidate_edges(instance, int(jar_k)) if jar_k else None
-        res = ppr(instance, tour, merged.n_clc, time_limit=ctx.stop.time_limit(), backend=backend, threads=threads,
-                  candidates=cand)
-        tour = res.tour
-        ctx.stage("JAR-merge", instance, tour, t0)
-        ctx.stats["jar_merge_status"] = res.status
-    radius = opt["radius"] if opt["n_in"] is None else adaptive_radius(instance.n, float(opt["n_in"]))
-    ctx.stats["radius"] = radius
-    memo = PolishMemo(instance.m) if opt["skip_unchanged"] else None
-    rounds = int(opt["polish_rounds"])
+    opt: PaperOptions = ctx.options  # type: ignore[assignment]
+    t0 = time.perf_counter()
+    # Above TWO_OPT_NEAR_ABOVE_PAIRS pairs the dense reconnection of N_clc is
+    # the slow part (n=1000: 80 s; n=2000: no result in 300 s); on the k
+    # nearest it takes 2 s and 8 s, and later stages recover the difference.
+    jar_k = opt.jar_k if opt.jar_k is not None else (10 if instance.m > TWO_OPT_NEAR_ABOVE_PAIRS else None)
+    cand = candidate_edges(instance, int(jar_k)) if jar_k else None
+    res = ppr(instance, tour, merged.n_clc, time_limit=ctx.stop.time_limit(), backend=opt.backend,
+              threads=opt.threads, candidates=cand)
+    ctx.stage("JAR-merge", instance, res.tour, t0)
+    ctx.stats["jar_merge_status"] = res.status
+    return res.tour
+
+
+def _polish_stages(instance: Instance, ctx: SolveContext, tour: Tour) -> Tour:
+    """SLPPR passes (paper 2.5): PPR in circles along the tour."""
+    from .polish import PolishMemo, adaptive_radius, slppr_pass
+
+    opt: PaperOptions = ctx.options  # type: ignore[assignment]
+    rounds = opt.polish_rounds
     if rounds and not instance.has_coordinates:
         ctx.stats["polish"] = "skipped: SLPPR circles need coordinates"
-        rounds = 0
+        return tour
+    radius = opt.radius if opt.n_in is None else adaptive_radius(instance.n, float(opt.n_in))
+    ctx.stats["radius"] = radius
+    memo = PolishMemo(instance.m) if opt.skip_unchanged else None
     for r in range(rounds):
         if ctx.stop():
             break
         t0 = time.perf_counter()
-        tour, info = slppr_pass(instance, tour, radius, int(opt["step"]), stop=ctx.stop,
-                                circle_time_limit=opt["circle_time_limit"], backend=backend, threads=threads,
-                                memo=memo)
+        tour, info = slppr_pass(instance, tour, radius, opt.step, stop=ctx.stop,
+                                circle_time_limit=opt.circle_time_limit, backend=opt.backend,
+                                threads=opt.threads, memo=memo)
         ctx.stage(f"polish {r + 1}", instance, tour, t0)
-        ctx.stats[f"polish_{r + 1}"] = {"circles": info.circles, "improved": info.improved,
+        ctx.stats[f"polish_{r + 1}"] = {"circles": info.regions, "improved": info.improved,
                                         "not_proven": info.not_proven, "skipped": info.skipped}
-    alphas = _alphas(opt["alpha"])
+    return tour
+
+
+def _large_alpha_stages(instance: Instance, ctx: SolveContext, tour: Tour) -> Tour:
+    """Large-α (paper 2.6) for each α in turn, on the LP survivors or the k nearest."""
+    from .large_alpha import large_alpha
+
+    opt: PaperOptions = ctx.options  # type: ignore[assignment]
     candidates = cuts = None
-    if opt["candidates"] not in ("lp", "knn"):
-        raise InputError(f"candidates must be 'lp' or 'knn', got {opt['candidates']!r}")
-    if alphas and opt["candidates"] == "lp" and not ctx.stop():
-        candidates, bound = _bound_stage(instance, tour, ctx, opt["lp_solver"])
+    if opt.alpha and opt.candidates == "lp" and not ctx.stop():
+        candidates, bound = _bound_stage(instance, tour, ctx)
         cuts = bound.cuts
-    for alpha in alphas:
+    for alpha in opt.alpha:
         if ctx.stop():
             break
         t0 = time.perf_counter()
-        res = large_alpha(instance, tour, alpha, k=int(opt["k"]), candidates=candidates, time_limit=ctx.stop.time_limit(),
-                          backend=backend, threads=threads, cuts=cuts)
+        res = large_alpha(instance, tour, alpha, k=opt.k, candidates=candidates, time_limit=ctx.stop.time_limit(),
+                          backend=opt.backend, threads=opt.threads, cuts=cuts)
         tour = res.tour
         ctx.stage(f"large α={alpha:g}", instance, tour, t0)
         ctx.stats[f"large_alpha_{alpha:g}_status"] = res.status
     return tour
 
 
-def _bound_stage(instance: Instance, tour: Tour, ctx: SolveContext, lp_solver: str):
+def _paper_method(instance: Instance, ctx: SolveContext) -> Tour:
+    """Merge → JAR-merge → SLPPR passes → Large-α, each stage recorded."""
+    opt: PaperOptions = ctx.options  # type: ignore[assignment]
+    # Beyond the paper: the local search after the merge (2-opt takes it from
+    # about +1.2 % to +0.8 % in well under a second; two_opt=False is the paper).
+    merged, tour = _merge_stages(instance, ctx)
+    jar = opt.jar_merge if opt.jar_merge is not None else instance.n >= LARGE_FROM_ITEMS
+    if jar and not ctx.stop():
+        tour = _jar_merge_stage(instance, ctx, merged, tour)
+    tour = _polish_stages(instance, ctx, tour)
+    return _large_alpha_stages(instance, ctx, tour)
+
+
+def _bound_stage(instance: Instance, tour: Tour, ctx: SolveContext):
     """Subtour LP bound; returns the pairs that survive reduced-cost fixing against ``tour`` and the bound."""
     from .bounds import subtour_bound
 
     t0 = time.perf_counter()
-    bound = subtour_bound(instance, tour, solver=lp_solver, time_limit=ctx.stop.time_limit())
+    bound = subtour_bound(instance, tour, solver=ctx.options.lp_solver, time_limit=ctx.stop.time_limit())
     upper = tour.cost(instance)
-    ctx.lower_bound = max(ctx.lower_bound or -np.inf, min(bound.value, upper))
+    ctx.raise_bound(bound.value, tour, instance)
     survivors = bound.surviving_edges(instance, upper)
     ctx.stages.append(Stage("bound", upper, time.perf_counter() - t0))
     ctx.stats.update(bound=bound.value, bound_rounds=bound.rounds, bound_priced=bound.priced,
@@ -187,106 +198,86 @@ def _bound_stage(instance: Instance, tour: Tour, ctx: SolveContext, lp_solver: s
     return survivors, bound
 
 
-def _schedule(value) -> tuple[tuple[int, int], ...]:
-    """LP-PPR passes from ``((k, per_cell), ...)``, ``"4@250,6@600"`` or ``None``/``"none"``."""
-    if value is None or (isinstance(value, str) and value.strip().lower() in ("", "none")):
-        return ()
+def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, proven) -> Tour:
+    """LP-PPR passes on the bound's reduced costs (:mod:`jra_jax.lp_ppr`)."""
+    from .lp_ppr import SCHEDULE, SCHEDULE_MID, lp_ppr_pass
+    from .workers import spawn_pool
+
+    opt: AutoOptions = ctx.options  # type: ignore[assignment]
+    schedule = opt.lp_ppr if opt.lp_ppr is not None else (SCHEDULE if instance.n >= LARGE_FROM_ITEMS else SCHEDULE_MID)
+    if not schedule:
+        return tour
+    rc = bound.reduced_costs(instance)
+    # Cells of one grid share no nodes: with workers > 1 they are solved
+    # side by side (jra_jax.lp_ppr._parallel_grid).
+    pool = spawn_pool(opt.workers) if opt.workers > 1 else None
     try:
-        if isinstance(value, str):
-            value = [part.split("@") for part in value.split(",")]
-        out = tuple((int(k), int(c)) for k, c in value)
-    except (TypeError, ValueError):
-        raise InputError(f"lp_ppr must look like '4@250,6@600' (k@items per cell), got {value!r}") from None
-    if any(k < 1 or c < 1 for k, c in out):
-        raise InputError(f"lp_ppr needs k >= 1 and items per cell >= 1, got {value!r}")
-    return out
+        for r, (k, per_cell) in enumerate(schedule):
+            if ctx.stop() or proven(tour):
+                break
+            t0 = time.perf_counter()
+            tour, info = lp_ppr_pass(instance, tour, rc, k, per_cell, cuts=bound.cuts, stop=ctx.stop,
+                                     backend=opt.backend, threads=opt.threads, pool=pool)
+            ctx.stage(f"LP-PPR {r + 1}", instance, tour, t0)
+            ctx.stats[f"lp_ppr_{r + 1}"] = {"k": k, "per_cell": per_cell, "cells": info.regions,
+                                           "improved": info.improved, "not_proven": info.not_proven,
+                                           "redone": info.redone}
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+    return tour
 
 
-#: From this many items on, ``auto`` runs JAR-merge (on 10 nearest pairs) and
-#: the large-cell LP-PPR schedule (n=2000: one pass does in 15 s what SLPPR does in 60 s).
-LARGE_FROM = 500
+def _certify_stage(instance: Instance, ctx: SolveContext, tour: Tour, survivors, bound) -> Tour:
+    """The whole instance on the pairs that survive reduced-cost fixing: optimal there is optimal."""
+    from .ppr import ppr
+
+    opt: AutoOptions = ctx.options  # type: ignore[assignment]
+    t0 = time.perf_counter()
+    res = ppr(instance, tour, np.arange(2 * instance.m), candidates=survivors, cuts=bound.cuts,
+              time_limit=ctx.stop.time_limit(), backend=opt.backend, threads=opt.threads)
+    tour = res.tour
+    ctx.stage("certify", instance, tour, t0)
+    ctx.stats["certify_status"] = res.status
+    ctx.raise_bound(res.lower_bound, tour, instance)
+    if res.status == OPTIMAL:
+        ctx.status, ctx.lower_bound = OPTIMAL, tour.cost(instance)
+    return tour
 
 
 def _auto_method(instance: Instance, ctx: SolveContext) -> Tour:
-    """Heuristic, bound, LP-PPR, then certification.
+    """Heuristic, bound, LP-PPR, then certification (or ``exact`` on small instances).
 
-    The heuristic is merge, 2-opt and (from :data:`LARGE_FROM` items
-    on) JAR-merge. The subtour LP bound follows; its reduced costs drive the
-    LP-PPR passes (:mod:`jra_jax.lp_ppr`, :data:`~jra_jax.lp_ppr.SCHEDULE_MID`
-    below that size, :data:`~jra_jax.lp_ppr.SCHEDULE` from it). Certification then solves the whole instance on
-    the pairs that survive reduced-cost fixing: every tour cheaper than the
-    current one uses only those, so ``optimal`` there is optimal for the
-    instance.
+    The route is ``options.route``: by default ``exact`` below
+    :data:`~jra_jax.options.EXACT_BELOW_ITEMS` items (the whole instance on
+    the exact layer proves n=100 in about a second) and ``certify`` from
+    there. ``certify`` runs the ``paper`` heuristic with ``auto``'s defaults
+    (merge, local search, JAR-merge from :data:`~jra_jax.options.LARGE_FROM_ITEMS`
+    items), the subtour LP bound, LP-PPR passes on its reduced costs, and
+    certification on the surviving pairs: every tour cheaper than the current
+    one uses only those, so ``optimal`` there is optimal for the instance.
     """
-    from .lp_ppr import SCHEDULE, SCHEDULE_MID, lp_ppr_pass
-    from .ppr import ppr
-    from .workers import spawn_pool
-
-    # n_in = 38 (when polish_rounds is asked for) gives r_r = 0.2 at n = 300,
-    # the paper's setting, and keeps circles at that size on larger instances.
-    small = instance.n < 150
-    if small and not set(ctx.options) - {"backend", "threads", "two_opt"}:
-        # The whole instance on the exact layer from the 2-opt tour proves
-        # n=100 in about a second (median 0.97 s over the 50 shared
-        # experiments), faster than the bound-then-certify route.
+    opt: AutoOptions = ctx.options  # type: ignore[assignment]
+    route = opt.route if opt.route != "size" else ("exact" if instance.n < EXACT_BELOW_ITEMS else "certify")
+    ctx.stats["route"] = route
+    if route == "exact":
         return _exact_method(instance, ctx)
-    large = instance.n >= LARGE_FROM
-    # From 150 items on, LP-PPR replaces SLPPR; below 500 it replaces
-    # JAR-merge too (n=300: median 7.9 s certified, against 13.4 s with
-    # JAR-merge and one SLPPR pass), above it JAR-merge on 10 nearest pairs
-    # is cheap and gives LP-PPR a better start.
-    opt = {"polish_rounds": 0, "jar_merge": large, "alpha": None,
-           "n_in": None if "radius" in ctx.options else 38, "lp_ppr": SCHEDULE if large else SCHEDULE_MID}
-    opt.update(ctx.options)
-    schedule = _schedule(opt.pop("lp_ppr"))
-    workers = opt.pop("workers", 1)
-    if not isinstance(workers, (int, np.integer)) or isinstance(workers, bool) or workers < 1:
-        raise InputError(f"workers must be a whole number >= 1, got {workers!r}")
-    backend, threads = opt.get("backend", "mip"), int(opt.get("threads", 1))
-    ctx.options = opt
     tour = _paper_method(instance, ctx)
     if ctx.stop():
         return tour
-    survivors, bound = _bound_stage(instance, tour, ctx, opt.get("lp_solver", "HIGHS-WARM"))
-    proven = lambda: meets(tour.cost(instance), ctx.lower_bound)  # noqa: E731
-    if schedule and not proven() and not ctx.stop():
-        rc = bound.reduced_costs(instance)
-        # Cells of one grid share no nodes: with workers > 1 they are solved
-        # side by side (jra_jax.lp_ppr._parallel_grid).
-        pool = spawn_pool(workers) if workers > 1 else None
-        try:
-            for r, (k, per_cell) in enumerate(schedule):
-                if ctx.stop() or proven():
-                    break
-                t0 = time.perf_counter()
-                tour, info = lp_ppr_pass(instance, tour, rc, k, per_cell, cuts=bound.cuts, stop=ctx.stop,
-                                         backend=backend, threads=threads, pool=pool)
-                ctx.stage(f"LP-PPR {r + 1}", instance, tour, t0)
-                ctx.stats[f"lp_ppr_{r + 1}"] = {"k": k, "per_cell": per_cell, "cells": info.cells,
-                                               "improved": info.improved, "not_proven": info.not_proven,
-                                               "redone": info.redone}
-        finally:
-            if pool is not None:
-                pool.shutdown(wait=True, cancel_futures=True)
+    survivors, bound = _bound_stage(instance, tour, ctx)
+    proven = lambda t: meets(t.cost(instance), ctx.lower_bound)  # noqa: E731
+    if not proven(tour) and not ctx.stop():
+        tour = _lp_ppr_stages(instance, ctx, tour, bound, proven)
         # A cheaper tour lowers U − L, and fewer pairs survive.
         survivors = bound.surviving_edges(instance, tour.cost(instance))
         ctx.stats["surviving_edges"] = int(survivors.sum())
-    if proven():
+    if proven(tour):
         ctx.status = OPTIMAL
         return tour
     if ctx.stop():
         return tour
-    t0 = time.perf_counter()
-    res = ppr(instance, tour, np.arange(2 * instance.m), candidates=survivors, cuts=bound.cuts,
-              time_limit=ctx.stop.time_limit(), backend=backend, threads=threads)
-    tour = res.tour
-    ctx.stage("certify", instance, tour, t0)
-    ctx.stats["certify_status"] = res.status
-    if res.lower_bound is not None:
-        ctx.lower_bound = max(ctx.lower_bound, res.lower_bound)
-    if res.status == OPTIMAL:
-        ctx.status, ctx.lower_bound = OPTIMAL, tour.cost(instance)
-    return tour
+    return _certify_stage(instance, ctx, tour, survivors, bound)
 
 
 def _from_scratch(instance: Instance, ctx: SolveContext) -> Tour | None:
@@ -298,10 +289,11 @@ def _from_scratch(instance: Instance, ctx: SolveContext) -> Tour | None:
     from .exact.model import expand, reconnection_problem
     from .exact.solver import solve_problem
 
+    backend = getattr(ctx.options, "backend", "mip")
+    threads = getattr(ctx.options, "threads", 1)
     t0 = time.perf_counter()
     problem = reconnection_problem(instance)
-    res = solve_problem(problem, time_limit=ctx.stop.time_limit(), backend=ctx.options.get("backend", "mip"),
-                        threads=int(ctx.options.get("threads", 1)))
+    res = solve_problem(problem, time_limit=ctx.stop.time_limit(), backend=backend, threads=threads)
     ctx.stats.update(exact_status=res.status)
     if res.chosen is None:
         ctx.status = INFEASIBLE if res.status == INFEASIBLE else NO_SOLUTION
@@ -309,8 +301,9 @@ def _from_scratch(instance: Instance, ctx: SolveContext) -> Tour | None:
         return None
     tour = expand(problem, res.chosen, instance.m)
     ctx.stage("exact", instance, tour, t0)
+    ctx.lower_bound = None
     if res.bound is not None:
-        ctx.lower_bound = min(problem.base_cost + res.bound, tour.cost(instance))
+        ctx.raise_bound(problem.base_cost + res.bound, tour, instance)
     ctx.status = OPTIMAL if res.status == OPTIMAL else FEASIBLE
     return tour
 
@@ -318,8 +311,7 @@ def _from_scratch(instance: Instance, ctx: SolveContext) -> Tour | None:
 METHODS: dict[str, Method] = {"merge": _merge_method, "exact": _exact_method, "paper": _paper_method, "auto": _auto_method}
 
 
-def solve(instance: Instance, method: str = "auto", stop: StoppingCriterion | None = None,
-          seed: int = 0, **options) -> Result:
+def solve(instance: Instance, method: str = "auto", stop: StoppingCriterion | None = None, **options) -> Result:
     """Solve one JRA instance.
 
     Parameters
@@ -327,36 +319,23 @@ def solve(instance: Instance, method: str = "auto", stop: StoppingCriterion | No
     instance : Instance
         The problem data.
     method : str
-        ``"auto"`` (default): see below. ``"merge"``: two-way assignment, greedy cycle merging (paper
-        Algorithm 1), then parity-aware 2-opt (``two_opt=False`` skips it).
-        ``"exact"``: merge, then the whole instance on the exact layer
-        (:mod:`jra_jax.exact`) warm-started from it; status ``optimal`` when
+        ``"auto"`` (default): heuristic, subtour-LP bound, LP-PPR and
+        certification, or ``exact`` below 150 items; status ``optimal`` when
         proven within the stop criterion's time.
+        ``"merge"``: two-way assignment, greedy cycle merging (paper
+        Algorithm 1), then local search (2-opt, or or-opt and same-type
+        swaps on directed instances).
+        ``"exact"``: merge, then the whole instance on the exact layer
+        (:mod:`jra_jax.exact`) warm-started from it.
         ``"paper"``: the paper's pipeline — merge, JAR-merge, SLPPR polishing
-        passes, Large-α — with options ``two_opt`` (2-opt between merge and
-        JAR-merge, default True; False is the paper as published),
-        ``jar_merge`` (True), ``radius`` (r_r, default 0.2) or
-        ``n_in`` (adaptive radius, eq. 7), ``step`` (n_stp, 3),
-        ``polish_rounds`` (2), ``alpha`` (a float or a sequence run in turn,
-        default 0.15), ``k`` (candidate neighbours for Large-α, 10),
-        ``candidates`` (``"lp"``: Large-α on the pairs that survive LP
-        reduced-cost fixing, default; ``"knn"``: the k nearest),
-        ``circle_time_limit`` (10 s), ``skip_unchanged`` (later passes skip
-        circles nothing has touched, True), ``backend``, ``threads``, ``lp_solver``.
-        ``"auto"``: merge, 2-opt, JAR-merge from 500 items on (any
-        ``paper`` option applies), then the subtour LP bound, LP-PPR passes on the
-        pairs the LP prices cheapest (option ``lp_ppr``: ``"4@250,6@600"``
-        for k@items per cell, or ``None``; see :mod:`jra_jax.lp_ppr`;
-        ``workers`` > 1 solves the cells of each grid in that many processes), and
-        certification on the surviving pairs; status ``optimal`` when proven
-        within the time limit. Below 150 pairs (and without paper options)
-        it runs ``exact``, which is faster there.
+        passes, Large-α.
     stop : StoppingCriterion, optional
         When to give up and return the best tour so far (default: no limit).
-    seed : int
-        Seed for any randomised choice; equal seeds give equal results.
     **options
-        Method options (see each method).
+        Method options, validated before any stage runs: the fields of
+        :class:`~jra_jax.options.MergeOptions`, ``ExactOptions``,
+        ``PaperOptions`` or ``AutoOptions`` (:mod:`jra_jax.options`). An
+        unknown key or a bad value raises :class:`~jra_jax.errors.InputError`.
 
     Returns
     -------
@@ -365,10 +344,9 @@ def solve(instance: Instance, method: str = "auto", stop: StoppingCriterion | No
     """
     if method not in METHODS:
         raise InputError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
-    stop = stop if stop is not None else NoLimit()
-    ctx = SolveContext(stop=stop, seed=int(seed), options=options)
+    ctx = SolveContext(stop=stop if stop is not None else NoLimit(), options=options_for(method, options))
     t0 = time.perf_counter()
-    stop.start()
+    ctx.stop.start()
     try:
         try:
             tour = METHODS[method](instance, ctx)
@@ -390,7 +368,7 @@ def solve(instance: Instance, method: str = "auto", stop: StoppingCriterion | No
                       stages=tuple(ctx.stages), lower_bound=None, status=ctx.status, stats=dict(ctx.stats))
     validate(tour, instance)
     cost = tour.cost(instance)
-    if ctx.lower_bound is not None and ctx.lower_bound > cost * (1 + 1e-9) + 1e-12:
+    if ctx.lower_bound is not None and ctx.lower_bound > cost + slack(cost):
         raise TourError(f"bug: lower bound {ctx.lower_bound} exceeds the tour's cost {cost}")
     return Result(instance=instance, method=method, tour=tour, cost=cost, seconds=seconds,
                   stages=tuple(ctx.stages), lower_bound=ctx.lower_bound, status=ctx.status,

@@ -118,7 +118,7 @@ def test_auto_certifies_exhaustive_optimum(n):
     assert res.cost == pytest.approx(best, rel=1e-9, abs=1e-12)
     assert res.lower_bound == pytest.approx(res.cost)
     assert res.gap == pytest.approx(0.0, abs=1e-9)
-    routed = solve(inst, "auto", polish_rounds=0)  # the bound-then-certify route
+    routed = solve(inst, "auto", route="certify")  # the bound-then-certify route
     assert routed.status == "optimal"
     assert routed.cost == pytest.approx(best, rel=1e-9, abs=1e-12)
 
@@ -131,6 +131,6 @@ def test_auto_certifies_known_optimum(data_dir):
     assert res.cost == pytest.approx(known.cost, rel=1e-6)
     assert res.lower_bound <= known.cost * (1 + 1e-9)
     # The bound-then-certify route, which auto takes from 150 pairs up.
-    routed = solve(data[1000], "auto", polish_rounds=1, jar_merge=True)
+    routed = solve(data[1000], "auto", route="certify", polish_rounds=1, jar_merge=True)
     assert routed.status == "optimal" and routed.cost == pytest.approx(known.cost, rel=1e-6)
     assert "bound" in [s.name for s in routed.stages] and "certify" in [s.name for s in routed.stages]

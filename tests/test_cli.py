@@ -4,6 +4,8 @@ import sys
 
 import pytest
 
+from jra_jax import generate
+
 from jra_jax.cli.main import main
 from jra_jax.io import demo_instance
 from jra_jax.result import result_from_dict
@@ -72,13 +74,42 @@ def test_paper_options_on_the_cli(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("args, message", [
-    (["solve", "--alpha", "0.1"], "--alpha applies to --method paper only"),
-    (["solve", "--method", "paper", "--alpha", "x"], "not a comma list"),
-    (["solve", "--method", "merge", "--radius", "0.1"], "--radius applies to --method paper only"),
-    (["solve", "--method", "paper", "--lp-ppr", "4@50"], "--lp-ppr applies to --method auto only"),
-    (["solve", "--method", "merge", "--workers", "2"], "--workers applies to --method auto only"),
+    (["solve", "--method", "merge", "--alpha", "0.1"], "unknown option(s) for method 'merge': alpha"),
+    (["solve", "--method", "paper", "--alpha", "x"], "not a number or a comma list"),
+    (["solve", "--method", "paper", "--alpha", "2"], "must lie in [0, 1]"),
+    (["solve", "--method", "merge", "--radius", "0.1"], "unknown option(s) for method 'merge': radius"),
+    (["solve", "--method", "paper", "--lp-ppr", "4@50"], "unknown option(s) for method 'paper': lp_ppr"),
+    (["solve", "--method", "exact", "--workers", "2"], "unknown option(s) for method 'exact': workers"),
     (["solve", "--lp-ppr", "4x50"], "lp_ppr must look like"),
+    (["solve", "--method", "paper", "--step", "0"], "step must be a whole number >= 1"),
+    (["solve", "--threads", "0"], "threads must be a whole number >= 1"),
 ])
-def test_paper_option_errors(args, message, capsys):
+def test_option_errors_before_solving(args, message, capsys):
     assert main(args) == 2
-    assert message in capsys.readouterr().err
+    out = capsys.readouterr()
+    assert message in out.err
+    assert out.out == ""  # refused before any stage ran
+
+
+def test_cli_flags_match_the_option_definitions():
+    # Every option flag names a field of the options classes, and every field
+    # is reachable from the command line or listed here as API-only.
+    from jra_jax.cli.main import OPTION_FLAGS, build_parser
+    from jra_jax.options import field_names
+
+    fields = field_names("auto")
+    assert set(OPTION_FLAGS.values()) <= fields
+    api_only = {"jar_merge", "jar_k", "candidates", "circle_time_limit", "skip_unchanged"}
+    assert fields - set(OPTION_FLAGS.values()) - {"two_opt"} == api_only
+    solve_parser = build_parser()._subparsers._group_actions[0].choices["solve"]
+    dests = {a.dest for a in solve_parser._actions}
+    assert set(OPTION_FLAGS) <= dests and "no_two_opt" in dests
+
+
+def test_unknown_option_raises_for_every_method():
+    from jra_jax import InputError
+    from jra_jax.solve import solve
+
+    for method in ("merge", "exact", "paper", "auto"):
+        with pytest.raises(InputError, match="unknown option"):
+            solve(generate(3, 0), method, polish_round=1)

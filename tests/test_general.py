@@ -47,7 +47,7 @@ def test_typed_instances_equal_exhaustive_search(method, n, seed):
         validate(res.tour, inst)
         assert res.cost == pytest.approx(best, rel=1e-9)
         return
-    opts = {"polish_rounds": 0} if method == "auto-routed" else {}
+    opts = {"route": "certify"} if method == "auto-routed" else {}
     _check(solve(inst, method.split("-")[0], **opts), inst, best)
 
 
@@ -58,7 +58,7 @@ def test_asymmetric_and_forbidden_arcs_equal_exhaustive_search(method, n, seed, 
     inst = Instance.from_matrices(load, empty)
     assert inst.is_directed
     best, _ = brute_force_general(load, empty)
-    opts = {"polish_rounds": 0} if method == "auto-routed" else {}
+    opts = {"route": "certify"} if method == "auto-routed" else {}
     _check(solve(inst, method.split("-")[0], **opts), inst, best)
 
 
@@ -69,7 +69,7 @@ def test_metrics_equal_exhaustive_search(metric):
     _check(solve(inst, "auto"), inst, best)
     plain = generate(4, 12, metric=metric)
     assert not plain.is_directed
-    _check(solve(plain, "auto", polish_rounds=0), plain, brute_force_general(*matrices_of(plain))[0])
+    _check(solve(plain, "auto", route="certify"), plain, brute_force_general(*matrices_of(plain))[0])
 
 
 def test_carry_costs_differ_from_empty_moves():

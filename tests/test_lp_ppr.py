@@ -6,7 +6,8 @@ from jra_jax.bounds import subtour_bound
 from jra_jax.errors import InputError
 from jra_jax.lp_ppr import grid, grid_cells, lp_ppr_pass, priced_neighbours, transplant
 from jra_jax.merge import initial_tour
-from jra_jax.solve import _schedule, solve
+from jra_jax.options import parse_schedule as _schedule
+from jra_jax.solve import solve
 
 from conftest import brute_force_optimum
 
@@ -43,7 +44,7 @@ def test_lp_ppr_never_worse_and_valid():
         new, info = lp_ppr_pass(inst, tour, b.reduced_costs(inst), k=3, per_cell=20, cuts=b.cuts)
         validate(new, inst)
         assert new.cost(inst) <= tour.cost(inst) + 1e-12
-        assert info.cells > 0 and info.cost == pytest.approx(new.cost(inst))
+        assert info.regions > 0 and info.cost == pytest.approx(new.cost(inst))
 
 
 def test_lp_ppr_other_grid_offsets_partition_and_never_worse():
@@ -56,14 +57,32 @@ def test_lp_ppr_other_grid_offsets_partition_and_never_worse():
     new, info = lp_ppr_pass(inst, tour, b.reduced_costs(inst), k=3, per_cell=20, cuts=b.cuts, shifts=(0.25,))
     validate(new, inst)
     assert new.cost(inst) <= tour.cost(inst) + 1e-12
-    assert info.cells == len([c for c in grid_cells(inst, 20, 0.25) if c.size >= 4])
+    assert info.regions == len([c for c in grid_cells(inst, 20, 0.25) if c.size >= 4])
 
 
-def test_grid_positions_are_a_checkerboard_of_distinct_cells():
+@pytest.mark.parametrize("shift", [0.0, 0.5])
+def test_grid_cells_partition_the_nodes_and_same_colours_never_share_a_side(shift):
     inst = generate(200, 5)
-    cells, where = grid(inst, 20, 0.5)
-    assert len(cells) == len(where)
-    assert len({tuple(w) for w in where}) == len(where)
+    cells, where = grid(inst, 20, shift)
+    assert len(cells) == len(where) and len({tuple(w) for w in where}) == len(where)
+    every = np.concatenate(cells)
+    assert np.array_equal(np.sort(every), np.arange(2 * inst.m))  # each node in exactly one cell
+    points = np.concatenate([inst.item_xy, inst.place_xy])
+    g = int(np.ceil(np.sqrt(inst.n / 20)))
+    size = (points.max(0) - points.min(0)) / g
+    for free in cells:  # a cell's points fit in one cell of the grid
+        assert (np.ptp(points[free], axis=0) <= size + 1e-12).all()
+    colour = where.sum(1) % 2
+    lo = np.array([points[f].min(0) for f in cells])
+    hi = np.array([points[f].max(0) for f in cells])
+    for a in range(len(cells)):
+        for b in range(a + 1, len(cells)):
+            if colour[a] != colour[b]:
+                continue
+            # Cells of one colour are solved side by side: geometrically they
+            # are diagonal neighbours (apart on both axes) or a whole cell apart.
+            gap = np.maximum(lo[b] - hi[a], lo[a] - hi[b])
+            assert (gap >= -1e-12).all() or (gap >= size - 1e-12).any()
 
 
 def test_transplant_applies_an_exchange_or_refuses():
@@ -96,7 +115,7 @@ def test_parallel_lp_ppr_is_valid_and_never_worse(pool_kind):
         new, info = lp_ppr_pass(inst, tour, rc, k=3, per_cell=15, cuts=b.cuts, pool=pool)
     validate(new, inst)
     assert new.cost(inst) <= tour.cost(inst) + 1e-12
-    assert info.cells == len([c for s in (0.0, 0.5) for c in grid_cells(inst, 15, s) if c.size >= 4])
+    assert info.regions == len([c for s in (0.0, 0.5) for c in grid_cells(inst, 15, s) if c.size >= 4])
     # Not the same moves in general, but the same kind of improvement.
     assert new.cost(inst) < tour.cost(inst) and serial.cost(inst) < tour.cost(inst)
 

@@ -54,7 +54,7 @@ def test_jar_merge_and_polish_improve_monotonically():
     tour, info = slppr_pass(inst, jar.tour, radius=adaptive_radius(inst.n, 8), step=3)
     validate(tour, inst)
     assert tour.cost(inst) <= jar.tour.cost(inst) + 1e-12
-    assert info.circles == len(waypoints(jar.tour, 3))
+    assert info.regions == len(waypoints(jar.tour, 3))
     assert info.cost == pytest.approx(tour.cost(inst))
 
 

@@ -1,0 +1,241 @@
+"""Typed, validated options of every method, and the size thresholds the methods switch on.
+
+``solve(instance, method, **options)`` turns ``options`` into the method's
+dataclass with :func:`options_for` *before any stage runs*: an unknown key, a
+value of the wrong kind or out of range is an :class:`~jra_jax.errors.InputError`
+at once, not after minutes of merge and polishing. Each class extends the
+previous one, so a method accepts exactly its own options and those of the
+methods it builds on::
+
+    MergeOptions ⊂ ExactOptions ⊂ PaperOptions ⊂ AutoOptions
+
+The CLI's flags are checked against these fields (``tests/test_cli.py``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+from .errors import InputError
+
+# --- size thresholds: what they count, and why ---------------------------------------------
+
+#: ``auto`` solves the whole instance on the exact layer below this many *items*
+#: (n=100: median 0.97 s over the 50 shared experiments, faster than bound-then-certify).
+EXACT_BELOW_ITEMS = 150
+#: From this many *items* on, ``auto`` runs JAR-merge on 10 nearest pairs and the
+#: large-cell LP-PPR schedule (n=2000: one pass does in 15 s what SLPPR does in 60 s).
+LARGE_FROM_ITEMS = 500
+#: Above this many *pairs* (m = n + 1) the symmetric greedy merge looks at each edge's
+#: MERGE_NEAR_K nearest edges instead of all (E, E) pairs (n=1000: 19 s for the dense one).
+MERGE_NEAR_ABOVE_PAIRS = 500
+MERGE_NEAR_K = 24
+#: Above this many *pairs* 2-opt only tries moves adding an edge to one of a node's
+#: TWO_OPT_NEAR_K nearest (n=2000: the full (2m)² evaluation per move took 40 s); JAR-merge
+#: restricts N_clc's reconnection to the 10 nearest pairs from the same size on.
+TWO_OPT_NEAR_ABOVE_PAIRS = 500
+TWO_OPT_NEAR_K = 16
+
+BACKENDS = ("mip", "mip-highs", "cpsat")
+LP_SOLVERS = ("HIGHS-WARM", "HIGHS", "CLARABEL")
+CANDIDATES = ("lp", "knn")
+ROUTES = ("size", "exact", "certify")
+
+
+def _check(cond: bool, message: str) -> None:
+    if not cond:
+        raise InputError(message)
+
+
+def _is_int(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def parse_alphas(value: Any) -> tuple[float, ...]:
+    """Large-α fractions from a float, a sequence, ``"0.015,0.15"``, or None / ``"none"`` (none)."""
+    if value is None or (isinstance(value, str) and value.strip().lower() in ("", "none")):
+        return ()
+    try:
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            out = (float(value),)
+        elif isinstance(value, str):
+            out = tuple(float(a) for a in value.split(",") if a.strip())
+        else:
+            out = tuple(float(a) for a in value)
+    except (TypeError, ValueError):
+        raise InputError(f"alpha: {value!r} is not a number or a comma list of numbers") from None
+    _check(all(0.0 <= a <= 1.0 for a in out), f"alpha: every value must lie in [0, 1], got {value!r}")
+    return out
+
+
+def parse_schedule(value: Any) -> tuple[tuple[int, int], ...]:
+    """LP-PPR passes from ``((k, per_cell), ...)``, ``"4@250,6@600"`` or None / ``"none"``."""
+    if value is None or (isinstance(value, str) and value.strip().lower() in ("", "none")):
+        return ()
+    try:
+        if isinstance(value, str):
+            value = [part.split("@") for part in value.split(",")]
+        out = tuple((int(k), int(c)) for k, c in value)
+    except (TypeError, ValueError):
+        raise InputError(f"lp_ppr must look like '4@250,6@600' (k@items per cell), got {value!r}") from None
+    _check(all(k >= 1 and c >= 1 for k, c in out), f"lp_ppr needs k >= 1 and items per cell >= 1, got {value!r}")
+    return out
+
+
+@dataclass(frozen=True)
+class MergeOptions:
+    """``merge``: two-way assignment, greedy cycle merging, then local search.
+
+    two_opt : bool
+        Run the local search after the merge (2-opt on symmetric instances,
+        or-opt and same-type swaps on directed ones). False: the paper's merge alone.
+    """
+
+    two_opt: bool = True
+
+    def __post_init__(self) -> None:
+        _check(isinstance(self.two_opt, bool), f"two_opt must be True or False, got {self.two_opt!r}")
+
+
+@dataclass(frozen=True)
+class ExactOptions(MergeOptions):
+    """``exact``: merge, then the whole instance on the exact layer.
+
+    backend : str
+        ``"mip"`` (GLOP cuts then SCIP branch-and-cut), ``"mip-highs"`` or ``"cpsat"``.
+    threads : int
+        Threads of every solver call.
+    """
+
+    backend: str = "mip"
+    threads: int = 1
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _check(self.backend in BACKENDS, f"backend: {self.backend!r} is not one of {', '.join(BACKENDS)}")
+        _check(_is_int(self.threads) and self.threads >= 1, f"threads must be a whole number >= 1, got {self.threads!r}")
+
+
+@dataclass(frozen=True)
+class PaperOptions(ExactOptions):
+    """``paper``: merge → JAR-merge → SLPPR passes → bound → Large-α.
+
+    jar_merge : bool
+        PPR on N_clc after the merge.
+    jar_k : int or None
+        JAR-merge on each node's ``jar_k`` nearest pairs; None: all pairs up to
+        :data:`TWO_OPT_NEAR_ABOVE_PAIRS` pairs, 10 above.
+    radius, n_in : float
+        SLPPR circle radius r_r, or ``n_in`` items per circle (paper eq. 7; overrides radius).
+    step : int
+        n_stp, pairs between waypoints.
+    polish_rounds : int
+        SLPPR passes.
+    alpha : tuple of float
+        Large-α fractions, run in turn (``()`` skips Large-α).
+    k : int
+        Candidate neighbours for Large-α with ``candidates="knn"``.
+    candidates : str
+        ``"lp"``: Large-α on the pairs surviving reduced-cost fixing; ``"knn"``: k nearest.
+    circle_time_limit : float or None
+        Seconds per SLPPR circle.
+    skip_unchanged : bool
+        Later passes skip circles nothing has touched since.
+    lp_solver : str
+        LP of the bound: ``"HIGHS-WARM"``, ``"HIGHS"`` or ``"CLARABEL"``.
+    """
+
+    jar_merge: bool = True
+    jar_k: int | None = None
+    radius: float = 0.2
+    n_in: float | None = None
+    step: int = 3
+    polish_rounds: int = 2
+    alpha: tuple[float, ...] = (0.15,)
+    k: int = 10
+    candidates: str = "lp"
+    circle_time_limit: float | None = 10.0
+    skip_unchanged: bool = True
+    lp_solver: str = "HIGHS-WARM"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        object.__setattr__(self, "alpha", parse_alphas(self.alpha))
+        _check(isinstance(self.jar_merge, bool), f"jar_merge must be True or False, got {self.jar_merge!r}")
+        _check(self.jar_k is None or (_is_int(self.jar_k) and self.jar_k >= 1),
+               f"jar_k must be None or a whole number >= 1, got {self.jar_k!r}")
+        _check(isinstance(self.radius, (int, float)) and self.radius > 0, f"radius must be positive, got {self.radius!r}")
+        _check(self.n_in is None or (isinstance(self.n_in, (int, float)) and self.n_in > 0),
+               f"n_in must be positive, got {self.n_in!r}")
+        _check(_is_int(self.step) and self.step >= 1, f"step must be a whole number >= 1, got {self.step!r}")
+        _check(_is_int(self.polish_rounds) and self.polish_rounds >= 0,
+               f"polish_rounds must be a whole number >= 0, got {self.polish_rounds!r}")
+        _check(_is_int(self.k) and self.k >= 1, f"k must be a whole number >= 1, got {self.k!r}")
+        _check(self.candidates in CANDIDATES, f"candidates must be 'lp' or 'knn', got {self.candidates!r}")
+        _check(self.circle_time_limit is None or self.circle_time_limit > 0,
+               f"circle_time_limit must be positive or None, got {self.circle_time_limit!r}")
+        _check(self.lp_solver in LP_SOLVERS, f"lp_solver: {self.lp_solver!r} is not one of {', '.join(LP_SOLVERS)}")
+
+
+@dataclass(frozen=True)
+class AutoOptions(PaperOptions):
+    """``auto``: heuristic, bound, LP-PPR, certification; the paper options apply to its heuristic.
+
+    route : str
+        ``"size"`` (default): ``"exact"`` below :data:`EXACT_BELOW_ITEMS`
+        items, ``"certify"`` from there on. ``"exact"``: the ``exact`` method.
+        ``"certify"``: heuristic → bound → LP-PPR → certification on the
+        pairs that survive reduced-cost fixing.
+    lp_ppr : tuple of (k, items per cell), or None
+        LP-PPR passes; None picks the schedule by size (:mod:`jra_jax.lp_ppr`).
+    workers : int
+        Processes for the LP-PPR cells.
+    jar_merge : bool or None
+        None: from :data:`LARGE_FROM_ITEMS` items on.
+    polish_rounds, alpha, n_in
+        As in :class:`PaperOptions`, with ``auto``'s defaults: no SLPPR pass, no
+        Large-α (certification covers it), 38 items per circle when a pass is asked for.
+    """
+
+    route: str = "size"
+    lp_ppr: Any = None
+    workers: int = 1
+    jar_merge: bool | None = None
+    polish_rounds: int = 0
+    alpha: tuple[float, ...] = ()
+    n_in: float | None = 38.0
+
+    def __post_init__(self) -> None:
+        jar = self.jar_merge
+        object.__setattr__(self, "jar_merge", False if jar is None else jar)
+        super().__post_init__()
+        object.__setattr__(self, "jar_merge", jar)
+        _check(self.route in ROUTES, f"route: {self.route!r} is not one of {', '.join(ROUTES)}")
+        if self.lp_ppr is not None:
+            object.__setattr__(self, "lp_ppr", parse_schedule(self.lp_ppr))
+        _check(_is_int(self.workers) and self.workers >= 1, f"workers must be a whole number >= 1, got {self.workers!r}")
+
+
+OPTIONS: dict[str, type[MergeOptions]] = {"merge": MergeOptions, "exact": ExactOptions,
+                                          "paper": PaperOptions, "auto": AutoOptions}
+
+
+def options_for(method: str, options: dict[str, Any]) -> MergeOptions:
+    """The validated options object of ``method``; unknown keys raise, naming the valid ones."""
+    cls = OPTIONS[method]
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(options) - names)
+    if unknown:
+        raise InputError(f"unknown option(s) for method {method!r}: {', '.join(unknown)} "
+                         f"(valid: {', '.join(sorted(names))})")
+    if method == "auto" and "radius" in options and "n_in" not in options:
+        options = {**options, "n_in": None}  # an explicit radius wins over auto's n_in default
+    return cls(**options)
+
+
+def field_names(method: str) -> set[str]:
+    """Names of the options ``method`` accepts."""
+    return {f.name for f in dataclasses.fields(OPTIONS[method])}
+
