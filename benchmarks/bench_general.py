@@ -110,11 +110,15 @@ def main() -> None:
                     f"| {res.cost:.6f} | {res.status} | {100 * (res.gap or 0):.4f} | {res.seconds:.2f} |")
             for p in peers:
                 t = time.perf_counter()
-                tour = lkh(inst, time_limit=args.lkh_time_limit) if p == "lkh" else \
-                    ortools_routing(inst, args.ortools_seconds)
+                try:
+                    tour = lkh(inst, time_limit=args.lkh_time_limit) if p == "lkh" else \
+                        ortools_routing(inst, args.ortools_seconds)
+                    validate(tour, inst)
+                    cost = tour.cost(inst)
+                except (ValueError, RuntimeError) as exc:  # e.g. a time-limited LKH tour through a penalty edge
+                    tour, cost = None, float("inf")
+                    print(f"<!-- {p} on {inst.label()}: no valid tour ({exc}) -->")
                 secs = time.perf_counter() - t
-                validate(tour, inst)
-                cost = tour.cost(inst)
                 row["peers"][p] = (cost, secs)
                 line += f" {cost:.6f} | {secs:.2f} | {100 * (res.cost / cost - 1):+.4f} |"
             print(line, flush=True)
@@ -125,8 +129,10 @@ def main() -> None:
                  f"{max(secs):.2f}", f"{100 * max(r['res'].gap or 0 for r in rows):.4f}"]
         for p in peers:
             le = sum(r["res"].cost <= r["peers"][p][0] * (1 + 1e-9) for r in rows)
+            valid = [r for r in rows if np.isfinite(r["peers"][p][0])]
+            excess = np.mean([100 * (r["peers"][p][0] / r["res"].cost - 1) for r in valid]) if valid else np.nan
             cells += [f"{le}/{len(rows)}", f"{statistics.median(r['peers'][p][1] for r in rows):.2f}",
-                      f"{np.mean([100 * (r['peers'][p][0] / r['res'].cost - 1) for r in rows]):+.4f}"]
+                      f"{excess:+.4f} ({len(rows) - len(valid)} invalid)"]
         summary.append(cells)
     print("\n### summary\n")
     head = "| family | instances | certified | median s | max s | max gap % |"

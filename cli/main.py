@@ -1,13 +1,17 @@
 """``jra``: a thin command line over :func:`jra_jax.solve.solve`.
 
 Exit status: 0 on success, 2 on bad input (one line on stderr naming file,
-row and field), 3 when the instance is proven to have no tour, 1 on an
-internal error. ``--debug`` shows tracebacks.
+row and field, or an output path that cannot be written), 3 when the
+instance is proven to have no tour, 1 on an internal error or (``jra
+batch``) when any row is an error, 130 / 143 when ``jra batch`` is stopped by
+SIGINT / SIGTERM (finished rows are kept). ``--debug`` shows tracebacks.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import signal
 import sys
 import traceback
 
@@ -15,6 +19,25 @@ from ..errors import InputError, JRAError
 from ..instance import METRICS
 from ..options import BACKENDS, LP_SOLVERS, ROUTES
 from ..status import ERROR, INFEASIBLE, OPTIMAL
+
+
+class _Terminated(BaseException):  # like KeyboardInterrupt: no "except Exception" may swallow it
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = int(signum)
+
+
+def _memory(text: str) -> int:
+    """``4G``, ``512M``, ``1500000000``: bytes."""
+    units = {"K": 2**10, "M": 2**20, "G": 2**30, "T": 2**40}
+    t = text.strip().upper().removesuffix("B")
+    try:
+        value = float(t[:-1]) * units[t[-1]] if t and t[-1] in units else float(t)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a size such as 4G or 512M") from None
+    if value < 2**26:
+        raise argparse.ArgumentTypeError(f"{text!r} is under 64M, too little for a worker")
+    return int(value)
 
 
 def _positive_float(text: str) -> float:
@@ -76,6 +99,8 @@ def build_parser() -> argparse.ArgumentParser:
     bt.add_argument("--optimal", metavar="FILE", help="optimal CSV: adds the known optimum and deviation")
     bt.add_argument("--dask", metavar="ADDRESS", help="send the batch to a dask.distributed scheduler")
     bt.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    bt.add_argument("--max-memory", type=_memory, metavar="SIZE",
+                    help="address space per worker, e.g. 4G (with --workers > 1; default: RAM / workers)")
     bt.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
 
     b = sub.add_parser("bound", help="print the subtour-LP lower bound of one instance")
@@ -124,13 +149,27 @@ def _cmd_batch(args: argparse.Namespace) -> int:
 
     tasks = tasks_from(args.input, args.metric)
     optima = read_optimal(args.optimal) if args.optimal else None
+    max_memory = args.max_memory
+    if max_memory is None and args.workers > 1:
+        from ..instance import physical_memory
+
+        ram = physical_memory()
+        max_memory = int(0.9 * ram / args.workers) if ram else None
+    # SIGTERM (kill, a job scheduler) stops the batch like Ctrl-C does.
+    def on_term(signum, frame):
+        raise _Terminated(signum)
+
+    old = signal.signal(signal.SIGTERM, on_term)
     try:
         rows = run_batch(tasks, args.out, method=args.method, time_limit=args.time_limit, workers=args.workers,
                          optima=optima, resume=args.resume, dask_address=args.dask,
-                         progress=not args.no_progress)
-    except KeyboardInterrupt:
+                         progress=not args.no_progress, max_memory=max_memory)
+    except (KeyboardInterrupt, _Terminated) as exc:
+        code = 128 + (exc.signum if isinstance(exc, _Terminated) else signal.SIGINT)
         print(f"\njra: interrupted; finished rows are in {args.out} (rerun with --resume)", file=sys.stderr)
-        return 130
+        return code
+    finally:
+        signal.signal(signal.SIGTERM, old)
     solved = [r for r in rows if r["status"] != ERROR]
     n_opt = sum(r["status"] == OPTIMAL for r in rows)
     print(f"{len(rows)} solved now ({len(tasks) - len(rows)} already in {args.out}), {n_opt} optimal, "
@@ -156,19 +195,48 @@ def solve_options(args: argparse.Namespace) -> dict:
     return options
 
 
+@contextlib.contextmanager
+def _first_sigint_stops(flag):
+    """First Ctrl-C: stop at the solver's next check and report the best tour; second: exit at once."""
+    def handler(signum, frame):
+        if flag.raised:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+            raise KeyboardInterrupt
+        flag.set()
+        print("\njra: stopping at the next check (Ctrl-C again to quit now)", file=sys.stderr, flush=True)
+
+    try:
+        old = signal.signal(signal.SIGINT, handler)
+    except ValueError:  # not the main thread (e.g. called from a test runner thread): no handler
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
 def _cmd_solve(args: argparse.Namespace) -> int:
+    from ..batch import check_writable
     from ..options import options_for
     from ..solve import solve
-    from ..stop import MaxRuntime
+    from ..stop import Flag, MaxRuntime
 
     options = solve_options(args)
     options_for(args.method, options)  # bad or misplaced options fail before the instance is even read
     instance = _load(args)
     if args.plot and not instance.has_coordinates:
         raise InputError(f"--plot: {instance.label()} has no coordinates (cost matrices only), so there is nothing to draw")
-    stop = MaxRuntime(args.time_limit) if args.time_limit is not None else None
-    result = solve(instance, method=args.method, stop=stop, **options)
+    for flag in ("json", "plot"):
+        if getattr(args, flag):
+            check_writable(getattr(args, flag), f"--{flag}")
+    interrupt = Flag()
+    stop = interrupt if args.time_limit is None else MaxRuntime(args.time_limit) | interrupt
+    with _first_sigint_stops(interrupt):
+        result = solve(instance, method=args.method, stop=stop, **options)
     print(result.summary())
+    if interrupt.raised:
+        print("jra: interrupted; this is the best tour found so far", file=sys.stderr)
     if args.json:
         result.write_json(args.json)
     if result.tour is None:

@@ -78,3 +78,21 @@ class AnyOf(StoppingCriterion):
 
     def __call__(self) -> bool:
         return any(c() for c in self.criteria)
+
+
+@dataclass
+class Flag(StoppingCriterion):
+    """Stops once :meth:`set` has been called, e.g. from a signal handler (``jra solve``'s Ctrl-C).
+
+    Methods check it between stages, circles, cells and LP rounds, and
+    return their best tour with status ``feasible``; a solver call already
+    running finishes first (or at its own time limit).
+    """
+
+    raised: bool = False
+
+    def set(self) -> None:
+        self.raised = True
+
+    def __call__(self) -> bool:
+        return self.raised

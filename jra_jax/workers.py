@@ -1,16 +1,24 @@
-"""Worker processes pinned to one thread per library.
+"""Worker processes pinned to one thread per library, and a pool that outlives a dead worker.
 
 Shared by ``jra batch`` (one instance per worker) and LP-PPR (one grid cell
 per worker). Workers are spawned, not forked: JAX and OR-Tools start thread
 pools in the parent, and a fresh interpreter reads the pinned environment
 before either library starts its own.
+
+:class:`ResilientPool` is what ``jra batch`` uses: each worker runs one job
+at a time, and when one dies (killed by the out-of-memory killer, a crash in
+a native library) its job comes back as a :class:`WorkerDied` and a fresh
+worker takes its place, where ``concurrent.futures`` would break the whole
+pool (``BrokenProcessPool``).
 """
 
 from __future__ import annotations
 
 import os
+import signal
 from concurrent.futures import ProcessPoolExecutor
-from typing import Any, Callable
+from dataclasses import dataclass
+from typing import Any, Callable, Iterable, Iterator
 
 #: One thread per library in every worker, so ``workers`` processes use ``workers`` cores.
 PINNED_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
@@ -23,6 +31,21 @@ def _start(initializer: Callable[..., Any] | None, initargs: tuple) -> None:
         initializer(*initargs)
 
 
+class _PinnedEnv:
+    """The spawned interpreter inherits os.environ at start-up: set it around process creation, then restore."""
+
+    def __enter__(self) -> None:
+        self.saved = {k: os.environ.get(k) for k in PINNED_ENV}
+        os.environ.update(PINNED_ENV)
+
+    def __exit__(self, *exc) -> None:
+        for k, v in self.saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
 def spawn_pool(workers: int, initializer: Callable[..., Any] | None = None,
                initargs: tuple = ()) -> ProcessPoolExecutor:
     """A ``ProcessPoolExecutor`` of ``workers`` spawned, thread-pinned processes.
@@ -31,16 +54,175 @@ def spawn_pool(workers: int, initializer: Callable[..., Any] | None = None,
     """
     import multiprocessing as mp
 
-    # The spawned interpreter inherits os.environ at start-up, before the
-    # initializer runs: set it around the pool's creation, then restore it.
-    saved = {k: os.environ.get(k) for k in PINNED_ENV}
-    os.environ.update(PINNED_ENV)
-    try:
+    with _PinnedEnv():
         return ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
                                    initializer=_start, initargs=(initializer, initargs))
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
+
+
+@dataclass(frozen=True)
+class WorkerDied:
+    """The job's worker process ended before answering; ``why`` names the signal or exit code."""
+
+    why: str
+
+
+def describe_exit(exitcode: int | None) -> str:
+    """``"worker died (SIGKILL); out of memory?"`` and the like, from a process's exit code."""
+    if exitcode is None:
+        return "worker died"
+    if exitcode < 0:
+        try:
+            name = signal.Signals(-exitcode).name
+        except ValueError:
+            name = f"signal {-exitcode}"
+        hint = "; out of memory?" if -exitcode == signal.SIGKILL else ""
+        return f"worker died ({name}){hint}"
+    return f"worker exited with status {exitcode}"
+
+
+def set_memory_limit(max_bytes: int | None) -> None:
+    """Cap this process's address space, so that running out raises MemoryError here, not on the machine."""
+    if not max_bytes:
+        return
+    import resource
+
+    soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+    limit = int(max_bytes) if hard == resource.RLIM_INFINITY else min(int(max_bytes), hard)
+    resource.setrlimit(resource.RLIMIT_AS, (limit, hard))
+
+
+def _serve(conn, fn: Callable, fixed: tuple, max_bytes: int | None) -> None:
+    """Worker loop: receive ``(index, item)``, send ``(index, fn(item, *fixed))``; ``None`` ends it."""
+    os.environ.update(PINNED_ENV)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when to stop
+    set_memory_limit(max_bytes)
+    while True:
+        try:
+            job = conn.recv()
+        except (EOFError, OSError):
+            return
+        if job is None:
+            return
+        index, item = job
+        conn.send((index, fn(item, *fixed)))
+
+
+class ResilientPool:
+    """``workers`` spawned, pinned processes running ``fn(item, *fixed)``; a dead worker is replaced.
+
+    ``fn`` must be a picklable top-level function that handles its own
+    exceptions (a raised exception ends the worker and counts as its death).
+    ``max_bytes`` caps each worker's address space (see :func:`set_memory_limit`).
+    """
+
+    def __init__(self, workers: int, fn: Callable, fixed: tuple = (), max_bytes: int | None = None):
+        import multiprocessing as mp
+
+        self.ctx = mp.get_context("spawn")
+        self.fn, self.fixed, self.max_bytes = fn, fixed, max_bytes
+        self.size = int(workers)
+        self.procs: list = []
+
+    def _spawn(self):
+        parent, child = self.ctx.Pipe()
+        with _PinnedEnv():
+            proc = self.ctx.Process(target=_serve, args=(child, self.fn, self.fixed, self.max_bytes), daemon=True)
+            proc.start()
+        child.close()
+        slot = {"proc": proc, "conn": parent, "job": None, "served": False}
+        self.procs.append(slot)
+        return slot
+
+    def imap_unordered(self, items: Iterable[Any]) -> Iterator[tuple[Any, Any]]:
+        """Yield ``(item, result)`` as jobs finish; ``result`` is a :class:`WorkerDied` for a dead worker's job.
+
+        A job is handed to a worker only when the hand-over succeeds; one that
+        could not be handed over (the worker had just died) goes to its
+        replacement, so only a job a worker was running is reported dead.
+        """
+        from collections import deque
+        from multiprocessing.connection import wait
+
+        from .errors import SolverError
+
+        todo = deque(enumerate(items))
+        by_index = dict(todo)
+        stillborn = 0
+
+        def assign(slot) -> bool:
+            slot["job"] = None
+            if not todo:
+                return True
+            job = todo.popleft()
+            try:
+                slot["conn"].send(job)
+            except (BrokenPipeError, EOFError, OSError):
+                todo.appendleft(job)
+                return False
+            slot["job"] = job
+            return True
+
+        def replace(slot) -> None:
+            nonlocal stillborn
+            self.procs.remove(slot)
+            slot["conn"].close()
+            slot["proc"].join(timeout=5)
+            if not slot["served"]:
+                stillborn += 1
+                if stillborn > 3 * self.size:
+                    raise SolverError(f"worker processes keep dying before finishing a job "
+                                      f"({describe_exit(slot['proc'].exitcode)}); is --max-memory too low?")
+            while todo:
+                fresh = self._spawn()
+                if assign(fresh):
+                    return
+                self.procs.remove(fresh)
+                fresh["proc"].join(timeout=5)
+
+        for _ in range(min(self.size, len(todo))):
+            self._spawn()
+        for slot in list(self.procs):
+            if not assign(slot):
+                replace(slot)
+        while True:
+            busy = [s for s in self.procs if s["job"] is not None]
+            if not busy:
+                return
+            ready = wait([s["conn"] for s in busy] + [s["proc"].sentinel for s in busy])
+            for slot in busy:
+                if slot["conn"] in ready or slot["proc"].sentinel in ready:
+                    try:
+                        answered = slot["conn"].poll()
+                        index, result = slot["conn"].recv() if answered else (None, None)
+                    except (EOFError, OSError):
+                        answered = False
+                    if answered:
+                        slot["served"] = True
+                        if not assign(slot):
+                            replace(slot)
+                        yield by_index[index], result
+                        continue
+                    slot["proc"].join(timeout=2)  # its pipe closed: let it finish dying
+                    if not slot["proc"].is_alive():
+                        _, item = slot["job"]
+                        why = describe_exit(slot["proc"].exitcode)
+                        slot["served"] = True  # it died on a job, not at start-up
+                        replace(slot)
+                        yield item, WorkerDied(why)
+
+    def close(self, kill: bool = False) -> None:
+        """Stop every worker: politely, or with SIGTERM when ``kill`` (an interrupted batch)."""
+        for slot in self.procs:
+            try:
+                if kill:
+                    slot["proc"].terminate()
+                else:
+                    slot["conn"].send(None)
+            except (OSError, ValueError):
+                pass
+        for slot in self.procs:
+            slot["proc"].join(timeout=5)
+            if slot["proc"].is_alive():
+                slot["proc"].kill()
+                slot["proc"].join()
+        self.procs = []
