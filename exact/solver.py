@@ -20,6 +20,7 @@ returned as ``feasible`` with the best bound known.
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -157,94 +158,62 @@ MIP_BACKENDS = ("scip", "highs")
 SCIP_CUTS_ABOVE = 1000
 
 
-def solve_reconnection(problem: ReconnectionProblem, time_limit: float | None = None,
-                       threads: int = 1, mip_backend: str = "scip", lp_backend: str = "glop",
-                       max_cuts_per_round: int = 50, cuts: list[np.ndarray] | None = None) -> ExactResult:
-    """Solve ``problem`` to proven optimality within ``time_limit`` seconds.
+@dataclass
+class _LPPhase:
+    """What the cutting-plane phase leaves: the bound, reduced costs, the cuts, and whether it ended infeasible."""
 
-    Parameters
-    ----------
-    problem : ReconnectionProblem
-    time_limit : float, optional
-    threads : int
-        Threads for every solver call (pin to the cores you mean to use).
-    mip_backend : str
-        ``"scip"``: branch-and-cut with lazy subtour rows (MathOpt GSCIP);
-        ``"highs"``: HiGHS MIP re-solved after each round of cuts.
-    lp_backend : str
-        LP solver of the cutting-plane phase (model_builder name, ``"glop"``).
-    cuts : list of node sets, optional
-        Subtour cuts known already (for example from :mod:`jra_jax.bounds`),
-        in the problem's unified node numbering; they start the LP.
-    """
-    if mip_backend not in MIP_BACKENDS:
-        raise InputError(f"unknown MIP backend {mip_backend!r}; choose one of {', '.join(MIP_BACKENDS)}")
+    bound: float | None = None
+    rc: np.ndarray | None = None
+    rounds: int = 0
+    infeasible: bool = False
+
+
+def _lp_phase(p: ReconnectionProblem, cuts: list[np.ndarray], left, threads: int, lp_backend: str,
+              max_cuts_per_round: int) -> _LPPhase:
+    """Degree rows plus subtour cuts on fractional points until none is violated (``cuts`` grows in place)."""
     from ortools.linear_solver.python.model_builder_helper import SolveStatus
 
-    t0 = time.perf_counter()
-    deadline = t0 + (time_limit if time_limit is not None else 1e9)
-    left = lambda: deadline - time.perf_counter()  # noqa: E731
-    p = problem
-    if len(p.edges) == 0:
-        return _done(INFEASIBLE, None, None, None, t0)
-    hint_obj = float(p.cost[p.hint].sum()) if p.hint is not None else None
-    cuts = [np.asarray(S, np.int64) for S in (cuts or [])]
-    # LP phase: cuts on fractional points.
     lp = _Model(p)
     for S in cuts:
         lp.add_cut(S)
-    lp_rounds, lp_bound, rc = 0, None, None
+    out = _LPPhase()
     while left() > 0:
-        out = lp.solve(lp_backend, left(), threads)
-        lp_rounds += 1
-        if out["status"] == SolveStatus.INFEASIBLE:
-            return _done(INFEASIBLE, None, None, None, t0, lp_rounds)
+        sol = lp.solve(lp_backend, left(), threads)
+        out.rounds += 1
+        if sol["status"] == SolveStatus.INFEASIBLE:
+            out.infeasible = True
+            return out
         # Only an optimal LP gives a bound and valid reduced costs; a primal
         # point cut short by the time limit gives neither.
-        if out["bound"] is None:
-            rc = None
-            break
-        x, lp_bound, rc = out["x"], out["bound"], out["rc"]
-        new = _subtours(p, x)
+        if sol["bound"] is None:
+            out.rc = None
+            return out
+        x, out.bound, out.rc = sol["x"], sol["bound"], sol["rc"]
+        new = _subtours(p, x) or violated_cuts(p.n_nodes, p.edges, x, p.links)
         if not new:
-            new = violated_cuts(p.n_nodes, p.edges, x, p.links)
-        if not new:
-            break
+            return out
         for S in new[:max_cuts_per_round]:
             lp.add_cut(S)
             cuts.append(S)
-    counts = lambda: (lp_rounds, mip_rounds, len(cuts))  # noqa: E731
-    mip_rounds = 0
-    # The hint already meets the LP bound: nothing cheaper exists (the usual
-    # outcome when polishing a good tour).
-    if hint_obj is not None and lp_bound is not None and meets(hint_obj, lp_bound):
-        return _done(OPTIMAL, p.hint.copy(), hint_obj, min(lp_bound, hint_obj), t0, *counts())
-    # Reduced-cost fixing: with the LP bound L and the hint's cost U, an edge
-    # whose reduced cost exceeds U - L is in no solution cheaper than the hint.
-    keep = np.ones(len(p.edges), bool)
-    if hint_obj is not None and rc is not None:
-        gap = hint_obj - lp_bound + slack(hint_obj, 1e-7)
-        keep = (rc <= gap) | p.hint | p.fixed
-        p = p.restrict(keep)
-    # Building the MIP is Python work of roughly 10 µs per pair that no solver
-    # time limit can interrupt: without time for it, stop with the hint.
-    if left() <= 1e-5 * len(p.edges):
-        if p.hint is None:
-            return _done(NO_SOLUTION, None, None, lp_bound, t0, *counts())
-        status = OPTIMAL if meets(hint_obj, lp_bound) else FEASIBLE
-        return _done(status, _lift(p.hint.copy(), keep), hint_obj, lp_bound, t0, *counts())
-    if mip_backend == "scip":
-        return _lazy_phase(p, keep, cuts, left(), threads, lp_bound, hint_obj, t0, lp_rounds)
-    # MIP phase: HiGHS re-solved after each round of component cuts.
+    return out
+
+
+def _highs_rounds(p: ReconnectionProblem, keep: np.ndarray, cuts: list[np.ndarray], left, threads: int,
+                  lp_bound: float | None, hint_obj: float | None, t0: float, lp_rounds: int) -> ExactResult:
+    """MIP phase on HiGHS, re-solved from scratch after each round of component cuts."""
+    from ortools.linear_solver.python.model_builder_helper import SolveStatus
+
     mip = _Model(p)
     for S in cuts:
         mip.add_cut(S)
     bound, best, best_obj = lp_bound, None, None
     if p.hint is not None:
         best, best_obj = p.hint.copy(), hint_obj
+    rounds = 0
+    counts = lambda: (lp_rounds, rounds, len(cuts))  # noqa: E731
     while left() > 0:
-        out = mip.solve(mip_backend, left(), threads, integer=True, gap=1e-9)
-        mip_rounds += 1
+        out = mip.solve("highs", left(), threads, integer=True, gap=1e-9)
+        rounds += 1
         if out["x"] is None:
             if out["status"] == SolveStatus.INFEASIBLE:
                 return _done(INFEASIBLE, None, None, bound, t0, *counts())
@@ -268,9 +237,63 @@ def solve_reconnection(problem: ReconnectionProblem, time_limit: float | None = 
     best = _lift(best, keep)
     if best is None:
         return _done(NO_SOLUTION, None, None, bound, t0, *counts())
-    if meets(best_obj, bound):
-        return _done(OPTIMAL, best, best_obj, bound, t0, *counts())
-    return _done(FEASIBLE, best, best_obj, bound, t0, *counts())
+    return _done(OPTIMAL if meets(best_obj, bound) else FEASIBLE, best, best_obj, bound, t0, *counts())
+
+
+def solve_reconnection(problem: ReconnectionProblem, time_limit: float | None = None,
+                       threads: int = 1, mip_backend: str = "scip", lp_backend: str = "glop",
+                       max_cuts_per_round: int = 50, cuts: list[np.ndarray] | None = None) -> ExactResult:
+    """Solve ``problem`` to proven optimality within ``time_limit`` seconds.
+
+    Parameters
+    ----------
+    problem : ReconnectionProblem
+    time_limit : float, optional
+    threads : int
+        Threads for every solver call (pin to the cores you mean to use).
+    mip_backend : str
+        ``"scip"``: branch-and-cut with lazy subtour rows (MathOpt GSCIP);
+        ``"highs"``: HiGHS MIP re-solved after each round of cuts.
+    lp_backend : str
+        LP solver of the cutting-plane phase (model_builder name, ``"glop"``).
+    cuts : list of node sets, optional
+        Subtour cuts known already (for example from :mod:`jra_jax.bounds`),
+        in the problem's unified node numbering; they start the LP.
+    """
+    if mip_backend not in MIP_BACKENDS:
+        raise InputError(f"unknown MIP backend {mip_backend!r}; choose one of {', '.join(MIP_BACKENDS)}")
+    t0 = time.perf_counter()
+    deadline = t0 + (time_limit if time_limit is not None else 1e9)
+    left = lambda: deadline - time.perf_counter()  # noqa: E731
+    p = problem
+    if len(p.edges) == 0:
+        return _done(INFEASIBLE, None, None, None, t0)
+    hint_obj = float(p.cost[p.hint].sum()) if p.hint is not None else None
+    cuts = [np.asarray(S, np.int64) for S in (cuts or [])]
+    lp = _lp_phase(p, cuts, left, threads, lp_backend, max_cuts_per_round)
+    counts = (lp.rounds, 0, len(cuts))
+    if lp.infeasible:
+        return _done(INFEASIBLE, None, None, None, t0, *counts)
+    # The hint already meets the LP bound: nothing cheaper exists (the usual
+    # outcome when polishing a good tour).
+    if hint_obj is not None and meets(hint_obj, lp.bound):
+        return _done(OPTIMAL, p.hint.copy(), hint_obj, min(lp.bound, hint_obj), t0, *counts)
+    # Reduced-cost fixing: with the LP bound L and the hint's cost U, an edge
+    # whose reduced cost exceeds U - L is in no solution cheaper than the hint.
+    keep = np.ones(len(p.edges), bool)
+    if hint_obj is not None and lp.rc is not None:
+        keep = (lp.rc <= hint_obj - lp.bound + slack(hint_obj, 1e-7)) | p.hint | p.fixed
+        p = p.restrict(keep)
+    # Building the MIP is Python work of roughly 10 µs per pair that no solver
+    # time limit can interrupt: without time for it, stop with the hint.
+    if left() <= 1e-5 * len(p.edges):
+        if p.hint is None:
+            return _done(NO_SOLUTION, None, None, lp.bound, t0, *counts)
+        status = OPTIMAL if meets(hint_obj, lp.bound) else FEASIBLE
+        return _done(status, _lift(p.hint.copy(), keep), hint_obj, lp.bound, t0, *counts)
+    if mip_backend == "scip":
+        return _lazy_phase(p, keep, cuts, left(), threads, lp.bound, hint_obj, t0, lp.rounds)
+    return _highs_rounds(p, keep, cuts, left, threads, lp.bound, hint_obj, t0, lp.rounds)
 
 
 from ..options import BACKENDS  # noqa: E402  (one list for the API, the CLI and here)
