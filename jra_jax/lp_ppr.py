@@ -24,13 +24,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import InputError, SolverError, TourError
+from .errors import InputError, TourError
 from .exact.solver import solve_problem
 from .instance import Instance
 from .kernels import nearest_pairs
 from .ppr import RegionTally, finish, ppr, prepare, reconnect_regions
 from .stop import NoLimit, StoppingCriterion
 from .tour import Tour
+from .workers import ResilientPool, WorkerDied
 from .status import OPTIMAL
 
 #: (k, items per cell) of the passes ``auto`` runs, in order: cheap and local
@@ -129,6 +130,7 @@ class LPPPRPass:
     k: int
     per_cell: float
     redone: int = 0
+    failed: int = 0
 
 
 def lp_ppr_pass(instance: Instance, tour: Tour, rc: np.ndarray, k: int = 4, per_cell: float = 250, *,
@@ -154,9 +156,9 @@ def lp_ppr_pass(instance: Instance, tour: Tour, rc: np.ndarray, k: int = 4, per_
     cell_time_limit : float, optional
         Seconds per cell (also capped by ``stop``); a cell cut short keeps
         the best reconnection found, never a worse tour.
-    pool : concurrent.futures.Executor, optional
-        Solve the cells of each grid in these workers (e.g.
-        :func:`jra_jax.workers.spawn_pool`); see :func:`_parallel_grid`.
+    pool : ResilientPool or concurrent.futures.Executor, optional
+        Solve the cells of each grid in these workers (:func:`cell_pool`, which
+        replaces a dead worker and loses only its cell); see :func:`_parallel_grid`.
     shifts : tuple of float
         Grid offsets in cells, run in turn: by default the grid, then the
         grid shifted by half a cell.
@@ -184,7 +186,7 @@ def lp_ppr_pass(instance: Instance, tour: Tour, rc: np.ndarray, k: int = 4, per_
         tour = reconnect_regions(instance, tour, cells, tally, stop=stop, region_time_limit=cell_time_limit,
                                  candidates=lambda t: _with_tour(allowed, t), **opts)
     return tour, LPPPRPass(tour.cost(instance), time.perf_counter() - t0, tally.regions, tally.improved,
-                           tally.not_proven, int(k), float(per_cell), tally.redone)
+                           tally.not_proven, int(k), float(per_cell), tally.redone, tally.failed)
 
 
 def _with_tour(allowed: np.ndarray, tour: Tour) -> np.ndarray:
@@ -204,8 +206,51 @@ def _solve_cell(problem, seed_cuts, deadline: float | None, cell_time_limit: flo
     return solve_problem(problem, time_limit=limit, backend=backend, threads=threads, cuts=seed_cuts)
 
 
+def solve_cell_job(job: tuple):
+    """:func:`_solve_cell` on one packed job, for a :class:`~jra_jax.workers.ResilientPool`.
+
+    A failure in the worker comes back as the exception object, not as a dead worker.
+    """
+    try:
+        return _solve_cell(*job)
+    except Exception as exc:  # noqa: BLE001  (reported to the parent, which keeps its tour)
+        return exc
+
+
+def cell_pool(workers: int) -> ResilientPool:
+    """The worker pool ``auto`` hands to :func:`lp_ppr_pass`: a dead worker costs one cell, not the pass."""
+    return ResilientPool(workers, solve_cell_job)
+
+
+def _run_cells(pool, jobs: list[tuple], stop: StoppingCriterion) -> list:
+    """Every job's result, in order: an ExactResult, or a WorkerDied / exception for a lost cell."""
+    if isinstance(pool, ResilientPool):
+        got = dict(_indexed(pool, jobs))
+        return [got[i] for i in range(len(jobs))]
+    futures = [pool.submit(_solve_cell, *job) for job in jobs]
+    out = []
+    for i, fut in enumerate(futures):
+        if stop():
+            for rest in futures[i:]:
+                rest.cancel()
+            out += [None] * (len(futures) - i)
+            break
+        try:
+            out.append(fut.result())
+        except BrokenExecutor as exc:
+            out.append(WorkerDied(f"an LP-PPR worker process failed: {exc}"))
+    return out
+
+
+def _indexed(pool: ResilientPool, jobs: list[tuple]):
+    """(index, result) pairs from the pool, whatever order they finish in."""
+    order = {id(job): i for i, job in enumerate(jobs)}
+    for job, result in pool.imap_unordered(jobs):
+        yield order[id(job)], result
+
+
 def _parallel_grid(instance: Instance, tour: Tour, cells: list[np.ndarray], allowed: np.ndarray,
-                   stop: StoppingCriterion, cell_time_limit: float | None, pool: Executor, opts: dict,
+                   stop: StoppingCriterion, cell_time_limit: float | None, pool, opts: dict,
                    tally: RegionTally) -> Tour:
     """The cells of one grid solved at once, all from the same tour, then applied in order.
 
@@ -216,26 +261,24 @@ def _parallel_grid(instance: Instance, tour: Tour, cells: list[np.ndarray], allo
     again on the current tour, here. A change is kept only when it lowers the
     cost, so the tour is never worse than the one the grid started from; it
     may differ from the serial pass's (n=2000: 114.930789 against 114.934958).
+    A cell whose worker died (or failed) is counted in ``tally.failed`` and
+    left as it was; with a :class:`~jra_jax.workers.ResilientPool` the dead
+    worker is replaced and the pass goes on.
     """
     base = tour
     left = stop.time_limit()
     deadline = None if left is None else time.time() + left
     cand = _with_tour(allowed, base)
-    futures = []
-    for free in cells:
-        problem, seed_cuts = prepare(instance, base, free, candidates=cand, cuts=opts["cuts"])
-        fut = pool.submit(_solve_cell, problem, seed_cuts, deadline, cell_time_limit, opts["backend"],
-                          opts["threads"])
-        futures.append((free, problem, fut))
-    for i, (free, problem, fut) in enumerate(futures):
-        if stop():
-            for _, _, rest in futures[i:]:
-                rest.cancel()
+    prepared = [prepare(instance, base, free, candidates=cand, cuts=opts["cuts"]) for free in cells]
+    jobs = [(problem, seed_cuts, deadline, cell_time_limit, opts["backend"], opts["threads"])
+            for problem, seed_cuts in prepared]
+    results = _run_cells(pool, jobs, stop)
+    for free, (problem, _), solved in zip(cells, prepared, results):
+        if solved is None or stop():
             break
-        try:
-            solved = fut.result()
-        except BrokenExecutor as exc:  # a worker died (killed, out of memory): solve() keeps the best tour so far
-            raise SolverError(f"an LP-PPR worker process failed: {exc}") from exc
+        if isinstance(solved, (WorkerDied, Exception)):
+            tally.failed += 1
+            continue
         res = finish(instance, base, problem, solved, time.perf_counter())  # its seconds go unused
         tally.regions += 1
         tally.not_proven += res.status != OPTIMAL

@@ -124,7 +124,8 @@ class RegionTally:
     ``regions`` solved, ``improved`` (a cheaper tour kept), ``not_proven``
     (the exact layer stopped before proving its reconnection optimal),
     ``skipped`` (left alone by a memo), ``redone`` (parallel cells solved
-    again on the current tour).
+    again on the current tour), ``failed`` (a worker died or raised: the
+    region was left as it was).
     """
 
     regions: int = 0
@@ -132,6 +133,7 @@ class RegionTally:
     not_proven: int = 0
     skipped: int = 0
     redone: int = 0
+    failed: int = 0
 
     def count(self, res: PPRResult) -> None:
         self.regions += 1

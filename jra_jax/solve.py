@@ -200,8 +200,7 @@ def _bound_stage(instance: Instance, tour: Tour, ctx: SolveContext):
 
 def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, proven) -> Tour:
     """LP-PPR passes on the bound's reduced costs (:mod:`jra_jax.lp_ppr`)."""
-    from .lp_ppr import SCHEDULE, SCHEDULE_MID, lp_ppr_pass
-    from .workers import spawn_pool
+    from .lp_ppr import SCHEDULE, SCHEDULE_MID, cell_pool, lp_ppr_pass
 
     opt: AutoOptions = ctx.options  # type: ignore[assignment]
     schedule = opt.lp_ppr if opt.lp_ppr is not None else (SCHEDULE if instance.n >= LARGE_FROM_ITEMS else SCHEDULE_MID)
@@ -210,7 +209,7 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
     rc = bound.reduced_costs(instance)
     # Cells of one grid share no nodes: with workers > 1 they are solved
     # side by side (jra_jax.lp_ppr._parallel_grid).
-    pool = spawn_pool(opt.workers) if opt.workers > 1 else None
+    pool = cell_pool(opt.workers) if opt.workers > 1 else None
     try:
         for r, (k, per_cell) in enumerate(schedule):
             if ctx.stop() or proven(tour):
@@ -221,10 +220,10 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
             ctx.stage(f"LP-PPR {r + 1}", instance, tour, t0)
             ctx.stats[f"lp_ppr_{r + 1}"] = {"k": k, "per_cell": per_cell, "cells": info.regions,
                                            "improved": info.improved, "not_proven": info.not_proven,
-                                           "redone": info.redone}
+                                           "redone": info.redone, "failed": info.failed}
     finally:
         if pool is not None:
-            pool.shutdown(wait=True, cancel_futures=True)
+            pool.close()
     return tour
 
 

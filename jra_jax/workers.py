@@ -179,7 +179,8 @@ class ResilientPool:
                 self.procs.remove(fresh)
                 fresh["proc"].join(timeout=5)
 
-        for _ in range(min(self.size, len(todo))):
+        # Workers left idle by an earlier call are reused; only the shortfall is spawned.
+        for _ in range(min(self.size, len(todo)) - len(self.procs)):
             self._spawn()
         for slot in list(self.procs):
             if not assign(slot):

@@ -152,3 +152,25 @@ def test_auto_with_lp_ppr_certifies_small_instance():
     assert any(st.name.startswith("LP-PPR") for st in res.stages)
     ref = solve(inst, "exact")
     assert res.cost == pytest.approx(ref.cost, rel=1e-9)
+
+
+def test_parallel_lp_ppr_on_a_resilient_pool_and_a_lost_cell():
+    from jra_jax.lp_ppr import cell_pool, solve_cell_job
+    from jra_jax.workers import WorkerDied
+
+    inst = generate(120, 61)
+    tour = initial_tour(inst).tour
+    b = subtour_bound(inst, tour)
+    rc = b.reduced_costs(inst)
+    pool = cell_pool(2)
+    try:
+        new, info = lp_ppr_pass(inst, tour, rc, k=3, per_cell=15, cuts=b.cuts, pool=pool)
+        again, _ = lp_ppr_pass(inst, new, rc, k=3, per_cell=15, cuts=b.cuts, pool=pool)  # workers reused
+        assert len(pool.procs) <= 2
+    finally:
+        pool.close()
+    validate(new, inst)
+    assert again.cost(inst) <= new.cost(inst) < tour.cost(inst) and info.failed == 0
+    # A job that raises in its worker comes back as the exception: the cell is lost, not the pass.
+    assert isinstance(solve_cell_job(("not a problem",) + (None,) * 5), Exception)
+    assert WorkerDied("x").why == "x"
