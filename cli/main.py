@@ -59,6 +59,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("instance", nargs="?", help="dataset CSV or JSON instance (default: the built-in demo)")
     p.add_argument("--experiment", type=int, help="Experiment value in a dataset CSV (default: the first)")
     p.add_argument("--metric", choices=METRICS, help="distance on the coordinates (default euclidean, or the JSON's)")
+    p.add_argument("--open", action="store_true", help="open tour: the arm stays at the last placeholder")
     from ..solve import METHODS
 
     p.add_argument("--method", default="auto", choices=sorted(METHODS), help="solution method (default auto)")
@@ -92,6 +93,7 @@ def build_parser() -> argparse.ArgumentParser:
     bt.add_argument("input", help="dataset CSV (every experiment) or a folder of CSV/JSON instance files")
     bt.add_argument("--method", default="auto", choices=sorted(METHODS), help="solution method (default auto)")
     bt.add_argument("--metric", choices=METRICS, help="distance on every instance's coordinates")
+    bt.add_argument("--open", action="store_true", help="open tours: the arm stays at the last placeholder")
     bt.add_argument("--time-limit", type=_positive_float, metavar="S", help="wall-time limit per instance")
     bt.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
     bt.add_argument("--out", default="results.csv", help="output .csv or .jsonl (default results.csv)")
@@ -107,6 +109,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("instance", nargs="?", help="dataset CSV or JSON instance (default: the built-in demo)")
     b.add_argument("--experiment", type=int, help="Experiment value in a dataset CSV (default: the first)")
     b.add_argument("--metric", choices=METRICS, help="distance on the coordinates (default euclidean, or the JSON's)")
+    b.add_argument("--open", action="store_true", help="open tour: the arm stays at the last placeholder")
     b.add_argument("--lp-solver", default="HIGHS-WARM", choices=LP_SOLVERS,
                    help="HIGHS-WARM: warm-started highspy (default); HIGHS, CLARABEL: the cvxpy model")
     b.add_argument("--k", type=int, default=8, help="nearest neighbours in the initial LP edge set")
@@ -121,13 +124,15 @@ def _load(args: argparse.Namespace):
     if args.instance is None:
         if args.experiment is not None:
             raise InputError("--experiment needs an INSTANCE file")
-        instance = demo_instance()
-        if getattr(args, "metric", None):
-            from ..io import with_metric
+        import dataclasses
 
-            instance = with_metric(instance, args.metric)
+        instance = demo_instance()
+        if args.metric:
+            instance = dataclasses.replace(instance, metric=args.metric)
+        if args.open:
+            instance = dataclasses.replace(instance, closed=False)
         return instance
-    return read_instance(args.instance, args.experiment, getattr(args, "metric", None))
+    return read_instance(args.instance, args.experiment, args.metric, False if args.open else None)
 
 
 def _cmd_bound(args: argparse.Namespace) -> int:
@@ -147,7 +152,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     from ..batch import run_batch, tasks_from
     from ..io import read_optimal
 
-    tasks = tasks_from(args.input, args.metric)
+    tasks = tasks_from(args.input, args.metric, False if args.open else None)
     optima = read_optimal(args.optimal) if args.optimal else None
     max_memory = args.max_memory
     if max_memory is None and args.workers > 1:

@@ -34,13 +34,14 @@ class Task:
     path: str
     experiment: int | None
     metric: str | None = None
+    closed: bool | None = None
 
     @property
     def key(self) -> str:
         return f"{Path(self.path).name}:{self.experiment}" if self.experiment is not None else Path(self.path).name
 
 
-def tasks_from(source: str | os.PathLike, metric: str | None = None) -> list[Task]:
+def tasks_from(source: str | os.PathLike, metric: str | None = None, closed: bool | None = None) -> list[Task]:
     """Tasks of a dataset CSV (one per experiment) or of a folder of CSV/JSON instance files.
 
     ``metric`` applies to every instance's coordinates (see :func:`jra_jax.io.read_instance`).
@@ -59,9 +60,9 @@ def tasks_from(source: str | os.PathLike, metric: str | None = None) -> list[Tas
     tasks = []
     for f in files:
         if f.suffix.lower() == ".json":
-            tasks.append(Task(str(f), None, metric))
+            tasks.append(Task(str(f), None, metric, closed))
         else:
-            tasks += [Task(str(f), e, metric) for e in read_dataset(f)]
+            tasks += [Task(str(f), e, metric, closed) for e in read_dataset(f)]
     return tasks
 
 
@@ -76,7 +77,7 @@ def solve_task(task: Task, method: str = "auto", time_limit: float | None = None
     row.update(key=task.key, experiment=task.experiment, method=method)
     t0 = time.perf_counter()
     try:
-        inst = read_instance(task.path, task.experiment, task.metric)
+        inst = read_instance(task.path, task.experiment, task.metric, task.closed)
         row["n"] = inst.n
         stop = MaxRuntime(time_limit) if time_limit is not None else None
         res = solve(inst, method, stop=stop, **(options or {}))

@@ -92,6 +92,11 @@ class Instance:
         None (default) picks the undirected formulation exactly when the
         instance is symmetric and untyped; True forces the directed one (the
         same optimum, for comparisons and tests).
+    closed : bool, keyword-only
+        True (default): the arm returns to the goal at the end. False: an
+        open tour, the arm stays at the last placeholder, so the empty move
+        from the last placeholder to the goal costs 0 (whatever the metric or
+        ``empty_costs`` say).
     """
 
     items: np.ndarray | None
@@ -106,6 +111,7 @@ class Instance:
     load_costs: np.ndarray | None = field(default=None, kw_only=True)
     empty_costs: np.ndarray | None = field(default=None, kw_only=True)
     directed: bool | None = field(default=None, kw_only=True)
+    closed: bool = field(default=True, kw_only=True)
 
     def __post_init__(self) -> None:
         src = self.source
@@ -146,6 +152,8 @@ class Instance:
                 object.__setattr__(self, name, value)
         if (self.item_types is None) != (self.placeholder_types is None):
             raise InputError(f"{src}: give item_types and placeholder_types together, or neither")
+        if not isinstance(self.closed, bool):
+            raise InputError(f"{src}: closed: must be true or false, got {self.closed!r}")
         if self.item_types is not None:
             _check_type_counts(self.item_types, self.placeholder_types, src)
         if has_matrices:
@@ -240,6 +248,8 @@ class Instance:
         """
         out = np.array(self.empty_costs if self.empty_costs is not None else self._metric_costs.T, float)
         out[self.n, self.n] = np.inf
+        if not self.closed:
+            out[:self.n, self.n] = 0.0  # open tour: nothing to pay for "returning" to the goal
         out.setflags(write=False)
         return out
 
@@ -279,13 +289,17 @@ class Instance:
         if not self.symmetric:
             raise InputError(f"{self.label()}: the instance is typed or asymmetric; it has load and empty costs, "
                              "not one cost per edge")
+        n = self.n
         if self.load_costs is None:
-            out = self._metric_costs
+            out = np.array(self._metric_costs)
         else:
-            n = self.n
             out = np.array(self.empty_costs.T, float)  # edges at the rest positions are empty moves
             out[:n, :n] = self.load_costs[:n, :n]
             out[n, n] = self.load_costs[n, n]
+        if not self.closed:
+            # The goal's one non-fixed edge is always the last empty move
+            # (placeholder j -> goal): free on an open tour.
+            out[n, :n] = 0.0
         out.setflags(write=False)
         return out
 
@@ -395,7 +409,7 @@ def check_dense_fits(m: int, memory: int | None = None) -> None:
 
 
 def generate(n: int, seed: int = 0, *, types: int = 0, metric: str = "euclidean",
-             carry_factor: float | None = None) -> Instance:
+             carry_factor: float | None = None, closed: bool = True) -> Instance:
     """A random instance like the dataset's: uniform in the unit square.
 
     Start and goal are at the origin. The same arguments always give the
@@ -417,6 +431,9 @@ def generate(n: int, seed: int = 0, *, types: int = 0, metric: str = "euclidean"
         name += f", types={types}"
     if metric != "euclidean":
         name += f", metric={metric}"
+    if not closed:
+        kwargs["closed"] = False
+        name += ", open"
     if carry_factor is not None:
         probe = Instance(items, places, metric=metric)
         D = probe._metric_costs

@@ -18,13 +18,15 @@ JSON instance (``"format": "jra-instance"``, ``"version": 1`` or ``2``)
     int|null, "items": [[x, y], ...], "placeholders": [[x, y], ...],
     "start": [x, y], "goal": [x, y], "item_types": [str|int, ...],
     "placeholder_types": [...], "metric": "euclidean" | "manhattan" |
-    "chebyshev", "load_costs": [[...]], "empty_costs": [[...]]}``.
+    "chebyshev", "load_costs": [[...]], "empty_costs": [[...]], "closed": bool}``.
     ``start`` and ``goal`` are optional (default the origin); version 1
     has the coordinate fields only. ``load_costs[i][j]`` (n+1)×(n+1) is
     carrying item i to placeholder j (row n the goal, column n the start);
     ``empty_costs[j][i]`` the empty move from placeholder j to item i (row n
     the start, column n the goal); ``null`` forbids an arc. The matrices
     override the metric; with both, coordinates may be omitted.
+    ``"closed": false`` makes the tour open: the arm stays at the last
+    placeholder, so the move from there to the goal costs 0.
 
 Every problem with a file raises :class:`~jra_jax.errors.InputError` whose
 message names the file, the line and the field.
@@ -244,6 +246,9 @@ def instance_to_dict(instance: Instance) -> dict:
     if instance.load_costs is not None:
         doc.update(load_costs=_matrix_to_json(instance.load_costs), empty_costs=_matrix_to_json(instance.empty_costs))
         general = True
+    if not instance.closed:
+        doc["closed"] = False
+        general = True
     if general:
         doc["version"] = 2
     return doc
@@ -256,7 +261,7 @@ def write_json(path: str | os.PathLike, instance: Instance) -> None:
 
 JSON_VERSIONS = (1, 2)
 _V1_KEYS = {"format", "version", "name", "experiment", "items", "placeholders", "start", "goal"}
-_V2_KEYS = _V1_KEYS | {"item_types", "placeholder_types", "metric", "load_costs", "empty_costs"}
+_V2_KEYS = _V1_KEYS | {"item_types", "placeholder_types", "metric", "load_costs", "empty_costs", "closed"}
 
 
 def read_json(path: str | os.PathLike) -> Instance:
@@ -306,6 +311,8 @@ def instance_from_dict(doc: dict, source: str = "memory") -> Instance:
             kwargs[key] = value
     if "metric" in doc:
         kwargs["metric"] = doc["metric"]
+    if "closed" in doc:
+        kwargs["closed"] = doc["closed"]
     for key in ("load_costs", "empty_costs"):
         if key in doc:
             kwargs[key] = _field_matrix(path, doc[key], key)
@@ -352,12 +359,23 @@ def _field_points(path: str, value, key: str, single: bool = False) -> np.ndarra
     return arr
 
 
-def read_instance(path: str | os.PathLike, experiment: int | None = None, metric: str | None = None) -> Instance:
+def read_instance(path: str | os.PathLike, experiment: int | None = None, metric: str | None = None,
+                  closed: bool | None = None) -> Instance:
     """Read a dataset CSV (one experiment) or a JSON instance, by file name.
 
     ``metric`` applies to a CSV's coordinates; for a JSON instance it
     replaces the file's ``metric`` (matrices in the file still override it).
+    ``closed=False`` makes the tour open (no paid return to the goal).
     """
+    inst = _read_instance(path, experiment, metric)
+    if closed is not None and closed != inst.closed:
+        import dataclasses
+
+        inst = dataclasses.replace(inst, closed=closed)
+    return inst
+
+
+def _read_instance(path, experiment, metric) -> Instance:
     path = Path(path)
     if path.suffix.lower() == ".json":
         if experiment is not None:

@@ -47,6 +47,8 @@ def plot_tour(instance: Instance, tour: Tour | None = None, ax=None, title: str 
     handles = []
     if tour is not None:
         empty = np.stack([P[tour.q_P], I[np.roll(tour.q_I, -1)]], 1)
+        if not instance.closed:
+            empty = empty[:-1]  # an open tour ends at the last placeholder
         ax.add_collection(LineCollection(empty, colors="0.55", linewidths=0.7, linestyles=(0, (3, 2))))
         for i, p in zip(tour.q_I[1:], tour.q_P[1:]):
             c = colours[instance.item_types[i]] if colours else carry_colour

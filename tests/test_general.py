@@ -245,3 +245,34 @@ def test_plot_draws_typed_tour(tmp_path):
     res = solve(inst, "merge")
     save_tour_plot(tmp_path / "t.png", inst, res.tour, title="x" * 200)
     assert (tmp_path / "t.png").stat().st_size > 10_000
+
+
+# --- open tours ----------------------------------------------------------------
+
+@pytest.mark.parametrize("types", [0, 2])
+@pytest.mark.parametrize("n,seed", [(3, 21), (4, 22), (5, 23)])
+def test_open_tours_equal_exhaustive_search_and_cost_no_more_than_closed(types, n, seed):
+    closed = generate(n, seed, types=types)
+    inst = generate(n, seed, types=types, closed=False)
+    assert inst.is_directed == inst.typed  # an open tour keeps the symmetric formulation
+    load, empty = matrices_of(inst)
+    empty[:n, n] = 0.0  # written independently: the return to the goal is free
+    best, _ = brute_force_general(load, empty)
+    for method, opts in (("exact", {}), ("auto", {}), ("auto", {"route": "certify"})):
+        _check(solve(inst, method, **opts), inst, best)
+    assert best <= solve(closed, "exact").cost + 1e-12
+
+
+def test_open_tour_round_trips_and_cli_flag(tmp_path, data_dir):
+    from jra_jax.cli.main import main
+
+    inst = generate(6, 3, closed=False)
+    path = tmp_path / "open.json"
+    write_json(path, inst)
+    assert json.loads(path.read_text())["closed"] is False
+    assert read_json(path).closed is False
+    out = tmp_path / "r.json"
+    assert main(["solve", str(data_dir / "n10_data.csv"), "--open", "--json", str(out)]) == 0
+    opened = json.loads(out.read_text())
+    closed = solve(read_dataset(data_dir / "n10_data.csv")[1000], "exact")
+    assert opened["status"] == "optimal" and opened["cost"] < closed.cost
