@@ -12,7 +12,7 @@
       "gap": float | null,            # (cost - lower_bound) / cost
       "status": "optimal" | "feasible" | "infeasible" | "no_solution",  # optimal only when proven
       "seconds": float,               # wall time of the solve, JIT included
-      "stages": [{"name": str, "cost": float, "seconds": float}, ...],
+      "stages": [{"name": str, "cost": float, "seconds": float, "bound": float | null}, ...],
       "sequence": [int, ...],         # visiting order: start, item, placeholder, ..., goal
       "edges": [[item, placeholder], ...]  # node numbering, fixed pair included
     }
@@ -38,7 +38,7 @@ RESULT_VERSION = 1
 
 @dataclass(frozen=True)
 class Stage:
-    """One stage of a method: its name, the cost after it, and its wall time.
+    """One stage of a method: its name, the cost after it, its wall time, and the best bound known after it.
 
     ``tour`` is the stage's tour when the method kept it (for edge-difference
     counts such as the paper's N_d); it is not written to JSON.
@@ -48,6 +48,7 @@ class Stage:
     cost: float
     seconds: float
     tour: "Tour | None" = field(default=None, compare=False, repr=False)
+    bound: float | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -81,7 +82,7 @@ class Result:
             "gap": self.gap,
             "status": self.status,
             "seconds": self.seconds,
-            "stages": [{"name": s.name, "cost": s.cost, "seconds": s.seconds} for s in self.stages],
+            "stages": [{"name": s.name, "cost": s.cost, "seconds": s.seconds, "bound": s.bound} for s in self.stages],
             "sequence": self.tour.sequence().tolist() if self.tour is not None else [],
             "edges": self.tour.global_edges().tolist() if self.tour is not None else [],
         }
@@ -123,6 +124,6 @@ def result_from_dict(doc: dict, instance: Instance) -> Result:
         raise InputError(f"result is for n={doc['instance']['n']}, instance has n={instance.n}")
     tour = tour_from_global_edges(instance, np.array(doc["edges"]))
     validate(tour, instance)
-    stages = tuple(Stage(s["name"], float(s["cost"]), float(s["seconds"])) for s in doc["stages"])
+    stages = tuple(Stage(s["name"], float(s["cost"]), float(s["seconds"]), bound=s.get("bound")) for s in doc["stages"])
     return Result(instance, doc["method"], tour, float(doc["cost"]), float(doc["seconds"]),
                   stages, doc["lower_bound"], doc["status"])

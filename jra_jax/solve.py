@@ -44,7 +44,7 @@ class SolveContext:
 
     def stage(self, name: str, instance: Instance, tour: Tour, t0: float) -> None:
         """Record that stage ``name`` started at ``t0`` and produced ``tour``."""
-        self.stages.append(Stage(name, tour.cost(instance), time.perf_counter() - t0, tour))
+        self.stages.append(Stage(name, tour.cost(instance), time.perf_counter() - t0, tour, self.lower_bound))
 
     def raise_bound(self, value: float | None, tour: Tour, instance: Instance) -> None:
         """Keep the best lower bound known (never above the tour's cost)."""
@@ -60,9 +60,9 @@ def _merge_stages(instance: Instance, ctx: SolveContext) -> tuple[MergeResult, T
     """Algorithm 1 (stage "merge", with the two-matching bound), then the local search."""
     t0 = time.perf_counter()
     merged = initial_tour(instance)
+    ctx.lower_bound = merged.lower_bound
     ctx.stage("merge", instance, merged.tour, t0)
     ctx.stats.update(n_cycles=merged.n_cycles, n_clc=int(len(merged.n_clc)))
-    ctx.lower_bound = merged.lower_bound
     tour = merged.tour
     if ctx.options.two_opt and not ctx.stop():
         t0 = time.perf_counter()
@@ -192,7 +192,7 @@ def _bound_stage(instance: Instance, tour: Tour, ctx: SolveContext):
     upper = tour.cost(instance)
     ctx.raise_bound(bound.value, tour, instance)
     survivors = bound.surviving_edges(instance, upper)
-    ctx.stages.append(Stage("bound", upper, time.perf_counter() - t0))
+    ctx.stages.append(Stage("bound", upper, time.perf_counter() - t0, bound=ctx.lower_bound))
     ctx.stats.update(bound=bound.value, bound_rounds=bound.rounds, bound_priced=bound.priced,
                      bound_cuts=bound.stats["cuts"], surviving_edges=int(survivors.sum()))
     return survivors, bound
@@ -236,11 +236,11 @@ def _certify_stage(instance: Instance, ctx: SolveContext, tour: Tour, survivors,
     res = ppr(instance, tour, np.arange(2 * instance.m), candidates=survivors, cuts=bound.cuts,
               time_limit=ctx.stop.time_limit(), backend=opt.backend, threads=opt.threads)
     tour = res.tour
-    ctx.stage("certify", instance, tour, t0)
     ctx.stats["certify_status"] = res.status
     ctx.raise_bound(res.lower_bound, tour, instance)
     if res.status == OPTIMAL:
         ctx.status, ctx.lower_bound = OPTIMAL, tour.cost(instance)
+    ctx.stage("certify", instance, tour, t0)
     return tour
 
 
