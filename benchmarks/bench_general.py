@@ -23,6 +23,7 @@ Example::
 from __future__ import annotations
 
 import argparse
+import re
 import statistics
 import sys
 import time
@@ -81,6 +82,8 @@ def main() -> None:
                     help="LKH-3 TIME_LIMIT in seconds (default none: its own stopping rules)")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--write", type=Path, help="write every built instance as JSON v2 into this folder")
+    ap.add_argument("--json-dir", type=Path, default=Path("/tmp/jra-bench/general"),
+                    help="write every jra-jax result as JSON here (stages with their bounds, for plot_results.py)")
     args = ap.parse_args()
     from peers import lkh, ortools_routing
 
@@ -105,6 +108,10 @@ def main() -> None:
             opts = {"workers": args.workers} if args.workers > 1 else {}
             res = solve(inst, "auto", stop=stop, **opts)
             validate(res.tour, inst)
+            if args.json_dir:
+                args.json_dir.mkdir(parents=True, exist_ok=True)
+                tag = inst.experiment if inst.experiment is not None else re.sub(r"[^0-9a-z]+", "_", inst.source.lower())
+                res.write_json(args.json_dir / f"{fam}_{tag}.json")
             row = {"res": res, "peers": {}}
             line = (f"| {inst.experiment if inst.experiment is not None else inst.source} | {inst.n} | {inst.kinds} "
                     f"| {res.cost:.6f} | {res.status} | {100 * (res.gap or 0):.4f} | {res.seconds:.2f} |")

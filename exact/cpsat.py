@@ -64,7 +64,6 @@ def solve_reconnection_cpsat(problem: ReconnectionProblem, time_limit: float | N
 
     t0 = time.perf_counter()
     p = problem
-    N = p.n_nodes
     if len(p.edges) == 0 and len(p.links) == 0:
         return ExactResult(INFEASIBLE, None, None, None, time.perf_counter() - t0)
     model = cp_model.CpModel()
@@ -93,6 +92,14 @@ def solve_reconnection_cpsat(problem: ReconnectionProblem, time_limit: float | N
     if hint is not None:
         for u, v, lit in arcs:
             model.AddHint(lit, hint.get((u, v), 0))
+    return _run(p, model, time_limit, workers, t0,
+                lambda solver: [bool(solver.Value(a)) or bool(solver.Value(b)) for a, b in zip(fwd, bwd)])
+
+
+def _run(p: ReconnectionProblem, model, time_limit: float | None, workers: int, t0: float, chosen_of) -> ExactResult:
+    """Solve the CP-SAT model and turn its answer into an ExactResult (``chosen_of(solver)``: the chosen edges)."""
+    from ortools.sat.python import cp_model
+
     solver = cp_model.CpSolver()
     solver.parameters.num_workers = int(workers)
     if time_limit is not None:
@@ -103,19 +110,17 @@ def solve_reconnection_cpsat(problem: ReconnectionProblem, time_limit: float | N
         return ExactResult(INFEASIBLE, None, None, None, seconds)
     if status not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
         return ExactResult(NO_SOLUTION, None, None, None, seconds)
-    chosen = np.array([bool(solver.Value(a)) or bool(solver.Value(b)) for a, b in zip(fwd, bwd)], bool)
+    chosen = np.array(chosen_of(solver), bool)
     objective = float(p.cost[chosen].sum())
     # The integer bound is on rounded costs; widen it by the worst rounding.
-    slack = 0.5 / COST_SCALE * N
+    slack = 0.5 / COST_SCALE * p.n_nodes
     bound = min(objective, solver.BestObjectiveBound() / COST_SCALE - slack)
-    return ExactResult(OPTIMAL if status == cp_model.OPTIMAL else FEASIBLE, chosen, objective,
-                       bound, seconds)
+    return ExactResult(OPTIMAL if status == cp_model.OPTIMAL else FEASIBLE, chosen, objective, bound, seconds)
 
 
 def _solve_directed(p: ReconnectionProblem, model, time_limit: float | None, workers: int, t0: float) -> ExactResult:
     """K = 2: each candidate is one arc already (carry item → placeholder, empty placeholder → item),
     and each kept path one fixed arc from its first node to its last."""
-    from ortools.sat.python import cp_model
 
     arcs, lits = [], []
     for e, (u, v) in enumerate(p.edges):
@@ -137,17 +142,4 @@ def _solve_directed(p: ReconnectionProblem, model, time_limit: float | None, wor
     if p.hint is not None:
         for e, lit in enumerate(lits):
             model.AddHint(lit, int(p.hint[e]))
-    solver = cp_model.CpSolver()
-    solver.parameters.num_workers = int(workers)
-    if time_limit is not None:
-        solver.parameters.max_time_in_seconds = max(0.01, float(time_limit))
-    status = solver.Solve(model)
-    seconds = time.perf_counter() - t0
-    if status == cp_model.INFEASIBLE:
-        return ExactResult(INFEASIBLE, None, None, None, seconds)
-    if status not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
-        return ExactResult(NO_SOLUTION, None, None, None, seconds)
-    chosen = np.array([bool(solver.Value(lit)) for lit in lits], bool)
-    objective = float(p.cost[chosen].sum())
-    bound = min(objective, solver.BestObjectiveBound() / COST_SCALE - 0.5 / COST_SCALE * p.n_nodes)
-    return ExactResult(OPTIMAL if status == cp_model.OPTIMAL else FEASIBLE, chosen, objective, bound, seconds)
+    return _run(p, model, time_limit, workers, t0, lambda solver: [bool(solver.Value(lit)) for lit in lits])

@@ -53,6 +53,7 @@ def test_whole_instance_equals_exhaustive(n):
         assert res.lower_bound == pytest.approx(best, rel=1e-7, abs=1e-9)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("backend", ["mip", "mip-highs", "cpsat"])
 def test_contraction_equals_constrained_exhaustive(backend):
     rng = np.random.default_rng(0)

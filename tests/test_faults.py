@@ -56,6 +56,7 @@ def _instances(folder: Path, count: int, n: int = 40) -> None:
         write_json(folder / f"i{s:02d}.json", generate(n, s))
 
 
+@pytest.mark.slow
 def test_batch_goes_on_after_a_worker_is_killed(tmp_path):
     _instances(tmp_path / "in", 8, n=80)
     out = tmp_path / "r.csv"
@@ -141,6 +142,7 @@ def test_unwritable_outputs_are_refused_before_solving(tmp_path, capsys):
         assert out.out == "" and out.err.count("\n") == 1 and "jra: error:" in out.err
 
 
+@pytest.mark.slow
 def test_sigterm_stops_a_batch_keeping_finished_rows(tmp_path):
     _instances(tmp_path / "in", 6, n=120)
     out = tmp_path / "r.csv"
@@ -160,6 +162,7 @@ def test_sigterm_stops_a_batch_keeping_finished_rows(tmp_path):
     assert sorted(r["key"] for r in _rows(out)) == sorted(f"i{s:02d}.json" for s in range(6))
 
 
+@pytest.mark.slow
 def test_sigint_to_solve_returns_the_best_tour_so_far(tmp_path):
     inst = tmp_path / "big.json"
     write_json(inst, generate(400, 3))

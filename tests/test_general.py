@@ -276,3 +276,13 @@ def test_open_tour_round_trips_and_cli_flag(tmp_path, data_dir):
     opened = json.loads(out.read_text())
     closed = solve(read_dataset(data_dir / "n10_data.csv")[1000], "exact")
     assert opened["status"] == "optimal" and opened["cost"] < closed.cost
+
+
+@pytest.mark.parametrize("backend", ["mip-highs", "cpsat"])
+def test_other_backends_on_directed_instances(backend):
+    load, empty = _random_matrices(5, 31, forbid=0.2)
+    inst = Instance.from_matrices(load, empty)
+    best, _ = brute_force_general(load, empty)
+    _check(solve(inst, "exact", backend=backend), inst, best)
+    typed = generate(5, 32, types=2)
+    _check(solve(typed, "exact", backend=backend), typed, brute_force_general(*matrices_of(typed))[0])
