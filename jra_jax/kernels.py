@@ -10,9 +10,36 @@ from __future__ import annotations
 
 from functools import partial
 
+import os
+
 import jax
 
 jax.config.update("jax_enable_x64", True)
+
+
+def _persistent_cache() -> None:
+    """Keep compiled kernels on disk between processes (``$JRA_JAX_CACHE``, default ``~/.cache/jra-jax``).
+
+    A one-shot ``jra solve`` otherwise compiles every kernel again: on n=300
+    merge and 2-opt took 1.01 s cold against 0.40 s with a warm cache,
+    most of a one-second replanning budget. ``JRA_JAX_CACHE=off`` disables it.
+    """
+    where = os.environ.get("JRA_JAX_CACHE")
+    if where is not None and where.strip().lower() in ("", "0", "off", "no", "false"):
+        return
+    if where is None:
+        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+        where = os.path.join(base, "jra-jax", "jax")
+    try:
+        os.makedirs(where, exist_ok=True)
+        jax.config.update("jax_compilation_cache_dir", where)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+        jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
+    except (OSError, AttributeError, ValueError):  # read-only home, an older JAX: compile as before
+        pass
+
+
+_persistent_cache()
 
 import jax.numpy as jnp  # noqa: E402  (x64 must be set before arrays exist)
 
