@@ -2,7 +2,7 @@
 
 Kept next to the LP-based solver (:mod:`jra_jax.exact.solver`) so the two can
 be measured on the same problems (``benchmarks/bench_backends.py``); the
-figures are in ``docs/benchmarks.md``. The circuit is directed, so an
+figures are in ``docs/history.md``. The circuit is directed, so an
 undirected candidate edge becomes two arcs of which at most one is used, and
 each L_t link (same-side or mixed ends alike) becomes two arcs of which
 exactly one is used: the circuit needs no separate linking constraint.

@@ -5,7 +5,7 @@ back on every integer solution it finds; one that is not a single tour gets a
 subtour row per component, added lazily, and the search goes on in the same
 tree. Compared with re-solving a HiGHS MIP from scratch after every cut
 (the ``"highs"`` MIP backend) this proved an n=300 certification problem
-(3,835 pairs) in 15 s instead of 278 s; figures in ``docs/benchmarks.md``.
+(3,835 pairs) in 15 s instead of 278 s; figures in ``docs/history.md``.
 """
 
 from __future__ import annotations
