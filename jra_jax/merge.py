@@ -110,12 +110,8 @@ def initial_tour(instance: Instance, near: int | None = None) -> MergeResult:
     if near is None and m > NEAR_ABOVE:
         near = NEAR_K
     if near:
-        # Edge slot a has item ei[a]; its neighbours are the slots whose items are nearest.
-        from scipy.spatial import cKDTree
-
-        xy = instance.item_xy[ei]
-        _, nbr = cKDTree(xy).query(xy, k=min(int(near) + 1, len(ei)))
-        ei2, ep2, log, k = greedy_merge_near(costs, ei, ep, label, movable, jnp.asarray(nbr[:, 1:]))
+        ei2, ep2, log, k = greedy_merge_near(costs, ei, ep, label, movable,
+                                             jnp.asarray(_near_slots(instance, ei, ep, int(near))))
     else:
         ei2, ep2, log, k = greedy_merge(costs, ei, ep, label, movable)
     log = np.asarray(log)[: int(k)]
@@ -124,6 +120,33 @@ def initial_tour(instance: Instance, near: int | None = None) -> MergeResult:
     rows, cols = linear_sum_assignment(costs)
     bound = float(costs[np.arange(m), forward].sum() + costs[rows, cols].sum())
     return MergeResult(tour=tour, n_clc=n_clc.astype(np.int64), n_cycles=n_cycles, lower_bound=bound)
+
+
+def _near_slots(instance: Instance, ei: np.ndarray, ep: np.ndarray, k: int) -> np.ndarray:
+    """(E, k) for each edge slot a, other slots nearby: by item position, or by cost without coordinates.
+
+    With coordinates the neighbours are the slots whose items lie nearest to
+    slot a's item. Given by matrices only, they are the slots of the items
+    cheapest to reach from slot a's placeholder (no geometry, no symmetry used).
+    """
+    E = len(ei)
+    k = min(k, E - 1)
+    if instance.has_coordinates:
+        from scipy.spatial import cKDTree
+
+        xy = instance.item_xy[ei]
+        _, nbr = cKDTree(xy).query(xy, k=k + 1)
+        return nbr[:, 1:]
+    slots_of = np.argsort(ei, kind="stable").reshape(-1, 2)  # every item holds two slots
+    per = max(1, (k + 1) // 2 + 1)
+    near_items = np.argsort(instance.costs[:, ep], axis=0)[:per].T  # (E, per) cheapest items of each slot's placeholder
+    cand = slots_of[near_items].reshape(E, -1)
+    out = np.empty((E, k), np.int64)
+    for a in range(E):
+        row = cand[a][cand[a] != a]
+        row = np.concatenate([row, np.setdiff1d(np.arange(E), np.append(row, a))[: max(0, k - len(row))]])
+        out[a] = row[:k]
+    return out
 
 
 #: Stand-in for forbidden arcs in the assignments: scipy refuses rows of inf only.

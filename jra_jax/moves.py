@@ -108,7 +108,16 @@ def two_opt_batch(instances: list[Instance], tours: list[Tour], max_moves: int =
     for k, inst in enumerate(instances):
         by_size.setdefault(bucket(inst.m), []).append(k)
     run = jax.vmap(lambda c, s: two_opt(c, s, max_moves=max_moves))
+    # The padding needs coordinates and the plain closed Euclidean-like case
+    # (its dummies rely on the triangle inequality): the rest go one by one.
+    plain = {k for k, inst in enumerate(instances)
+             if inst.has_coordinates and inst.load_costs is None and inst.closed and not inst.is_directed}
+    for k in set(range(len(instances))) - plain:
+        out[k] = two_opt_tour(instances[k], tours[k], near=0) if not instances[k].is_directed else (tours[k], 0)
+    by_size = {size: [k for k in ks if k in plain] for size, ks in by_size.items()}
     for size, ks in by_size.items():
+        if not ks:
+            continue
         padded = [_padded(instances[k], tours[k], size) for k in ks]
         seqs, moves = run(jnp.asarray(np.stack([c for c, _ in padded])), jnp.asarray(np.stack([s for _, s in padded])))
         seqs, moves = np.asarray(seqs), np.asarray(moves)

@@ -286,3 +286,18 @@ def test_other_backends_on_directed_instances(backend):
     _check(solve(inst, "exact", backend=backend), inst, best)
     typed = generate(5, 32, types=2)
     _check(solve(typed, "exact", backend=backend), typed, brute_force_general(*matrices_of(typed))[0])
+
+
+def test_matrix_only_instances_use_cost_neighbourhoods():
+    from jra_jax.merge import initial_tour
+    from jra_jax.moves import two_opt_batch
+
+    base = generate(60, 4)
+    m = Instance.from_matrices(base.costs, base.costs.T)
+    near = initial_tour(m, near=8)  # the neighbour rule needs no coordinates here
+    validate(near.tour, m)
+    assert near.tour.cost(m) <= initial_tour(m, near=0).tour.cost(m) * 1.05
+    (tour, _), = two_opt_batch([m], [near.tour])
+    validate(tour, m)
+    res = solve(m, "auto", route="certify")
+    assert res.status == "optimal" and res.cost == pytest.approx(solve(base, "exact").cost, rel=1e-9)
