@@ -48,6 +48,17 @@ def _subtours(problem: ReconnectionProblem, x: np.ndarray) -> list[np.ndarray]:
     return component_cuts(problem.n_nodes, problem.edges, x, problem.links)
 
 
+@dataclass
+class _Solution:
+    """One model_builder solve: OR-Tools' status, the point, objective, bound and (optimal LPs) reduced costs."""
+
+    status: object
+    x: np.ndarray | None = None
+    objective: float | None = None
+    bound: float | None = None
+    rc: np.ndarray | None = None
+
+
 class _Model:
     """Degree, fixed and Large-α rows plus subtour cuts, assembled as one sparse matrix.
 
@@ -77,7 +88,7 @@ class _Model:
         self._add_row(cross, 2 - k, np.inf)
 
     def solve(self, backend: str, seconds: float, threads: int, integer: bool = False,
-              gap: float | None = None) -> dict:
+              gap: float | None = None) -> _Solution:
         """Solve; returns status, x, objective, bound and (LPs) reduced costs.
 
         No MIP start: model_builder's HiGHS wrapper crashes on hints
@@ -108,15 +119,15 @@ class _Model:
         solver.set_time_limit_in_seconds(max(0.01, float(seconds)))
         solver.solve(model)
         status = solver.status()
-        out = {"status": status, "x": None, "objective": None, "bound": None, "rc": None}
+        out = _Solution(status)
         if status in (mbh.SolveStatus.OPTIMAL, mbh.SolveStatus.FEASIBLE) and solver.has_solution():
-            out["x"] = np.asarray(solver.variable_values(), float)
-            out["objective"] = float(solver.objective_value())
+            out.x = np.asarray(solver.variable_values(), float)
+            out.objective = float(solver.objective_value())
             if integer:
-                out["bound"] = float(solver.best_objective_bound())
+                out.bound = float(solver.best_objective_bound())
             elif status == mbh.SolveStatus.OPTIMAL:
-                out["bound"] = out["objective"]
-                out["rc"] = np.asarray(solver.reduced_costs(), float)
+                out.bound = out.objective
+                out.rc = np.asarray(solver.reduced_costs(), float)
         return out
 
 
@@ -180,15 +191,15 @@ def _lp_phase(p: ReconnectionProblem, cuts: list[np.ndarray], left, threads: int
     while left() > 0:
         sol = lp.solve(lp_backend, left(), threads)
         out.rounds += 1
-        if sol["status"] == SolveStatus.INFEASIBLE:
+        if sol.status == SolveStatus.INFEASIBLE:
             out.infeasible = True
             return out
         # Only an optimal LP gives a bound and valid reduced costs; a primal
         # point cut short by the time limit gives neither.
-        if sol["bound"] is None:
+        if sol.bound is None:
             out.rc = None
             return out
-        x, out.bound, out.rc = sol["x"], sol["bound"], sol["rc"]
+        x, out.bound, out.rc = sol.x, sol.bound, sol.rc
         new = _subtours(p, x) or violated_cuts(p.n_nodes, p.edges, x, p.links)
         if not new:
             return out
@@ -214,13 +225,13 @@ def _highs_rounds(p: ReconnectionProblem, keep: np.ndarray, cuts: list[np.ndarra
     while left() > 0:
         out = mip.solve("highs", left(), threads, integer=True, gap=1e-9)
         rounds += 1
-        if out["x"] is None:
-            if out["status"] == SolveStatus.INFEASIBLE:
+        if out.x is None:
+            if out.status == SolveStatus.INFEASIBLE:
                 return _done(INFEASIBLE, None, None, bound, t0, *counts())
             break
-        x = out["x"] > 0.5
-        proven = out["status"] == SolveStatus.OPTIMAL
-        mip_bound = out["objective"] if proven else out["bound"]
+        x = out.x > 0.5
+        proven = out.status == SolveStatus.OPTIMAL
+        mip_bound = out.objective if proven else out.bound
         if mip_bound is not None and np.isfinite(mip_bound):
             bound = mip_bound if bound is None else max(bound, mip_bound)
         parts = _subtours(p, x.astype(float))

@@ -19,6 +19,7 @@ import jax.numpy as jnp
 from .errors import InputError, NoTourFound
 from .instance import Instance
 from .kernels import greedy_merge, greedy_merge_near
+from .options import MERGE_NEAR_ABOVE_PAIRS, MERGE_NEAR_K
 from .tour import Tour
 
 
@@ -78,10 +79,9 @@ def label_cycles(ei: np.ndarray, ep: np.ndarray, m: int) -> np.ndarray:
     return comp[ei]
 
 
-#: Above this many pairs the greedy merge looks at each edge's NEAR_K nearest
-#: edges instead of all (E, E) pairs; the paper's sizes (n <= 500) stay exact.
-NEAR_ABOVE = 500
-NEAR_K = 24
+# Above MERGE_NEAR_ABOVE_PAIRS pairs the greedy merge looks at each edge's
+# MERGE_NEAR_K nearest edges instead of all (E, E) pairs; the paper's sizes
+# (n <= 500) stay exact. Both live with the other thresholds in jra_jax.options.
 
 
 def initial_tour(instance: Instance, near: int | None = None) -> MergeResult:
@@ -93,7 +93,7 @@ def initial_tour(instance: Instance, near: int | None = None) -> MergeResult:
 
     ``near`` = K restricts each merge step to pairs of an edge and one of its
     K nearest edges (by item position), with a full-evaluation fallback; by
-    default it is used only above :data:`NEAR_ABOVE` pairs, where the (E, E)
+    default it is used only above :data:`~jra_jax.options.MERGE_NEAR_ABOVE_PAIRS` pairs, where the (E, E)
     evaluation per merge dominates (n=1000: 19 s). ``near=0`` forces the exact greedy.
     """
     if instance.is_directed:
@@ -107,8 +107,8 @@ def initial_tour(instance: Instance, near: int | None = None) -> MergeResult:
     n_cycles = len(np.unique(label))
     movable = np.ones(2 * m, dtype=bool)
     movable[m - 1] = False  # forward edge of the goal: the fixed pair
-    if near is None and m > NEAR_ABOVE:
-        near = NEAR_K
+    if near is None and m > MERGE_NEAR_ABOVE_PAIRS:
+        near = MERGE_NEAR_K
     if near:
         ei2, ep2, log, k = greedy_merge_near(costs, ei, ep, label, movable,
                                              jnp.asarray(_near_slots(instance, ei, ep, int(near))))

@@ -11,6 +11,7 @@ import numpy as np
 
 from .instance import Instance
 from .kernels import neighbour_lists, two_opt, two_opt_near
+from .options import TWO_OPT_NEAR_ABOVE_PAIRS, TWO_OPT_NEAR_K
 from .tour import Tour
 
 
@@ -19,10 +20,8 @@ def interleave(tour: Tour) -> np.ndarray:
     return np.stack([tour.q_I, tour.q_P], 1).ravel()
 
 
-#: Above this many pairs 2-opt looks only at moves that add an edge to one of
-#: a node's NEAR_K nearest (n=2000: the full (2m)² evaluation per move took 40 s).
-NEAR_ABOVE = 500
-NEAR_K = 16
+# Above TWO_OPT_NEAR_ABOVE_PAIRS pairs 2-opt looks only at moves that add an
+# edge to one of a node's TWO_OPT_NEAR_K nearest (thresholds: jra_jax.options).
 
 
 def two_opt_tour(instance: Instance, tour: Tour, max_moves: int = 100_000,
@@ -31,12 +30,12 @@ def two_opt_tour(instance: Instance, tour: Tour, max_moves: int = 100_000,
 
     ``near`` = K restricts the moves to those adding an edge between a node
     and one of its K nearest of the other side; by default it is used above
-    :data:`NEAR_ABOVE` pairs. ``near=0`` forces the full neighbourhood.
+    :data:`~jra_jax.options.TWO_OPT_NEAR_ABOVE_PAIRS` pairs. ``near=0`` forces the full neighbourhood.
     """
     if instance.m < 3:  # no two movable edges of opposite parity exist
         return tour, 0
-    if near is None and instance.m > NEAR_ABOVE:
-        near = NEAR_K
+    if near is None and instance.m > TWO_OPT_NEAR_ABOVE_PAIRS:
+        near = TWO_OPT_NEAR_K
     costs = instance.costs
     if near:
         nbr = neighbour_lists(jnp.asarray(costs), int(near))
