@@ -46,7 +46,7 @@ def timeline(paths: list[Path], out: Path) -> None:
         inst = doc["instance"]
         ax.set_title(f"{Path(inst['source']).name} n={inst['n']}: {doc['status']}, gap {100 * (doc['gap'] or 0):.4f} %",
                      fontsize=9)
-        ax.legend(fontsize=8, loc="center right")
+        ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2, frameon=False)
     fig.tight_layout()
     fig.savefig(out, dpi=110)
 
