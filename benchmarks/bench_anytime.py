@@ -1,0 +1,103 @@
+"""Deviation from the known optimum against the time budget: jra-jax ``auto`` and LKH-3 side by side.
+
+For each budget T and instance, ``solve(..., stop=MaxRuntime(T))`` (in this
+process, after one warm-up solve so that JIT compilation is not charged to
+the first budget; the persistent compilation cache does the same for a
+one-shot CLI) and LKH-3 with ``TIME_LIMIT = T`` and ``RUNS = 1``. Prints a
+table of mean and max deviation per budget and, with ``--plot``, draws the
+mean deviation against the budget. Example::
+
+    python benchmarks/bench_anytime.py --n 300 --first 1000 --last 1004 --budgets 1,2,3,5,10 --plot docs/img/anytime_n300.png
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from bench_methods import add_dataset_args, dev  # noqa: E402
+from jra_jax.io import read_dataset, read_optimal  # noqa: E402
+from jra_jax.solve import solve  # noqa: E402
+from jra_jax.stop import MaxRuntime  # noqa: E402
+from jra_jax.tour import validate  # noqa: E402
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    add_dataset_args(ap)
+    ap.add_argument("--budgets", default="1,2,3,5,10")
+    ap.add_argument("--peers", default="lkh")
+    ap.add_argument("--plot", type=Path)
+    args = ap.parse_args()
+    from peers import lkh
+
+    budgets = [float(b) for b in args.budgets.split(",")]
+    data = read_dataset(args.data / f"experimental_n_{args.n}_data.csv")
+    optima = read_optimal(args.data / f"experimental_n_{args.n}_optimal.csv")
+    exps = [e for e in range(args.first, args.last + 1) if e in data and e in optima]
+    solve(data[exps[0]], "merge")  # warm-up: compile the kernels once
+    rows = {}
+    for T in budgets:
+        for e in exps:
+            inst, opt = data[e], optima[e].cost
+            t = time.perf_counter()
+            res = solve(inst, stop=MaxRuntime(T))
+            jra_wall = time.perf_counter() - t
+            validate(res.tour, inst)
+            row = {"jra": dev(res.cost, opt), "jra_s": jra_wall}
+            if "lkh" in args.peers:
+                t = time.perf_counter()
+                try:
+                    tour = lkh(inst, time_limit=T)
+                    validate(tour, inst)
+                    row["lkh"] = dev(tour.cost(inst), opt)
+                except ValueError:
+                    row["lkh"] = float("inf")
+                row["lkh_s"] = time.perf_counter() - t
+            rows[(T, e)] = row
+            print(f"T={T:g} exp {e}: jra {row['jra']:+.4f} % ({row['jra_s']:.2f} s)"
+                  + (f", lkh {row['lkh']:+.4f} % ({row['lkh_s']:.2f} s)" if "lkh" in row else ""), flush=True)
+    print()
+    print("| budget s | jra mean dev % | jra max dev % | jra mean wall s | LKH-3 mean dev % | LKH-3 max dev % | LKH-3 mean wall s |")
+    print("|---|---|---|---|---|---|---|")
+    means = {"jra": [], "lkh": []}
+    for T in budgets:
+        r = [rows[(T, e)] for e in exps]
+        cells = [f"{T:g}"]
+        for who in ("jra", "lkh"):
+            if who not in r[0]:
+                cells += ["", "", ""]
+                continue
+            vals = [x[who] for x in r]
+            means[who].append(statistics.mean(vals))
+            cells += [f"{statistics.mean(vals):+.4f}", f"{max(vals):+.4f}", f"{statistics.mean(x[who + '_s'] for x in r):.2f}"]
+        print("| " + " | ".join(cells) + " |")
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(6.5, 4.2))
+        ax.plot(budgets, means["jra"], marker="o", label="jra-jax auto")
+        if means["lkh"]:
+            ax.plot(budgets, means["lkh"], marker="s", label="LKH-3 (elkai, TIME_LIMIT)")
+        ax.set_xscale("log")
+        ax.set_yscale("symlog", linthresh=0.001)
+        ax.set_xlabel("time budget, s")
+        ax.set_ylabel("mean deviation from the optimum, %")
+        ax.set_title(f"n={args.n}, experiments {exps[0]}-{exps[-1]}", fontsize=10)
+        ax.grid(True, which="both", color="0.92")
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        args.plot.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(args.plot, dpi=110)
+
+
+if __name__ == "__main__":
+    main()
