@@ -89,6 +89,7 @@ def main() -> None:
             ax.plot(budgets, means["lkh"], marker="s", label="LKH-3 (elkai, TIME_LIMIT)")
         ax.set_xscale("log")
         ax.set_yscale("symlog", linthresh=0.001)
+        ax.set_ylim(bottom=0)
         ax.set_xlabel("time budget, s")
         ax.set_ylabel("mean deviation from the optimum, %")
         ax.set_title(f"n={args.n}, experiments {exps[0]}-{exps[-1]}", fontsize=10)

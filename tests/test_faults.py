@@ -165,7 +165,7 @@ def test_sigterm_stops_a_batch_keeping_finished_rows(tmp_path):
 @pytest.mark.slow
 def test_sigint_to_solve_returns_the_best_tour_so_far(tmp_path):
     inst = tmp_path / "big.json"
-    write_json(inst, generate(400, 3))
+    write_json(inst, generate(600, 3))  # certification takes far longer than the 6 s before the signal
     res = tmp_path / "r.json"
     proc = subprocess.Popen(JRA + ["solve", str(inst), "--json", str(res), "--route", "certify"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -174,5 +174,5 @@ def test_sigint_to_solve_returns_the_best_tour_so_far(tmp_path):
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 0, stderr
     doc = json.loads(res.read_text())
-    assert doc["status"] in ("feasible", "optimal") and len(doc["edges"]) == 2 * 401
+    assert doc["status"] == "feasible" and len(doc["edges"]) == 2 * 601
     assert "interrupted" in stderr  # (the first notice can land while a solver has fd 2 silenced)
