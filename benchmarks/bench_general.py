@@ -69,6 +69,13 @@ def family(name: str, data: Path, count: int, seeds: list[int]) -> list[Instance
     raise SystemExit(f"unknown family {name!r}")
 
 
+def table_head(columns: list[str], per_peer: list[list[str]]) -> None:
+    """Print a markdown table header: the fixed columns, then each peer's."""
+    cols = columns + [c for group in per_peer for c in group]
+    print("| " + " | ".join(cols) + " |")
+    print("|" + "---|" * len(cols))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", type=Path, default=DEFAULT_DATA)
@@ -93,13 +100,8 @@ def main() -> None:
     for fam in args.family.split(","):
         rows = []
         print(f"\n### {fam}\n")
-        head = "| instance | n | K | jra cost | status | gap % | seconds |"
-        sep = "|---|---|---|---|---|---|---|"
-        for p in peers:
-            head += f" {p} cost | {p} s | jra − {p} % |"
-            sep += "---|---|---|"
-        print(head)
-        print(sep)
+        table_head(["instance", "n", "K", "jra cost", "status", "gap %", "seconds"],
+                   [[f"{p} cost", f"{p} s", f"jra − {p} %"] for p in peers])
         for inst in family(fam, args.data, args.count, seeds):
             if args.write:
                 args.write.mkdir(parents=True, exist_ok=True)
@@ -142,13 +144,8 @@ def main() -> None:
                       f"{excess:+.4f} ({len(rows) - len(valid)} invalid)"]
         summary.append(cells)
     print("\n### summary\n")
-    head = "| family | instances | certified | median s | max s | max gap % |"
-    sep = "|---|---|---|---|---|---|"
-    for p in peers:
-        head += f" jra ≤ {p} | {p} median s | {p} mean excess % |"
-        sep += "---|---|---|"
-    print(head)
-    print(sep)
+    table_head(["family", "instances", "certified", "median s", "max s", "max gap %"],
+               [[f"jra ≤ {p}", f"{p} median s", f"{p} mean excess %"] for p in peers])
     for cells in summary:
         print("| " + " | ".join(cells) + " |")
 

@@ -89,3 +89,39 @@ def test_loaders_survive_csv_mutations(tmp_path_factory, pos, cut, insert):
         return
     for inst in data.values():  # whatever loads is a valid instance
         assert inst.n >= 1 and np.isfinite(inst.items).all() and np.isfinite(inst.placeholders).all()
+
+
+@st.composite
+def general_instances(draw, max_n=6):
+    """Typed, asymmetric (carry ≠ empty) or open instances, from coordinates or matrices."""
+    n = draw(st.integers(min_value=2, max_value=max_n))
+    seed = draw(st.integers(min_value=0, max_value=10_000))
+    kind = draw(st.sampled_from(["typed", "carry", "open-typed", "random-matrices"]))
+    from jra_jax import generate
+
+    if kind == "typed":
+        return generate(n, seed, types=draw(st.integers(2, 3)))
+    if kind == "carry":
+        return generate(n, seed, carry_factor=draw(st.floats(1.1, 3.0)))
+    if kind == "open-typed":
+        return generate(n, seed, types=2, closed=False)
+    rng = np.random.default_rng(seed)
+    return Instance.from_matrices(rng.random((n + 1, n + 1)), rng.random((n + 1, n + 1)))
+
+
+@SLOW
+@given(general_instances(), st.integers(min_value=0, max_value=2**31 - 1))
+def test_local_search_keeps_tours_valid_and_never_worse(inst, seed):
+    from jra_jax.local_search import local_search
+    from jra_jax.merge import initial_tour
+    from jra_jax.tour import Tour
+
+    start = initial_tour(inst).tour
+    # Also from a random valid start: a random order of the merged pairs.
+    rng = np.random.default_rng(seed)
+    order = np.concatenate([[0], 1 + rng.permutation(inst.n)])
+    shuffled = Tour.from_sequences(start.q_I[order], start.q_P[order])
+    for tour in (start, shuffled):
+        better, _ = local_search(inst, tour)
+        validate(better, inst)
+        assert better.cost(inst) <= tour.cost(inst) + 1e-12
