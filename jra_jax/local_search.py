@@ -25,6 +25,7 @@ improvement) inside one ``lax.while_loop``.
 from __future__ import annotations
 
 from functools import partial
+from typing import Callable
 
 import jax
 import jax.numpy as jnp
@@ -128,15 +129,23 @@ def oriented_search(L: jax.Array, E: jax.Array, q_I: jax.Array, q_P: jax.Array,
 
 
 def local_search(instance: Instance, tour: Tour, max_moves: int = 100_000,
-                 max_len: int = MAX_RUN) -> tuple[Tour, int]:
+                 max_len: int = MAX_RUN, stop: Callable[[], bool] | None = None,
+                 chunk: int = 32) -> tuple[Tour, int]:
     """:func:`oriented_search` on ``instance``; returns the improved tour and the move count.
 
     Works on every instance (it never reverses a segment); on symmetric
     instances 2-opt (:func:`jra_jax.moves.two_opt_tour`) adds the reversals.
+    ``stop`` is asked every ``chunk`` moves, so a time limit holds inside a
+    long descent.
     """
     if instance.m < 3:
         return tour, 0
-    I, P, k = oriented_search(jnp.asarray(instance.load), jnp.asarray(instance.empty),
-                              jnp.asarray(tour.q_I), jnp.asarray(tour.q_P), max_moves=max_moves,
-                              max_len=max_len)
-    return Tour.from_sequences(np.asarray(I), np.asarray(P)), int(k)
+    L, E = jnp.asarray(instance.load), jnp.asarray(instance.empty)
+    I, P, total = jnp.asarray(tour.q_I), jnp.asarray(tour.q_P), 0
+    step = max_moves if stop is None else min(max_moves, chunk)
+    while True:
+        I, P, k = oriented_search(L, E, I, P, max_moves=step, max_len=max_len)
+        total += int(k)
+        if int(k) < step or total >= max_moves or (stop is not None and stop()):
+            break
+    return Tour.from_sequences(np.asarray(I), np.asarray(P)), total

@@ -6,6 +6,8 @@ start at nodes of opposite sides (see :func:`jra_jax.kernels.two_opt_deltas`).
 
 from __future__ import annotations
 
+from typing import Callable
+
 import jax.numpy as jnp
 import numpy as np
 
@@ -24,26 +26,48 @@ def interleave(tour: Tour) -> np.ndarray:
 # edge to one of a node's TWO_OPT_NEAR_K nearest (thresholds: jra_jax.options).
 
 
+#: Moves per compiled call when a stop criterion is given: the criterion is
+#: checked between calls (one compiled shape, whatever the chunk count).
+CHUNK_MOVES = 32
+
+
 def two_opt_tour(instance: Instance, tour: Tour, max_moves: int = 100_000,
-                 near: int | None = None) -> tuple[Tour, int]:
+                 near: int | None = None, stop: Callable[[], bool] | None = None) -> tuple[Tour, int]:
     """Best-improvement 2-opt to a local optimum; returns the tour and the move count.
 
     ``near`` = K restricts the moves to those adding an edge between a node
     and one of its K nearest of the other side; by default it is used above
     :data:`~jra_jax.options.TWO_OPT_NEAR_ABOVE_PAIRS` pairs. ``near=0`` forces the full neighbourhood.
+    ``stop`` (a stopping criterion) is asked every :data:`CHUNK_MOVES`
+    moves, so a time limit holds inside a long descent.
     """
     if instance.m < 3:  # no two movable edges of opposite parity exist
         return tour, 0
     if near is None and instance.m > TWO_OPT_NEAR_ABOVE_PAIRS:
         near = TWO_OPT_NEAR_K
     costs = instance.costs
-    if near:
-        nbr = neighbour_lists(jnp.asarray(costs), int(near))
-        seq, moves = two_opt_near(costs, interleave(tour), nbr, max_moves=max_moves)
+    nbr = neighbour_lists(jnp.asarray(costs), int(near)) if near else None
+
+    def descend(seq, cap):
+        if nbr is not None:
+            return two_opt_near(costs, seq, nbr, max_moves=cap)
+        return two_opt(costs, seq, max_moves=cap)
+
+    if stop is None:
+        seq, total = descend(interleave(tour), max_moves)
+        total = int(total)
     else:
-        seq, moves = two_opt(costs, interleave(tour), max_moves=max_moves)
+        seq, total, chunk = interleave(tour), 0, max(2, min(max_moves, CHUNK_MOVES))
+        while True:
+            seq, moves = descend(seq, chunk)
+            total += int(moves)
+            # The kernels report one move fewer when they stop at the move cap
+            # (their count includes the final, non-improving evaluation), so a
+            # full chunk reads chunk - 1: only fewer means a local optimum.
+            if int(moves) < chunk - 1 or total >= max_moves or stop():
+                break
     seq = np.asarray(seq)
-    return Tour.from_sequences(seq[0::2], seq[1::2]), int(moves)
+    return Tour.from_sequences(seq[0::2], seq[1::2]), total
 
 
 def bucket(m: int, smallest: int = 16) -> int:

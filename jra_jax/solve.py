@@ -69,11 +69,11 @@ def _merge_stages(instance: Instance, ctx: SolveContext) -> tuple[MergeResult, T
         if instance.is_directed:
             # 2-opt reverses segments, which turns carry arcs into empty
             # moves; or-opt and same-type swaps keep every arc's direction.
-            tour, moves = local_search(instance, tour)
+            tour, moves = local_search(instance, tour, stop=ctx.stop)
             ctx.stage("or-opt", instance, tour, t0)
             ctx.stats["or_opt_moves"] = moves
         else:
-            tour, moves = two_opt_tour(instance, tour)
+            tour, moves = two_opt_tour(instance, tour, stop=ctx.stop)
             ctx.stage("2-opt", instance, tour, t0)
             ctx.stats["two_opt_moves"] = moves
     return merged, tour

@@ -99,3 +99,27 @@ def test_time_limit_is_remaining_time_capped():
     assert clock.time_limit(5.0) == 5.0
     assert 99.0 < clock.time_limit(None) <= 100.0
     assert (MaxRuntime(1.0) | NoLimit()).time_limit(7.0) <= 1.0
+
+
+def test_local_searches_stop_between_chunks_and_reach_the_same_optimum_without_a_limit():
+    from jra_jax.local_search import local_search
+    from jra_jax.merge import initial_tour
+    from jra_jax.moves import two_opt_tour
+    from jra_jax.stop import MaxRuntime, NoLimit
+
+    inst = generate(400, 2)
+    start = initial_tour(inst).tour
+    whole, moves = two_opt_tour(inst, start)
+    chunked, moves_chunked = two_opt_tour(inst, start, stop=NoLimit())
+    assert np.array_equal(whole.q_I, chunked.q_I) and np.array_equal(whole.q_P, chunked.q_P)
+    assert moves > 40  # more than one chunk of 32
+    expired = MaxRuntime(0.0)
+    expired.start()
+    early, k = two_opt_tour(inst, start, stop=expired)
+    assert k <= 32 and early.cost(inst) <= start.cost(inst)  # one chunk, then the clock
+    assert two_opt_tour(inst, start, max_moves=1)[1] <= 1  # a cap of one move ends
+    typed = generate(120, 2, types=3, carry_factor=1.5)
+    t0 = initial_tour(typed).tour
+    a, _ = local_search(typed, t0)
+    b, _ = local_search(typed, t0, stop=NoLimit(), chunk=3)
+    assert np.array_equal(a.q_I, b.q_I) and np.array_equal(a.q_P, b.q_P)
