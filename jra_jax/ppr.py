@@ -19,6 +19,7 @@ from .exact.model import ReconnectionProblem, expand, reconnection_problem
 from .exact.solver import OPTIMAL, ExactResult, solve_problem
 from .instance import Instance
 from .merge import MergeResult
+from .status import slack
 from .stop import StoppingCriterion
 from .tour import Tour
 
@@ -110,7 +111,7 @@ def finish(instance: Instance, tour: Tour, problem: ReconnectionProblem, res: Ex
     best, improved = tour, False
     if res.chosen is not None:
         new = expand(problem, res.chosen, instance.m)
-        if new.cost(instance) < old - tol * max(1.0, old):
+        if new.cost(instance) < old - slack(old, tol):
             best, improved = new, True
     bound = None if res.bound is None else min(problem.base_cost + res.bound, best.cost(instance))
     return PPRResult(best, improved, res.status, bound, time.perf_counter() - t0,
