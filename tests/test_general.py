@@ -301,3 +301,24 @@ def test_matrix_only_instances_use_cost_neighbourhoods():
     validate(tour, m)
     res = solve(m, "auto", route="certify")
     assert res.status == "optimal" and res.cost == pytest.approx(solve(base, "exact").cost, rel=1e-9)
+
+
+def test_directed_ppr_on_partial_free_sets_agrees_across_backends():
+    # Kept paths become directed links: CP-SAT's circuit needs their direction,
+    # the MIP only their ends; both must find the same best reconnection.
+    from jra_jax.merge import initial_tour
+    from jra_jax.ppr import ppr
+
+    inst = generate(14, 5, types=2, carry_factor=1.4)
+    assert inst.is_directed
+    tour = initial_tour(inst).tour
+    rng = np.random.default_rng(3)
+    for _ in range(6):
+        free = rng.choice(2 * inst.m, size=10, replace=False)
+        a = ppr(inst, tour, free, backend="mip")
+        b = ppr(inst, tour, free, backend="cpsat")
+        validate(a.tour, inst)
+        validate(b.tour, inst)
+        assert a.tour.cost(inst) <= tour.cost(inst) + 1e-12
+        assert a.tour.cost(inst) == pytest.approx(b.tour.cost(inst), rel=1e-6)
+        tour = a.tour
