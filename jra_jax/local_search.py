@@ -53,11 +53,11 @@ def _move_deltas(L: jax.Array, E: jax.Array, I: jax.Array, P: jax.Array, max_len
     idx = jnp.arange(m)
     out = []
     s, t = idx[:, None], idx[None, :]
-    for l in range(1, max_len + 1):
-        e = jnp.minimum(idx + l - 1, m - 1)   # last pair of the run starting at s (clipped; masked below)
+    for run in range(1, max_len + 1):
+        e = jnp.minimum(idx + run - 1, m - 1)   # last pair of the run starting at s (clipped; masked below)
         before = (idx - 1) % m
         delta = (M2[before, e] - d[before] - d[e])[:, None] + M.T + M2[e, :] - d[None, :]
-        valid = (s >= 1) & (s + l - 1 <= m - 1) & ((t < s - 1) | (t > s + l - 1))
+        valid = (s >= 1) & (s + run - 1 <= m - 1) & ((t < s - 1) | (t > s + run - 1))
         out.append(jnp.where(valid, delta, jnp.inf))
     LP = L[I[:, None], P[None, :]]         # LP[a, b] = L[I[a], P[b]]
     c = jnp.diagonal(LP)
@@ -77,8 +77,8 @@ def _apply(I: jax.Array, P: jax.Array, kind: jax.Array, a: jax.Array, b: jax.Arr
     idx = jnp.arange(m)
 
     def oropt(_):
-        l = kind + 1
-        inside = (idx >= a) & (idx < a + l)
+        run = kind + 1
+        inside = (idx >= a) & (idx < a + run)
         # Pairs of the run sort right after pair b, in their order.
         key = jnp.where(inside, b + 0.5 + (idx - a) / (2.0 * m), idx.astype(jnp.float64))
         order = jnp.argsort(key)
