@@ -123,3 +123,23 @@ def test_local_searches_stop_between_chunks_and_reach_the_same_optimum_without_a
     a, _ = local_search(typed, t0)
     b, _ = local_search(typed, t0, stop=NoLimit(), chunk=3)
     assert np.array_equal(a.q_I, b.q_I) and np.array_equal(a.q_P, b.q_P)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("cache", ["cold", "warm"])
+def test_time_limit_holds_for_a_one_shot_solve_with_a_cold_and_a_warm_compilation_cache(tmp_path, cache, data_dir):
+    import json
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, JRA_JAX_CACHE=str(tmp_path / "jax-cache"))
+    cmd = [sys.executable, "-m", "jra_jax.cli.main", "solve", str(data_dir / "n300_data.csv"), "--time-limit", "1.5",
+           "--json", str(tmp_path / "r.json")]
+    if cache == "warm":
+        subprocess.run(cmd, env=env, capture_output=True, timeout=120, check=True)  # fills the cache
+    out = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    doc = json.loads((tmp_path / "r.json").read_text())
+    assert doc["seconds"] <= 1.5 * 1.1 + 0.5  # compilation included
+    assert len(doc["edges"]) == 2 * 301
