@@ -176,3 +176,31 @@ def test_sigint_to_solve_returns_the_best_tour_so_far(tmp_path):
     doc = json.loads(res.read_text())
     assert doc["status"] == "feasible" and len(doc["edges"]) == 2 * 601
     assert "interrupted" in stderr  # (the first notice can land while a solver has fd 2 silenced)
+
+
+@pytest.mark.slow
+def test_solve_survives_a_killed_lp_ppr_worker(tmp_path):
+    import psutil
+
+    inst = tmp_path / "g.json"
+    write_json(inst, generate(700, 4))
+    res = tmp_path / "r.json"
+    proc = subprocess.Popen(JRA + ["solve", str(inst), "--workers", "2", "--time-limit", "90", "--json", str(res)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    killed, deadline = None, time.time() + 80
+    while proc.poll() is None and killed is None and time.time() < deadline:
+        kids = psutil.Process(proc.pid).children(recursive=True)
+        if kids:  # the LP-PPR cell workers exist only while the passes run
+            time.sleep(1.0)
+            try:
+                os.kill(kids[0].pid, signal.SIGKILL)
+                killed = kids[0].pid
+            except ProcessLookupError:
+                pass
+        time.sleep(0.05)
+    stdout, stderr = proc.communicate(timeout=150)
+    assert killed is not None, "no LP-PPR worker was seen"
+    assert proc.returncode == 0, stderr
+    doc = json.loads(res.read_text())
+    assert doc["status"] in ("optimal", "feasible") and len(doc["edges"]) == 2 * 701
+    assert "Traceback" not in stderr
