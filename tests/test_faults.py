@@ -183,11 +183,11 @@ def test_solve_survives_a_killed_lp_ppr_worker(tmp_path):
     import psutil
 
     inst = tmp_path / "g.json"
-    write_json(inst, generate(700, 4))
+    write_json(inst, generate(600, 4))
     res = tmp_path / "r.json"
-    proc = subprocess.Popen(JRA + ["solve", str(inst), "--workers", "2", "--time-limit", "90", "--json", str(res)],
+    proc = subprocess.Popen(JRA + ["solve", str(inst), "--workers", "2", "--time-limit", "25", "--json", str(res)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    killed, deadline = None, time.time() + 80
+    killed, deadline = None, time.time() + 25
     while proc.poll() is None and killed is None and time.time() < deadline:
         kids = psutil.Process(proc.pid).children(recursive=True)
         if kids:  # the LP-PPR cell workers exist only while the passes run
@@ -202,5 +202,5 @@ def test_solve_survives_a_killed_lp_ppr_worker(tmp_path):
     assert killed is not None, "no LP-PPR worker was seen"
     assert proc.returncode == 0, stderr
     doc = json.loads(res.read_text())
-    assert doc["status"] in ("optimal", "feasible") and len(doc["edges"]) == 2 * 701
+    assert doc["status"] in ("optimal", "feasible") and len(doc["edges"]) == 2 * 601
     assert "Traceback" not in stderr
