@@ -84,7 +84,7 @@ class Instance:
     load_costs : (n+1, n+1) array, keyword-only
         ``load_costs[i, j]``: carrying item i to placeholder j; row n is the
         goal and column n the start, so ``[n, n]`` is the fixed goal→start
-        arc. ``inf`` or ``nan``-free ``None`` entries forbid an arc.
+        arc. ``inf`` (or ``None``) forbids an arc; NaN and negative entries are refused.
     empty_costs : (n+1, n+1) array, keyword-only
         ``empty_costs[j, i]``: moving empty from placeholder j to item i; row
         n is the start and column n the goal.

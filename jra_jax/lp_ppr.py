@@ -222,7 +222,7 @@ def cell_pool(workers: int) -> ResilientPool:
     return ResilientPool(workers, solve_cell_job)
 
 
-def _run_cells(pool, jobs: list[tuple], stop: StoppingCriterion) -> list:
+def _run_cells(pool: "ResilientPool | Executor", jobs: list[tuple], stop: StoppingCriterion) -> list:
     """Every job's result, in order: an ExactResult, or a WorkerDied / exception for a lost cell."""
     if isinstance(pool, ResilientPool):
         got = dict(_indexed(pool, jobs))
@@ -250,7 +250,7 @@ def _indexed(pool: ResilientPool, jobs: list[tuple]):
 
 
 def _parallel_grid(instance: Instance, tour: Tour, cells: list[np.ndarray], allowed: np.ndarray,
-                   stop: StoppingCriterion, cell_time_limit: float | None, pool, opts: dict,
+                   stop: StoppingCriterion, cell_time_limit: float | None, pool: "ResilientPool | Executor", opts: dict,
                    tally: RegionTally) -> Tour:
     """The cells of one grid solved at once, all from the same tour, then applied in order.
 
