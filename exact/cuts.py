@@ -12,14 +12,19 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 
-def incidence(n_nodes: int, edges: np.ndarray):
-    """(n_nodes, E) CSR node-edge incidence: row v holds the edges at v (the degree rows)."""
+def incidence(n_nodes: int, edges: np.ndarray, kind: np.ndarray | None = None, kinds: int = 1):
+    """(kinds · n_nodes, E) CSR node-edge incidence, the degree rows.
+
+    Row ``k · n_nodes + v`` holds the edges of kind k at node v (with one
+    kind, row v holds every edge at v).
+    """
     from scipy.sparse import csr_matrix
 
     E = len(edges)
     cols = np.arange(E)
-    return csr_matrix((np.ones(2 * E), (np.concatenate([edges[:, 0], edges[:, 1]]), np.concatenate([cols, cols]))),
-                      shape=(n_nodes, E))
+    offset = 0 if kind is None else np.asarray(kind) * n_nodes
+    rows = np.concatenate([edges[:, 0] + offset, edges[:, 1] + offset])
+    return csr_matrix((np.ones(2 * E), (rows, np.concatenate([cols, cols]))), shape=(kinds * n_nodes, E))
 
 
 def components(n_nodes: int, edges: np.ndarray, weight: np.ndarray, links: np.ndarray,

@@ -35,6 +35,7 @@ from scipy.sparse import csr_matrix
 from ..errors import InputError, TourError
 from ..instance import Instance
 from ..tour import Tour
+from .cuts import incidence
 
 
 @dataclass(frozen=True, eq=False)
@@ -107,14 +108,11 @@ class ReconnectionProblem:
     def degree_rows(self) -> tuple[csr_matrix, np.ndarray]:
         """The degree constraints as (A, b) with A x = b: one row per node and kind.
 
-        Row ``v·K + k`` holds the kind-k candidates at node v and asks for
+        Row ``k·N + v`` holds the kind-k candidates at node v and asks for
         ``degree[v, k]`` of them.
         """
-        K, E = self.kinds, len(self.edges)
-        cols = np.arange(E)
-        rows = np.concatenate([self.edges[:, 0] * K + self.kind, self.edges[:, 1] * K + self.kind])
-        A = csr_matrix((np.ones(2 * E), (rows, np.concatenate([cols, cols]))), shape=(self.n_nodes * K, E))
-        return A, self.degree.reshape(-1).astype(float)
+        A = incidence(self.n_nodes, self.edges, self.kind, self.kinds)
+        return A, self.degree.T.reshape(-1).astype(float)
 
     def restrict(self, keep: np.ndarray) -> "ReconnectionProblem":
         """The same problem on the candidates ``keep`` (a bool mask), e.g. after reduced-cost fixing."""

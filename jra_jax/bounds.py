@@ -38,19 +38,18 @@ import time
 from dataclasses import dataclass, field
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 from scipy.sparse import csr_matrix, vstack
 
 from .errors import InputError, SolverError
-from .status import slack
-from .exact.cuts import component_cuts, violated_cuts
+from .exact.cuts import component_cuts, incidence, violated_cuts
 from .instance import Instance
-from .kernels import nearest_candidates
+from .kernels import nearest_pairs
+from .options import LP_SOLVERS
 from .quiet import quiet_fds
+from .status import slack
 from .tour import Tour
 
-from .options import LP_SOLVERS  # noqa: E402  (one list for the API, the CLI and here)
 # One thread: the machine has two cores and batch runs use both.
 _SOLVER_OPTIONS = {"HIGHS": {"threads": 1, "output_flag": False}, "CLARABEL": {"max_threads": 1}}
 
@@ -179,11 +178,8 @@ def _crossing(S: np.ndarray, pairs: np.ndarray, m: int) -> np.ndarray:
 
 
 def _degree_block(pairs: np.ndarray, m: int, K: int):
-    """(K·2m, E) incidence of (kind, item, placeholder) columns: row k·2m + v is node v's kind-k degree row."""
-    E = len(pairs)
-    cols = np.arange(E)
-    rows = np.concatenate([pairs[:, 0] * 2 * m + pairs[:, 1], pairs[:, 0] * 2 * m + m + pairs[:, 2]])
-    return csr_matrix((np.ones(2 * E), (rows, np.concatenate([cols, cols]))), shape=(K * 2 * m, E))
+    """(K·2m, E) degree rows of (kind, item, placeholder) columns: row k·2m + v is node v's kind-k row."""
+    return incidence(2 * m, np.stack([pairs[:, 1], pairs[:, 2] + m], 1), pairs[:, 0], K)
 
 
 class _CvxpyLP:
@@ -307,11 +303,7 @@ class _WarmLP:
 
 def initial_columns(instance: Instance, tour: Tour | None, k: int) -> np.ndarray:
     """(K, m, m) bool: each node's k cheapest allowed pairs of the other side per kind, plus the tour's edges."""
-    costs = instance.arc_costs
-    finite = np.isfinite(costs)
-    big = np.where(finite, costs, np.finfo(float).max / 4)
-    mask = np.stack([np.asarray(nearest_candidates(jnp.asarray(big[kk]), int(k))) for kk in range(len(costs))])
-    mask &= finite
+    mask = nearest_pairs(instance.arc_costs, k)
     if tour is None:  # the merged tour makes the LP feasible
         from .merge import initial_tour
 
