@@ -16,7 +16,7 @@ import json
 import os
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterable
 
@@ -73,8 +73,7 @@ def solve_task(task: Task, method: str = "auto", time_limit: float | None = None
     from .solve import solve
     from .stop import MaxRuntime
 
-    row = {c: None for c in COLUMNS}
-    row.update(key=task.key, experiment=task.experiment, method=method)
+    row = _blank_row(task, method)
     t0 = time.perf_counter()
     try:
         inst = read_instance(task.path, task.experiment, task.metric, task.closed)
@@ -88,6 +87,13 @@ def solve_task(task: Task, method: str = "auto", time_limit: float | None = None
             row.update(optimum=opt, deviation=(res.cost - opt) / opt)
     except Exception as exc:  # a batch must outlive any one instance
         row.update(status=ERROR, error=f"{type(exc).__name__}: {exc}", seconds=time.perf_counter() - t0)
+    return row
+
+
+def _blank_row(task: Task, method: str) -> dict:
+    """A row of :data:`COLUMNS` naming the task and the method, every result field empty."""
+    row = {c: None for c in COLUMNS}
+    row.update(key=task.key, experiment=task.experiment, method=method)
     return row
 
 
@@ -122,18 +128,22 @@ class RowWriter:
             raise OutputLocked(f"{self.path}: another jra batch is writing to this file; "
                                "wait for it or choose another --out") from None
         if self.kind == "csv" and new:
-            self._put(",".join(COLUMNS) + "\r\n")
+            self._put(self._csv_line(COLUMNS))
 
     def _put(self, text: str) -> None:
         self.fh.write(text)
         self.fh.flush()
         os.fsync(self.fh.fileno())
 
+    @staticmethod
+    def _csv_line(fields) -> str:
+        buf = io.StringIO()
+        csv.writer(buf).writerow(fields)
+        return buf.getvalue()
+
     def write(self, row: dict) -> None:
         if self.kind == "csv":
-            buf = io.StringIO()
-            csv.writer(buf).writerow(["" if row.get(k) is None else row[k] for k in COLUMNS])
-            self._put(buf.getvalue())
+            self._put(self._csv_line(["" if row.get(k) is None else row[k] for k in COLUMNS]))
         else:
             self._put(json.dumps({k: row.get(k) for k in COLUMNS}) + "\n")
 
@@ -166,9 +176,9 @@ def _row_problem(row: dict) -> str | None:
 class ResumeReport:
     """What :func:`scan_output` found: finished keys, the torn tail it cut, and the rows it could not read."""
 
-    done: set
+    done: set = field(default_factory=set)
     truncated: int = 0
-    bad_lines: list = None  # (line number, reason)
+    bad_lines: list = field(default_factory=list)  # (line number, reason)
 
 
 def scan_output(path: str | os.PathLike, repair: bool = True) -> ResumeReport:
@@ -181,7 +191,7 @@ def scan_output(path: str | os.PathLike, repair: bool = True) -> ResumeReport:
     as done.
     """
     path = Path(path)
-    report = ResumeReport(set(), 0, [])
+    report = ResumeReport()
     if not path.exists() or path.stat().st_size == 0:
         return report
     data = path.read_bytes()
@@ -349,9 +359,7 @@ def _run_pool(tasks: list[Task], args: tuple, workers: int, finish: Callable[[di
     try:
         for task, row in pool.imap_unordered(tasks):
             if isinstance(row, WorkerDied):
-                died = row
-                row = {c: None for c in COLUMNS}
-                row.update(key=task.key, experiment=task.experiment, method=args[0], status=ERROR, error=died.why)
+                row = {**_blank_row(task, args[0]), "status": ERROR, "error": row.why}
             finish(row)
     except BaseException:
         pool.close(kill=True)

@@ -30,9 +30,9 @@ from .instance import Instance
 from .kernels import nearest_pairs
 from .ppr import RegionTally, finish, ppr, prepare, reconnect_regions
 from .stop import NoLimit, StoppingCriterion
+from .status import OPTIMAL
 from .tour import Tour
 from .workers import ResilientPool, WorkerDied
-from .status import OPTIMAL
 
 #: (k, items per cell) of the passes ``auto`` runs, in order: cheap and local
 #: first, then larger cells that catch what crosses the small ones' borders.
@@ -225,8 +225,7 @@ def cell_pool(workers: int) -> ResilientPool:
 def _run_cells(pool: "ResilientPool | Executor", jobs: list[tuple], stop: StoppingCriterion) -> list:
     """Every job's result, in order: an ExactResult, or a WorkerDied / exception for a lost cell."""
     if isinstance(pool, ResilientPool):
-        got = dict(_indexed(pool, jobs))
-        return [got[i] for i in range(len(jobs))]
+        return pool.map(jobs)
     futures = [pool.submit(_solve_cell, *job) for job in jobs]
     out = []
     for i, fut in enumerate(futures):
@@ -240,13 +239,6 @@ def _run_cells(pool: "ResilientPool | Executor", jobs: list[tuple], stop: Stoppi
         except BrokenExecutor as exc:
             out.append(WorkerDied(f"an LP-PPR worker process failed: {exc}"))
     return out
-
-
-def _indexed(pool: ResilientPool, jobs: list[tuple]):
-    """(index, result) pairs from the pool, whatever order they finish in."""
-    order = {id(job): i for i, job in enumerate(jobs)}
-    for job, result in pool.imap_unordered(jobs):
-        yield order[id(job)], result
 
 
 def _parallel_grid(instance: Instance, tour: Tour, cells: list[np.ndarray], allowed: np.ndarray,

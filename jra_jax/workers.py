@@ -134,7 +134,19 @@ class ResilientPool:
         return slot
 
     def imap_unordered(self, items: Iterable[Any]) -> Iterator[tuple[Any, Any]]:
-        """Yield ``(item, result)`` as jobs finish; ``result`` is a :class:`WorkerDied` for a dead worker's job.
+        """Yield ``(item, result)`` as jobs finish; ``result`` is a :class:`WorkerDied` for a dead worker's job."""
+        for _, item, result in self._jobs(items):
+            yield item, result
+
+    def map(self, items: Iterable[Any]) -> list[Any]:
+        """Every job's result in the order of ``items`` (a :class:`WorkerDied` for a dead worker's job)."""
+        out: dict[int, Any] = {}
+        for index, _, result in self._jobs(items):
+            out[index] = result
+        return [out[i] for i in range(len(out))]
+
+    def _jobs(self, items: Iterable[Any]) -> Iterator[tuple[int, Any, Any]]:
+        """``(index, item, result)`` as jobs finish.
 
         A job is handed to a worker only when the hand-over succeeds; one that
         could not be handed over (the worker had just died) goes to its
@@ -201,15 +213,15 @@ class ResilientPool:
                         slot["served"] = True
                         if not assign(slot):
                             replace(slot)
-                        yield by_index[index], result
+                        yield index, by_index[index], result
                         continue
                     slot["proc"].join(timeout=2)  # its pipe closed: let it finish dying
                     if not slot["proc"].is_alive():
-                        _, item = slot["job"]
+                        index, item = slot["job"]
                         why = describe_exit(slot["proc"].exitcode)
                         slot["served"] = True  # it died on a job, not at start-up
                         replace(slot)
-                        yield item, WorkerDied(why)
+                        yield index, item, WorkerDied(why)
 
     def close(self, kill: bool = False) -> None:
         """Stop every worker: politely, or with SIGTERM when ``kill`` (an interrupted batch)."""
