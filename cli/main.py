@@ -119,20 +119,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _load(args: argparse.Namespace):
-    from ..io import demo_instance, read_instance
+    from ..io import demo_instance, read_instance, with_overrides
 
+    closed = False if args.open else None
     if args.instance is None:
         if args.experiment is not None:
             raise InputError("--experiment needs an INSTANCE file")
-        import dataclasses
-
-        instance = demo_instance()
-        if args.metric:
-            instance = dataclasses.replace(instance, metric=args.metric)
-        if args.open:
-            instance = dataclasses.replace(instance, closed=False)
-        return instance
-    return read_instance(args.instance, args.experiment, args.metric, False if args.open else None)
+        return with_overrides(demo_instance(), metric=args.metric, closed=closed)
+    return read_instance(args.instance, args.experiment, args.metric, closed)
 
 
 def _cmd_bound(args: argparse.Namespace) -> int:

@@ -367,31 +367,23 @@ def read_instance(path: str | os.PathLike, experiment: int | None = None, metric
     replaces the file's ``metric`` (matrices in the file still override it).
     ``closed=False`` makes the tour open (no paid return to the goal).
     """
-    inst = _read_instance(path, experiment, metric)
-    if closed is not None and closed != inst.closed:
-        import dataclasses
-
-        inst = dataclasses.replace(inst, closed=closed)
-    return inst
-
-
-def _read_instance(path, experiment, metric) -> Instance:
     path = Path(path)
     if path.suffix.lower() == ".json":
         if experiment is not None:
             raise InputError(f"{path}: a JSON instance holds one instance; --experiment does not apply")
         inst = read_json(path)
-        if metric is not None and metric != inst.metric:
-            inst = with_metric(inst, metric)
-        return inst
-    return read_experiment(path, experiment, metric or "euclidean")
+    else:
+        inst = read_experiment(path, experiment, metric or "euclidean")
+    return with_overrides(inst, metric=metric, closed=closed)
 
 
-def with_metric(instance: Instance, metric: str) -> Instance:
-    """The same instance with another metric on its coordinates."""
+def with_overrides(instance: Instance, *, metric: str | None = None, closed: bool | None = None) -> Instance:
+    """The same instance with another metric on its coordinates and/or another ``closed``; None keeps each."""
     import dataclasses
 
-    return dataclasses.replace(instance, metric=metric)
+    changes = {k: v for k, v in (("metric", metric), ("closed", closed))
+               if v is not None and v != getattr(instance, k)}
+    return dataclasses.replace(instance, **changes) if changes else instance
 
 
 def demo_instance() -> Instance:
@@ -400,4 +392,3 @@ def demo_instance() -> Instance:
     with resources.as_file(ref) as p:
         inst = read_json(p)
     return Instance(inst.items, inst.placeholders, inst.start, inst.goal, source="demo", experiment=None)
-

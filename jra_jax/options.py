@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 from .errors import InputError
 
@@ -159,11 +159,14 @@ class PaperOptions(ExactOptions):
     circle_time_limit: float | None = 10.0
     skip_unchanged: bool = True
     lp_solver: str = "HIGHS-WARM"
+    #: Whether ``jar_merge=None`` (decide by size) is allowed; ``auto`` allows it.
+    _jar_merge_by_size: ClassVar[bool] = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
         object.__setattr__(self, "alpha", parse_alphas(self.alpha))
-        _check(isinstance(self.jar_merge, bool), f"jar_merge must be True or False, got {self.jar_merge!r}")
+        _check(isinstance(self.jar_merge, bool) or (self.jar_merge is None and self._jar_merge_by_size),
+               f"jar_merge must be True or False, got {self.jar_merge!r}")
         _check(self.jar_k is None or (_is_int(self.jar_k) and self.jar_k >= 1),
                f"jar_k must be None or a whole number >= 1, got {self.jar_k!r}")
         _check(isinstance(self.radius, (int, float)) and self.radius > 0, f"radius must be positive, got {self.radius!r}")
@@ -206,12 +209,10 @@ class AutoOptions(PaperOptions):
     polish_rounds: int = 0
     alpha: tuple[float, ...] = ()
     n_in: float | None = 38.0
+    _jar_merge_by_size: ClassVar[bool] = True
 
     def __post_init__(self) -> None:
-        jar = self.jar_merge
-        object.__setattr__(self, "jar_merge", False if jar is None else jar)
         super().__post_init__()
-        object.__setattr__(self, "jar_merge", jar)
         _check(self.route in ROUTES, f"route: {self.route!r} is not one of {', '.join(ROUTES)}")
         if self.lp_ppr is not None:
             object.__setattr__(self, "lp_ppr", parse_schedule(self.lp_ppr))
