@@ -34,6 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import numpy as np  # noqa: E402
 
 from jra_jax import Instance, generate  # noqa: E402
+from jra_jax.instance import with_carry_factor  # noqa: E402
 from jra_jax.io import read_dataset, write_json  # noqa: E402
 from jra_jax.solve import solve  # noqa: E402
 from jra_jax.stop import MaxRuntime  # noqa: E402
@@ -45,11 +46,7 @@ CARRY_FACTOR = 1.5
 
 def carry_matrices(inst: Instance, factor: float = CARRY_FACTOR) -> Instance:
     """The instance as explicit matrices, carrying ``factor`` times slower than moving empty."""
-    D = inst.costs
-    load = D * factor
-    load[inst.n, inst.n] = D[inst.n, inst.n]
-    return Instance(inst.items, inst.placeholders, source=f"{inst.source} carry×{factor:g}",
-                    experiment=inst.experiment, load_costs=load, empty_costs=D.T.copy())
+    return with_carry_factor(inst, factor)
 
 
 def family(name: str, data: Path, count: int, seeds: list[int]) -> list[Instance]:

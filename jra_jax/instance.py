@@ -434,11 +434,22 @@ def generate(n: int, seed: int = 0, *, types: int = 0, metric: str = "euclidean"
     if not closed:
         kwargs["closed"] = False
         name += ", open"
-    if carry_factor is not None:
-        probe = Instance(items, places, metric=metric)
-        D = probe._metric_costs
-        load = D * float(carry_factor)
-        load[n, n] = 0.0
-        kwargs.update(load_costs=load, empty_costs=D.T.copy())
-        name += f", carry={carry_factor:g}"
-    return Instance(items, places, source=name + ")", **kwargs)
+    inst = Instance(items, places, source=name + ")", **kwargs)
+    return inst if carry_factor is None else with_carry_factor(inst, carry_factor)
+
+
+def with_carry_factor(instance: Instance, factor: float) -> Instance:
+    """The instance as explicit matrices with carry moves ``factor`` times its empty moves (a slower loaded arm).
+
+    ``empty_costs`` are the instance's metric distances; ``load_costs`` the
+    same distances times ``factor``, except the fixed goal→start arc, which
+    keeps its length.
+    """
+    import dataclasses
+
+    D = np.array(instance._metric_costs)
+    load = D * float(factor)
+    load[instance.n, instance.n] = D[instance.n, instance.n]
+    src = instance.source[:-1] + f", carry={factor:g})" if instance.source.endswith(")") \
+        else f"{instance.source} carry×{factor:g}"
+    return dataclasses.replace(instance, source=src, load_costs=load, empty_costs=D.T.copy())
