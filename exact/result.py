@@ -25,7 +25,6 @@ class ExactResult:
     cuts: int = 0
 
 
-
 @dataclass(frozen=True)
 class MIPOutcome:
     """What one branch-and-cut run returned (:func:`jra_jax.exact.lazy.solve_lazy`).

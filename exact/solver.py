@@ -27,11 +27,11 @@ import numpy as np
 from ..errors import InputError, JRAError, SolverError
 from scipy.sparse import csr_matrix, vstack
 
+from ..options import BACKENDS
+from ..status import FEASIBLE, INFEASIBLE, NO_SOLUTION, OPTIMAL, meets, slack  # noqa: F401  (re-exported)
 from .cuts import component_cuts, cut_coefficients, violated_cuts
 from .model import ReconnectionProblem
 from .result import ExactResult
-
-from ..status import FEASIBLE, INFEASIBLE, NO_SOLUTION, OPTIMAL, meets, slack  # noqa: F401  (re-exported)
 
 
 def _lift(chosen: np.ndarray | None, keep: np.ndarray) -> np.ndarray | None:
@@ -305,9 +305,6 @@ def solve_reconnection(problem: ReconnectionProblem, time_limit: float | None = 
     if mip_backend == "scip":
         return _lazy_phase(p, keep, cuts, left(), threads, lp.bound, hint_obj, t0, lp.rounds)
     return _highs_rounds(p, keep, cuts, left, threads, lp.bound, hint_obj, t0, lp.rounds)
-
-
-from ..options import BACKENDS  # noqa: E402  (one list for the API, the CLI and here)
 
 
 def solve_problem(problem: ReconnectionProblem, time_limit: float | None = None,

@@ -34,7 +34,7 @@ The solver sees every instance as ``K`` kinds of item–placeholder pair with
 costs :attr:`Instance.arc_costs` of shape ``(K, m, m)``, all indexed
 ``[item, placeholder]``, and a degree of ``2 / K`` per node and kind:
 
-* ``K = 1`` (:attr:`Instance.directed` false): symmetric and untyped, the
+* ``K = 1`` (:attr:`Instance.is_directed` false): symmetric and untyped, the
   paper's problem. One undirected edge per pair, every node of degree 2;
   every tour can be run in either direction at the same cost, so the
   orientation is irrelevant.

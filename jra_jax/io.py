@@ -45,8 +45,8 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
-from .status import slack
 from .instance import Instance
+from .status import slack
 
 DATA_COLUMNS = ("Experiment", "Egg_ID", "pX", "pY", "tX", "tY")
 #: Optional dataset columns: the type of the row's item and of its placeholder.

@@ -8,9 +8,8 @@ with tolerances of 1e-9 relative downstream, so the package switches JAX to
 
 from __future__ import annotations
 
-from functools import partial
-
 import os
+from functools import partial
 
 import jax
 
@@ -21,7 +20,7 @@ def _persistent_cache() -> None:
     """Keep compiled kernels on disk between processes (``$JRA_JAX_CACHE``, default ``~/.cache/jra-jax``).
 
     A one-shot ``jra solve`` otherwise compiles every kernel again: on n=300
-    merge and 2-opt took 1.01 s cold against 0.40 s with a warm cache,
+    merge and 2-opt took 0.92 s cold against 0.41 s with a warm cache,
     most of a one-second replanning budget. ``JRA_JAX_CACHE=off`` disables it.
     """
     where = os.environ.get("JRA_JAX_CACHE")

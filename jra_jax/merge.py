@@ -79,11 +79,6 @@ def label_cycles(ei: np.ndarray, ep: np.ndarray, m: int) -> np.ndarray:
     return comp[ei]
 
 
-# Above MERGE_NEAR_ABOVE_PAIRS pairs the greedy merge looks at each edge's
-# MERGE_NEAR_K nearest edges instead of all (E, E) pairs; the paper's sizes
-# (n <= 500) stay exact. Both live with the other thresholds in jra_jax.options.
-
-
 def initial_tour(instance: Instance, near: int | None = None) -> MergeResult:
     """Two-way assignment followed by greedy cycle merging (paper Algorithm 1).
 

@@ -22,10 +22,6 @@ def interleave(tour: Tour) -> np.ndarray:
     return np.stack([tour.q_I, tour.q_P], 1).ravel()
 
 
-# Above TWO_OPT_NEAR_ABOVE_PAIRS pairs 2-opt looks only at moves that add an
-# edge to one of a node's TWO_OPT_NEAR_K nearest (thresholds: jra_jax.options).
-
-
 #: Moves per compiled call when a stop criterion is given: the criterion is
 #: checked between calls (one compiled shape, whatever the chunk count).
 CHUNK_MOVES = 32

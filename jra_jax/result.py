@@ -29,8 +29,8 @@ import numpy as np
 
 from .errors import InputError
 from .instance import Instance
-from .tour import Tour
 from .status import FEASIBLE
+from .tour import Tour
 
 RESULT_FORMAT = "jra-result"
 RESULT_VERSION = 1

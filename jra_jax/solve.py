@@ -288,8 +288,9 @@ def _from_scratch(instance: Instance, ctx: SolveContext) -> Tour | None:
     from .exact.model import expand, reconnection_problem
     from .exact.solver import solve_problem
 
-    backend = getattr(ctx.options, "backend", "mip")
-    threads = getattr(ctx.options, "threads", 1)
+    # ``merge`` has no exact-layer options: it falls back to ExactOptions' defaults here.
+    backend = getattr(ctx.options, "backend", ExactOptions.backend)
+    threads = getattr(ctx.options, "threads", ExactOptions.threads)
     t0 = time.perf_counter()
     problem = reconnection_problem(instance)
     res = solve_problem(problem, time_limit=ctx.stop.time_limit(), backend=backend, threads=threads)
