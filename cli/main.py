@@ -216,7 +216,7 @@ def _first_sigint_stops(flag):
 
 
 def _cmd_solve(args: argparse.Namespace) -> int:
-    from ..batch import check_writable
+    from ..io import check_writable
     from ..options import options_for
     from ..solve import solve
     from ..stop import Flag, MaxRuntime

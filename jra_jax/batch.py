@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Callable, Iterable
 
 from .errors import InputError
+from .io import check_writable
 from .status import ERROR, STATUSES
 
 COLUMNS = ("key", "experiment", "n", "method", "cost", "lower_bound", "gap", "status", "seconds",
@@ -333,22 +334,6 @@ def run_batch(tasks: Iterable[Task], out: str | os.PathLike, method: str = "auto
 
 def warn(message: str) -> None:
     print(message, file=sys.stderr, flush=True)
-
-
-def check_writable(path: str | os.PathLike, flag: str) -> None:
-    """Refuse, before any solving, an output path that cannot be written (one line, naming the flag)."""
-    path = Path(path)
-    if path.is_dir():
-        raise InputError(f"{flag} {path}: is a folder, not a file")
-    parent = path.parent if str(path.parent) else Path(".")
-    if not parent.is_dir():
-        raise InputError(f"{flag} {path}: folder {parent} does not exist")
-    if path.exists():
-        ok = os.access(path, os.W_OK)
-    else:
-        ok = os.access(parent, os.W_OK | os.X_OK)
-    if not ok:
-        raise InputError(f"{flag} {path}: not writable")
 
 
 def _run_pool(tasks: list[Task], args: tuple, workers: int, finish: Callable[[dict], None],

@@ -392,3 +392,19 @@ def demo_instance() -> Instance:
     with resources.as_file(ref) as p:
         inst = read_json(p)
     return Instance(inst.items, inst.placeholders, inst.start, inst.goal, source="demo", experiment=None)
+
+
+def check_writable(path: str | os.PathLike, flag: str) -> None:
+    """Refuse, before any solving, an output path that cannot be written (one line, naming the flag)."""
+    path = Path(path)
+    if path.is_dir():
+        raise InputError(f"{flag} {path}: is a folder, not a file")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise InputError(f"{flag} {path}: folder {parent} does not exist")
+    if path.exists():
+        ok = os.access(path, os.W_OK)
+    else:
+        ok = os.access(parent, os.W_OK | os.X_OK)
+    if not ok:
+        raise InputError(f"{flag} {path}: not writable")
