@@ -1,4 +1,4 @@
-"""The problem data: n items, n placeholders, a start and a goal, and the arc costs.
+"""The problem data: n items, p ≥ n placeholders, a start and a goal, and the arc costs.
 
 Node numbering (the dataset's, used in every edge list this package emits):
 
@@ -7,13 +7,25 @@ node id               meaning
 ====================  =====================================
 ``0 .. n-1``          items
 ``n``                 the goal item (the arm's rest position)
-``n+1 .. 2n``         placeholders (placeholder ``j`` is node ``n+1+j``)
-``2n+1``              the start placeholder (also the rest position)
+``n+1 .. n+p``         placeholders (placeholder ``j`` is node ``n+1+j``)
+``n+p+1``             the start placeholder (also the rest position)
 ====================  =====================================
 
-The pair ``(n, 2n+1)`` is a fixed edge of every tour. Internally the solver
-works with *local* indices ``0..n`` on each side, so that item ``n`` is the
-goal and placeholder ``n`` is the start; ``m = n + 1`` is the side size.
+The pair ``(n, n+p+1)`` is a fixed edge of every tour; with ``p = n`` (no
+spare placeholders) this is the paper's numbering. Internally the solver
+works with *local* indices: items ``0..n`` (item ``n`` is the goal) and
+placeholder *columns* ``0..p`` in which column ``n`` is the start, so that
+the fixed pair is ``(n, n)`` whatever p is. Column ``c`` is placeholder
+``c`` for ``c < n`` and placeholder ``c - 1`` for ``c > n``
+(:attr:`Instance.column_placeholder`). ``m = n + 1`` is the item side's
+size, ``mp = p + 1`` the placeholder side's.
+
+Spare placeholders
+------------------
+With ``p > n`` a tour uses n of the p placeholders (and the start); the
+other ``p - n`` stay empty and are not visited. :meth:`Instance.square`
+gives the square instance on a chosen set of placeholders, which is how the
+heuristic stages see it.
 
 The general model
 -----------------
@@ -31,7 +43,7 @@ Chebyshev) or from explicit ``load_costs`` / ``empty_costs`` matrices, which
 override the metric. ``+inf`` (``null`` in JSON) forbids an arc.
 
 The solver sees every instance as ``K`` kinds of item–placeholder pair with
-costs :attr:`Instance.arc_costs` of shape ``(K, m, m)``, all indexed
+costs :attr:`Instance.arc_costs` of shape ``(K, m, mp)``, all indexed
 ``[item, placeholder]``, and a degree of ``2 / K`` per node and kind:
 
 * ``K = 1`` (:attr:`Instance.is_directed` false): symmetric and untyped, the
@@ -67,8 +79,9 @@ class Instance:
     ----------
     items : (n, 2) array or None
         Item positions (None only when both cost matrices are given).
-    placeholders : (n, 2) array or None
-        Placeholder positions; row order carries no pairing with ``items``.
+    placeholders : (p, 2) array or None
+        Placeholder positions, p ≥ n (``p - n`` stay empty); row order
+        carries no pairing with ``items``.
     start, goal : (2,) array
         Start placeholder and goal item positions (the origin by default).
     source : str
@@ -76,18 +89,19 @@ class Instance:
     experiment : int or None
         The dataset's ``Experiment`` value, if any.
     item_types, placeholder_types : sequence of str or int, keyword-only
-        Type of each item and each placeholder (compared as strings); both
-        sides must hold the same multiset of types. None: untyped.
+        Type of each item and each placeholder (compared as strings); every
+        type needs at least as many placeholders as items (exactly as many
+        when p = n). None: untyped.
     metric : str, keyword-only
         ``"euclidean"`` (default), ``"manhattan"`` or ``"chebyshev"``
         (XY gantries: both axes move at once).
-    load_costs : (n+1, n+1) array, keyword-only
+    load_costs : (n+1, p+1) array, keyword-only
         ``load_costs[i, j]``: carrying item i to placeholder j; row n is the
-        goal and column n the start, so ``[n, n]`` is the fixed goal→start
+        goal and column p the start, so ``[n, p]`` is the fixed goal→start
         arc. ``inf`` (or ``None``) forbids an arc; NaN and negative entries are refused.
-    empty_costs : (n+1, n+1) array, keyword-only
+    empty_costs : (p+1, n+1) array, keyword-only
         ``empty_costs[j, i]``: moving empty from placeholder j to item i; row
-        n is the start and column n the goal.
+        p is the start and column n the goal.
     directed : bool or None, keyword-only
         None (default) picks the undirected formulation exactly when the
         instance is symmetric and untyped; True forces the directed one (the
@@ -128,26 +142,34 @@ class Instance:
         else:
             items = _as_points(self.items, "items")
             places = _as_points(self.placeholders, "placeholders")
-            if len(items) != len(places):
+            if len(places) < len(items):
                 raise InputError(f"{src}: {len(items)} items but {len(places)} placeholders; "
-                                 "a JRA instance needs as many of each")
+                                 "every item needs a placeholder")
             start = _as_points(np.reshape(self.start, (1, 2)), "start")[0]
             goal = _as_points(np.reshape(self.goal, (1, 2)), "goal")[0]
             for name, value in (("items", items), ("placeholders", places), ("start", start), ("goal", goal)):
                 value.setflags(write=False)
                 object.__setattr__(self, name, value)
         if has_matrices:
-            n = len(self.items) if self.items is not None else np.shape(self.load_costs)[0] - 1
-            for name in ("load_costs", "empty_costs"):
-                object.__setattr__(self, name, _as_cost_matrix(getattr(self, name), name, n, src))
+            if self.items is not None:
+                n, p = len(self.items), len(self.placeholders)
+            else:
+                n, p = (d - 1 for d in _matrix_shape(self.load_costs, "load_costs", src))
+                if p < n:
+                    raise InputError(f"{src}: load_costs: {n} items but {p} placeholders "
+                                     f"(shape ({n + 1}, {p + 1})); every item needs a placeholder")
+            object.__setattr__(self, "load_costs", _as_cost_matrix(self.load_costs, "load_costs", (n + 1, p + 1), src))
+            object.__setattr__(self, "empty_costs",
+                               _as_cost_matrix(self.empty_costs, "empty_costs", (p + 1, n + 1), src))
         if self.n == 0:
             raise InputError(f"{src}: the instance has no items (n = 0)")
         for name in ("item_types", "placeholder_types"):
             value = getattr(self, name)
             if value is not None:
                 value = tuple(str(t) for t in value)
-                if len(value) != self.n:
-                    raise InputError(f"{src}: {name}: {len(value)} types for {self.n} "
+                count = self.n if name == "item_types" else self.p
+                if len(value) != count:
+                    raise InputError(f"{src}: {name}: {len(value)} types for {count} "
                                      f"{'items' if name == 'item_types' else 'placeholders'}")
                 object.__setattr__(self, name, value)
         if (self.item_types is None) != (self.placeholder_types is None):
@@ -170,15 +192,48 @@ class Instance:
 
     @property
     def n(self) -> int:
-        """Number of items (and of placeholders), without start and goal."""
+        """Number of items, without the goal."""
         if self.items is not None:
             return len(self.items)
         return np.shape(self.load_costs)[0] - 1
 
     @property
+    def p(self) -> int:
+        """Number of placeholders, without the start (p ≥ n; ``p - n`` stay empty)."""
+        if self.placeholders is not None:
+            return len(self.placeholders)
+        return np.shape(self.load_costs)[1] - 1
+
+    @property
     def m(self) -> int:
-        """Side size ``n + 1``: items with the goal, placeholders with the start."""
+        """Item side size ``n + 1``: the items with the goal."""
         return self.n + 1
+
+    @property
+    def mp(self) -> int:
+        """Placeholder side size ``p + 1``: the placeholders with the start."""
+        return self.p + 1
+
+    @property
+    def spares(self) -> int:
+        """How many placeholders every tour leaves empty, ``p - n``."""
+        return self.p - self.n
+
+    @cached_property
+    def column_placeholder(self) -> np.ndarray:
+        """(mp,) the user's placeholder index of each local column; the start column n holds ``p``.
+
+        Local columns put the start at n (see the module docstring); with
+        p = n this is the identity.
+        """
+        n, p = self.n, self.p
+        out = np.concatenate([np.arange(n), [p], np.arange(n, p)]).astype(np.int64)
+        out.setflags(write=False)
+        return out
+
+    def placeholder_nodes(self, columns: np.ndarray) -> np.ndarray:
+        """Node numbers (``n+1+j``, the start ``n+p+1``) of local placeholder columns."""
+        return self.column_placeholder[np.asarray(columns, np.int64)] + self.m
 
     @property
     def has_coordinates(self) -> bool:
@@ -198,9 +253,9 @@ class Instance:
 
     @cached_property
     def place_xy(self) -> np.ndarray:
-        """(m, 2) positions of the placeholder side; row ``n`` is the start."""
+        """(mp, 2) positions of the placeholder columns; row ``n`` is the start."""
         self._need_coordinates("placeholder positions")
-        return np.vstack([self.placeholders, self.start[None, :]])
+        return np.vstack([self.placeholders, self.start[None, :]])[self.column_placeholder]
 
     def _need_coordinates(self, what: str) -> None:
         if not self.has_coordinates:
@@ -208,48 +263,59 @@ class Instance:
 
     @cached_property
     def compatible(self) -> np.ndarray:
-        """(m, m) bool: item i may be carried to placeholder j (same type); rest pairs only to each other."""
-        m, n = self.m, self.n
-        ok = np.zeros((m, m), bool)
+        """(m, mp) bool: item i may be carried to column j (same type); the rest pair only to each other."""
+        n = self.n
+        user = np.flatnonzero(np.arange(self.mp) != n)
+        ok = np.zeros((self.m, self.mp), bool)
         if self.item_types is None:
-            ok[:n, :n] = True
+            ok[:n, user] = True
         else:
-            ok[:n, :n] = np.asarray(self.item_types)[:, None] == np.asarray(self.placeholder_types)[None, :]
+            types = np.asarray(self.placeholder_types)[self.column_placeholder[user]]
+            ok[:n, user] = np.asarray(self.item_types)[:, None] == types[None, :]
         ok[n, n] = True
         return ok
 
     @cached_property
+    def _local_matrices(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The explicit matrices in local column order: load (m, mp) and empty (mp, m), or None."""
+        if self.load_costs is None:
+            return None
+        order = self.column_placeholder
+        return self.load_costs[:, order], self.empty_costs[order, :]
+
+    @cached_property
     def _metric_costs(self) -> np.ndarray:
-        """(m, m) distances between the item side and the placeholder side under ``metric``."""
+        """(m, mp) distances between the item side and the placeholder columns under ``metric``."""
         from .kernels import distance_matrix, metric_matrix
 
-        check_dense_fits(self.m)
+        check_dense_fits(max(self.m, self.mp))
         if self.metric == "euclidean":
             return np.asarray(distance_matrix(self.item_xy, self.place_xy))
         return np.asarray(metric_matrix(self.item_xy, self.place_xy, self.metric))
 
     @cached_property
     def load(self) -> np.ndarray:
-        """(m, m) carry costs ``load[i, j]`` item i → placeholder j, ``inf`` where forbidden.
+        """(m, mp) carry costs ``load[i, j]`` item i → column j, ``inf`` where forbidden.
 
         Only the arcs a tour can use are finite: compatible item–placeholder
         pairs and the fixed goal→start arc ``[n, n]``.
         """
-        base = self.load_costs if self.load_costs is not None else self._metric_costs
+        base = self._local_matrices[0] if self.load_costs is not None else self._metric_costs
         out = np.where(self.compatible, base, np.inf)
         out.setflags(write=False)
         return out
 
     @cached_property
     def empty(self) -> np.ndarray:
-        """(m, m) empty-move costs ``empty[j, i]`` placeholder j → item i, ``inf`` where forbidden.
+        """(mp, m) empty-move costs ``empty[j, i]`` column j → item i, ``inf`` where forbidden.
 
         The start→goal arc ``[n, n]`` is never on a tour (n ≥ 1), so it is forbidden.
         """
-        out = np.array(self.empty_costs if self.empty_costs is not None else self._metric_costs.T, float)
-        out[self.n, self.n] = np.inf
+        n = self.n
+        out = np.array(self._local_matrices[1] if self.load_costs is not None else self._metric_costs.T, float)
+        out[n, n] = np.inf
         if not self.closed:
-            out[:self.n, self.n] = 0.0  # open tour: nothing to pay for "returning" to the goal
+            out[np.arange(self.mp) != n, n] = 0.0  # open tour: nothing to pay for "returning" to the goal
         out.setflags(write=False)
         return out
 
@@ -261,10 +327,11 @@ class Instance:
         if self.load_costs is None:
             return True  # every metric here is symmetric
         n = self.n
-        L, E = self.load_costs, self.empty_costs
-        inner = L[:n, :n]
-        return bool(np.isfinite(inner).all() and np.isfinite(E[:n + 1, :n]).all() and np.isfinite(E[:n, n]).all()
-                    and np.isfinite(L[n, n]) and np.array_equal(inner, E[:n, :n].T))
+        L, E = self._local_matrices
+        user = np.arange(self.mp) != n
+        inner = L[:n, user]
+        return bool(np.isfinite(inner).all() and np.isfinite(E[:, :n]).all() and np.isfinite(E[user, n]).all()
+                    and np.isfinite(L[n, n]) and np.array_equal(inner, E[user, :n].T))
 
     @property
     def is_directed(self) -> bool:
@@ -280,7 +347,7 @@ class Instance:
 
     @cached_property
     def costs(self) -> np.ndarray:
-        """(m, m) symmetric edge costs of the undirected formulation (K = 1).
+        """(m, mp) symmetric edge costs of the undirected formulation (K = 1).
 
         ``costs[i, j]`` is the cost of the edge item i – placeholder j in
         either direction. Only defined when the instance is symmetric: a
@@ -290,28 +357,56 @@ class Instance:
             raise InputError(f"{self.label()}: the instance is typed or asymmetric; it has load and empty costs, "
                              "not one cost per edge")
         n = self.n
+        user = np.arange(self.mp) != n
         if self.load_costs is None:
             out = np.array(self._metric_costs)
         else:
-            out = np.array(self.empty_costs.T, float)  # edges at the rest positions are empty moves
-            out[:n, :n] = self.load_costs[:n, :n]
-            out[n, n] = self.load_costs[n, n]
+            L, E = self._local_matrices
+            out = np.array(E.T, float)  # edges at the rest positions are empty moves
+            out[:n, user] = L[:n, user]
+            out[n, n] = L[n, n]
         if not self.closed:
             # The goal's one non-fixed edge is always the last empty move
             # (placeholder j -> goal): free on an open tour.
-            out[n, :n] = 0.0
+            out[n, user] = 0.0
         out.setflags(write=False)
         return out
 
     @cached_property
     def arc_costs(self) -> np.ndarray:
-        """(K, m, m) pair costs indexed ``[kind, item, placeholder]``; see the module docstring."""
+        """(K, m, mp) pair costs indexed ``[kind, item, column]``; see the module docstring."""
         if not self.is_directed:
             out = self.costs[None]
         else:
             out = np.stack([self.load, self.empty.T])
         out.setflags(write=False)
         return out
+
+    def square(self, columns: Sequence[int]) -> "Instance":
+        """The instance on n chosen placeholders only: a square instance, no spares.
+
+        ``columns`` are n distinct local columns other than the start (n).
+        Placeholder ``k`` of the result is column ``columns[k]`` here, so a
+        tour of the result maps back through :func:`jra_jax.tour.lift`.
+        """
+        import dataclasses
+
+        n = self.n
+        cols = np.asarray(columns, np.int64)
+        if cols.shape != (n,) or len(set(cols.tolist())) != n or (cols == n).any() or \
+                cols.min(initial=0) < 0 or cols.max(initial=0) >= self.mp:
+            raise InputError(f"{self.label()}: square() needs {n} distinct placeholder columns in 0..{self.p} "
+                             f"other than the start column {n}")
+        full = np.concatenate([cols, [n]])
+        changes: dict = {"directed": self.directed}
+        if self.placeholder_types is not None:
+            changes["placeholder_types"] = tuple(np.asarray(self.placeholder_types)[self.column_placeholder[cols]])
+        if self.has_coordinates:
+            changes["placeholders"] = np.array(self.place_xy[cols])
+        if self.load_costs is not None:
+            L, E = self._local_matrices
+            changes.update(load_costs=np.array(L[:, full]), empty_costs=np.array(E[full, :]))
+        return dataclasses.replace(self, **changes)
 
     def label(self) -> str:
         """A short human name: the source and the experiment."""
@@ -334,15 +429,28 @@ def _as_points(value: object, name: str) -> np.ndarray:
     return arr
 
 
-def _as_cost_matrix(value: object, name: str, n: int, src: str) -> np.ndarray:
-    """An (n+1, n+1) float matrix with None / +inf for forbidden arcs; NaN and negatives refused."""
+def _as_float_matrix(value: object, name: str, src: str) -> np.ndarray:
     try:
         arr = np.array([[np.inf if v is None else v for v in row] for row in value], dtype=np.float64) \
             if not isinstance(value, np.ndarray) else np.array(value, dtype=np.float64)
     except (TypeError, ValueError):
         raise InputError(f"{src}: {name}: not a matrix of numbers (null for a forbidden arc)") from None
-    if arr.ndim != 2 or arr.shape != (n + 1, n + 1):
-        raise InputError(f"{src}: {name}: expected shape ({n + 1}, {n + 1}) for n = {n}, got {arr.shape}")
+    if arr.ndim != 2:
+        raise InputError(f"{src}: {name}: expected a matrix, got shape {arr.shape}")
+    return arr
+
+
+def _matrix_shape(value: object, name: str, src: str) -> tuple[int, int]:
+    return _as_float_matrix(value, name, src).shape
+
+
+def _as_cost_matrix(value: object, name: str, shape: tuple[int, int], src: str) -> np.ndarray:
+    """A float matrix of ``shape`` with None / +inf for forbidden arcs; NaN and negatives refused."""
+    arr = _as_float_matrix(value, name, src)
+    if arr.shape != shape:
+        raise InputError(f"{src}: {name}: expected shape {shape} for n = {shape[0] - 1 if name == 'load_costs' else shape[1] - 1} "
+                         f"items and p = {shape[1] - 1 if name == 'load_costs' else shape[0] - 1} placeholders, "
+                         f"got {arr.shape}")
     if np.isnan(arr).any():
         r, c = np.argwhere(np.isnan(arr))[0]
         raise InputError(f"{src}: {name}[{r}][{c}] is NaN; use null (or inf) for a forbidden arc")
@@ -357,29 +465,38 @@ def _check_type_counts(item_types: tuple, place_types: tuple, src: str) -> None:
     from collections import Counter
 
     ci, cp = Counter(item_types), Counter(place_types)
+    square = len(item_types) == len(place_types)
     for t in sorted(set(ci) | set(cp)):
-        if ci[t] != cp[t]:
-            raise InputError(f"{src}: type {t!r}: {ci[t]} items but {cp[t]} placeholders; "
-                             "each type needs as many placeholders as items")
+        if ci[t] > cp[t] or (square and ci[t] != cp[t]):
+            need = "as many placeholders as items" if square else "at least as many placeholders as items"
+            raise InputError(f"{src}: type {t!r}: {ci[t]} items but {cp[t]} placeholders; each type needs {need}")
 
 
 def _check_rows(instance: Instance, src: str) -> None:
     """Every node must keep at least one allowed arc of each kind it needs."""
-    n = instance.n
-    L = np.where(instance.compatible, instance.load_costs, np.inf)
-    if not np.isfinite(instance.load_costs[n, n]):
-        raise InputError(f"{src}: load_costs[{n}][{n}] (the fixed goal→start arc) must be a number")
+    # In the user's layout: placeholder columns 0..p-1, the start at p.
+    # With spare placeholders a dead placeholder is only never used.
+    n, p = instance.n, instance.p
+    types_ok = np.ones((n, p), bool) if instance.item_types is None else \
+        np.asarray(instance.item_types)[:, None] == np.asarray(instance.placeholder_types)[None, :]
+    L = np.where(types_ok, instance.load_costs[:n, :p], np.inf)
+    if not np.isfinite(instance.load_costs[n, p]):
+        raise InputError(f"{src}: load_costs[{n}][{p}] (the fixed goal→start arc) must be a number")
     for axis, what in ((1, "row"), (0, "column")):
-        dead = ~np.isfinite(L[:n, :n]).any(axis=axis)
+        if axis == 0 and p > n:
+            continue
+        dead = ~np.isfinite(L).any(axis=axis)
         if dead.any():
             k = int(np.flatnonzero(dead)[0])
             who = f"item {k}" if axis == 1 else f"placeholder {k}"
             raise InputError(f"{src}: load_costs {what} {k}: {who} has no allowed carry arc "
                              f"(every entry is null or of another type)")
     E = np.array(instance.empty_costs)
-    E[n, n] = np.inf
+    E[p, n] = np.inf
     for axis, what in ((1, "row"), (0, "column")):
         dead = ~np.isfinite(E).any(axis=axis)
+        if axis == 1 and p > n:
+            dead[:p] = False  # only the start must leave
         if dead.any():
             k = int(np.flatnonzero(dead)[0])
             raise InputError(f"{src}: empty_costs {what} {k}: no allowed empty move "
@@ -447,9 +564,10 @@ def with_carry_factor(instance: Instance, factor: float) -> Instance:
     """
     import dataclasses
 
-    D = np.array(instance._metric_costs)
+    D = np.empty((instance.m, instance.mp))
+    D[:, instance.column_placeholder] = instance._metric_costs  # back to the user's column order
     load = D * float(factor)
-    load[instance.n, instance.n] = D[instance.n, instance.n]
+    load[instance.n, instance.p] = D[instance.n, instance.p]
     src = instance.source[:-1] + f", carry={factor:g})" if instance.source.endswith(")") \
         else f"{instance.source} carry×{factor:g}"
     return dataclasses.replace(instance, source=src, load_costs=load, empty_costs=D.T.copy())
