@@ -75,7 +75,7 @@ class Result:
         return {
             "format": RESULT_FORMAT,
             "version": RESULT_VERSION,
-            "instance": {"source": inst.source, "experiment": inst.experiment, "n": inst.n},
+            "instance": {"source": inst.source, "experiment": inst.experiment, "n": inst.n, "p": inst.p},
             "method": self.method,
             "cost": self.cost if self.tour is not None else None,
             "lower_bound": self.lower_bound,
@@ -83,8 +83,8 @@ class Result:
             "status": self.status,
             "seconds": self.seconds,
             "stages": [{"name": s.name, "cost": s.cost, "seconds": s.seconds, "bound": s.bound} for s in self.stages],
-            "sequence": self.tour.sequence().tolist() if self.tour is not None else [],
-            "edges": self.tour.global_edges().tolist() if self.tour is not None else [],
+            "sequence": self.tour.sequence(self.instance.p).tolist() if self.tour is not None else [],
+            "edges": self.tour.global_edges(self.instance.p).tolist() if self.tour is not None else [],
         }
 
     def write_json(self, path: str | os.PathLike) -> None:
@@ -93,7 +93,8 @@ class Result:
     def summary(self) -> str:
         """A few human lines: instance, method, cost, bound, and the stages."""
         inst = self.instance
-        lines = [f"instance  {inst.label()} (n={inst.n})",
+        size = f"n={inst.n}" if inst.p == inst.n else f"n={inst.n}, p={inst.p}"
+        lines = [f"instance  {inst.label()} ({size})",
                  f"method    {self.method}",
                  f"cost      {self.cost:.6f}",
                  f"status    {self.status}"]
@@ -122,6 +123,8 @@ def result_from_dict(doc: dict, instance: Instance) -> Result:
         raise InputError(f"not a {RESULT_FORMAT} version {RESULT_VERSION} object")
     if doc["instance"]["n"] != instance.n:
         raise InputError(f"result is for n={doc['instance']['n']}, instance has n={instance.n}")
+    if doc["instance"].get("p", instance.n) != instance.p:
+        raise InputError(f"result is for p={doc['instance']['p']} placeholders, instance has p={instance.p}")
     tour = tour_from_global_edges(instance, np.array(doc["edges"]))
     validate(tour, instance)
     stages = tuple(Stage(s["name"], float(s["cost"]), float(s["seconds"]), bound=s.get("bound")) for s in doc["stages"])

@@ -38,15 +38,19 @@ class Tour:
         return len(self.q_I) - 1
 
     @classmethod
-    def from_sequences(cls, q_I: np.ndarray, q_P: np.ndarray) -> "Tour":
-        """Make a tour from q_I, q_P in any rotation or direction."""
+    def from_sequences(cls, q_I: np.ndarray, q_P: np.ndarray, places: int | None = None) -> "Tour":
+        """Make a tour from q_I, q_P in any rotation or direction.
+
+        ``places`` is the number of placeholder columns ``mp`` (default m:
+        no spare placeholders); q_P uses m distinct ones of them.
+        """
         q_I = np.asarray(q_I, dtype=np.int64)
         q_P = np.asarray(q_P, dtype=np.int64)
         m = len(q_I)
         if q_I.shape != (m,) or q_P.shape != (m,):
             raise TourError(f"q_I and q_P must be two sequences of one length, got {q_I.shape} and {q_P.shape}")
         _check_permutation(q_I, m, "q_I")
-        _check_permutation(q_P, m, "q_P")
+        _check_columns(q_P, m if places is None else places, "q_P")
         n = m - 1
         k = int(np.flatnonzero(q_I == n)[0])
         if q_P[k] == n:  # goal -> start as written: rotate so both lead
@@ -63,20 +67,22 @@ class Tour:
         return cls(q_I, q_P)
 
     @classmethod
-    def from_edges(cls, m: int, edges: np.ndarray) -> "Tour":
+    def from_edges(cls, m: int, edges: np.ndarray, places: int | None = None) -> "Tour":
         """CyclePath: order an edge set of one alternating cycle (paper eq. 4).
 
-        ``edges`` is a (2m, 2) array of local ``(item, placeholder)`` pairs.
-        Raises :class:`TourError` unless the edges form exactly one
-        Hamiltonian cycle through the fixed pair.
+        ``edges`` is a (2m, 2) array of local ``(item, placeholder column)``
+        pairs; ``places`` is the number of columns (default m). Raises
+        :class:`TourError` unless the edges form exactly one Hamiltonian
+        cycle through the fixed pair (spare columns have no edge).
         """
+        mp = m if places is None else places
         edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
         if len(edges) != 2 * m:
             raise TourError(f"a tour on m={m} pairs has {2 * m} edges, got {len(edges)}")
-        if edges.min(initial=0) < 0 or edges.max(initial=0) >= m:
-            raise TourError(f"edge endpoints must lie in 0..{m - 1}")
+        if edges.min(initial=0) < 0 or edges[:, 0].max(initial=0) >= m or edges[:, 1].max(initial=0) >= mp:
+            raise TourError(f"edge endpoints must lie in 0..{m - 1} (items) and 0..{mp - 1} (placeholders)")
         adj_I = _two_neighbours(edges[:, 0], edges[:, 1], m, "item")
-        adj_P = _two_neighbours(edges[:, 1], edges[:, 0], m, "placeholder")
+        adj_P = _two_neighbours(edges[:, 1], edges[:, 0], mp, "placeholder", unused_ok=mp > m)
         n = m - 1
         if n not in adj_I[n]:
             raise TourError("the edges do not contain the fixed start/goal pair")
@@ -91,7 +97,7 @@ class Tour:
                 raise TourError(f"the edges form a subtour of {k + 1} pairs, not one cycle of {m}")
             nxt = adj_I[item]
             place = nxt[1] if nxt[0] == place else nxt[0]
-        return cls.from_sequences(q_I, q_P)
+        return cls.from_sequences(q_I, q_P, mp)
 
     def edges(self) -> np.ndarray:
         """(2m, 2) local ``(item, placeholder)`` pairs, the fixed pair first."""
@@ -99,17 +105,32 @@ class Tour:
         return np.concatenate([np.stack([self.q_I, self.q_P], 1),
                                np.stack([nxt_I, self.q_P], 1)])
 
-    def global_edges(self) -> np.ndarray:
-        """(2m, 2) ``[item, placeholder]`` pairs in the dataset's node numbering."""
+    def _nodes(self, columns: np.ndarray, p: int | None) -> np.ndarray:
+        n = self.n
+        p = n if p is None else p
+        columns = np.asarray(columns, np.int64)
+        return self.m + np.where(columns < n, columns, np.where(columns == n, p, columns - 1))
+
+    def global_edges(self, p: int | None = None) -> np.ndarray:
+        """(2m, 2) ``[item, placeholder]`` pairs in the dataset's node numbering.
+
+        ``p`` is the instance's number of placeholders (default n); with
+        spare placeholders the start is node ``n+p+1``.
+        """
         e = self.edges().copy()
-        e[:, 1] += self.m
+        e[:, 1] = self._nodes(e[:, 1], p)
         return e
 
-    def sequence(self) -> np.ndarray:
+    def sequence(self, p: int | None = None) -> np.ndarray:
         """The visiting order in node numbering: start, item, placeholder, ..., goal."""
-        m = self.m
-        inner = np.stack([self.q_I[1:], self.q_P[1:] + m], 1).ravel()
-        return np.concatenate([[2 * m - 1], inner, [m - 1]])
+        inner = np.stack([self.q_I[1:], self._nodes(self.q_P[1:], p)], 1).ravel()
+        return np.concatenate([self._nodes([self.n], p), inner, [self.n]])
+
+    def spare_columns(self, places: int) -> np.ndarray:
+        """The placeholder columns (of ``places``) this tour leaves empty, sorted."""
+        used = np.zeros(places, bool)
+        used[self.q_P] = True
+        return np.flatnonzero(~used)
 
     def kind_edges(self, kinds: int) -> np.ndarray:
         """(2m, 3) ``(kind, item, placeholder)`` rows: :meth:`edges` with the kind of each.
@@ -139,7 +160,7 @@ def validate(tour: Tour, instance: Instance) -> None:
     if tour.m != instance.m:
         raise TourError(f"tour has {tour.m} pairs, instance needs {instance.m}")
     _check_permutation(tour.q_I, tour.m, "q_I")
-    _check_permutation(tour.q_P, tour.m, "q_P")
+    _check_columns(tour.q_P, instance.mp, "q_P")
     n = instance.n
     if not (tour.q_I[0] == n and tour.q_P[0] == n):
         raise TourError("tour is not canonical: it must start with the fixed goal/start pair")
@@ -155,13 +176,26 @@ def validate(tour: Tour, instance: Instance) -> None:
 def tour_from_global_edges(instance: Instance, edges) -> Tour:
     """A tour from ``[item, placeholder]`` pairs in node numbering (e.g. an optimal file)."""
     e = np.asarray(edges, dtype=np.int64).reshape(-1, 2).copy()
-    m = instance.m
+    m, n, p = instance.m, instance.n, instance.p
     if e.size and (e[:, 0].min() < 0 or e[:, 0].max() >= m):
         raise TourError(f"item ids must lie in 0..{m - 1}")
-    if e.size and ((e[:, 1] < m) | (e[:, 1] >= 2 * m)).any():
-        raise TourError(f"placeholder ids must lie in {m}..{2 * m - 1}")
-    e[:, 1] -= m
-    return Tour.from_edges(m, e)
+    if e.size and ((e[:, 1] < m) | (e[:, 1] > m + p)).any():
+        raise TourError(f"placeholder ids must lie in {m}..{m + p}")
+    j = e[:, 1] - m  # the user's placeholder, p for the start
+    e[:, 1] = np.where(j < n, j, np.where(j == p, n, j + 1))
+    return Tour.from_edges(m, e, instance.mp)
+
+
+def lift(tour: Tour, columns: np.ndarray, places: int) -> Tour:
+    """A tour of ``instance.square(columns)`` as a tour of ``instance`` (``places`` = its mp)."""
+    n = tour.n
+    full = np.concatenate([np.asarray(columns, np.int64), [n]])
+    return Tour.from_sequences(tour.q_I, full[tour.q_P], places)
+
+
+def used_columns(tour: Tour) -> np.ndarray:
+    """The n placeholder columns a tour fills, in tour order (the argument of :meth:`Instance.square`)."""
+    return np.asarray(tour.q_P[1:], np.int64)
 
 
 def _check_permutation(q: np.ndarray, m: int, name: str) -> None:
@@ -169,14 +203,26 @@ def _check_permutation(q: np.ndarray, m: int, name: str) -> None:
         raise TourError(f"{name} is not a permutation of 0..{m - 1}")
 
 
-def _two_neighbours(a: np.ndarray, b: np.ndarray, m: int, side: str) -> np.ndarray:
-    order = np.argsort(a, kind="stable")
+def _check_columns(q: np.ndarray, places: int, name: str) -> None:
+    """q holds distinct columns in 0..places-1 (a permutation when there are no spares)."""
+    if places == len(q):
+        return _check_permutation(q, places, name)
+    if q.min(initial=0) < 0 or q.max(initial=0) >= places or len(np.unique(q)) != len(q):
+        raise TourError(f"{name} must hold {len(q)} distinct placeholder columns of 0..{places - 1}")
+
+
+def _two_neighbours(a: np.ndarray, b: np.ndarray, m: int, side: str, unused_ok: bool = False) -> np.ndarray:
+    """(m, 2) the two neighbours of every node of one side; unused nodes (spares) get -1 when allowed."""
     counts = np.bincount(a, minlength=m)
-    if (counts != 2).any():
-        v = int(np.flatnonzero(counts != 2)[0])
+    bad = (counts != 2) & ~(unused_ok & (counts == 0))
+    if bad.any():
+        v = int(np.flatnonzero(bad)[0])
         raise TourError(f"{side} {v} has {counts[v]} tour edges, needs exactly 2")
-    nb = b[order].reshape(m, 2)
-    if (nb[:, 0] == nb[:, 1]).any():
-        v = int(np.flatnonzero(nb[:, 0] == nb[:, 1])[0])
+    order = np.argsort(a, kind="stable")
+    nb = -np.ones((m, 2), np.int64)
+    used = np.flatnonzero(counts == 2)
+    nb[used] = b[order].reshape(len(used), 2)
+    if (nb[used, 0] == nb[used, 1]).any():
+        v = int(used[np.flatnonzero(nb[used, 0] == nb[used, 1])[0]])
         raise TourError(f"{side} {v} uses the same edge twice")
     return nb

@@ -20,7 +20,7 @@ def test_solve_demo_json_and_plot(tmp_path, capsys):
     for key in ("instance", "method", "cost", "lower_bound", "gap", "status", "seconds", "stages", "sequence", "edges"):
         assert key in doc
     assert doc["status"] == "feasible" and 0 < doc["lower_bound"] < doc["cost"]  # the two-matching bound
-    assert doc["instance"] == {"source": "demo", "experiment": None, "n": 50}
+    assert doc["instance"] == {"source": "demo", "experiment": None, "n": 50, "p": 50}
     assert [50, 101] in doc["edges"] and len(doc["edges"]) == 102
     assert doc["sequence"][0] == 101 and doc["sequence"][-1] == 50
     back = result_from_dict(doc, demo_instance())
