@@ -82,6 +82,7 @@ def solve_reconnection_cpsat(problem: ReconnectionProblem, time_limit: float | N
         a, b = model.NewBoolVar(""), model.NewBoolVar("")
         arcs += [(int(u), int(v), a), (int(v), int(u), b)]
         model.AddExactlyOne([a, b])
+    _spare_loops(p, model, arcs)
     model.AddCircuit(arcs)
     if p.min_kept > 0:
         on = np.flatnonzero(p.tour_edge)
@@ -94,6 +95,17 @@ def solve_reconnection_cpsat(problem: ReconnectionProblem, time_limit: float | N
             model.AddHint(lit, hint.get((u, v), 0))
     return _run(p, model, time_limit, workers, t0,
                 lambda solver: [bool(solver.Value(a)) or bool(solver.Value(b)) for a, b in zip(fwd, bwd)])
+
+
+def _spare_loops(p: ReconnectionProblem, model, arcs: list) -> None:
+    """Optional nodes (spare placeholders): a self-loop skips the node in AddCircuit; n_unused are skipped."""
+    loops = []
+    for v in p.slack_nodes:
+        lit = model.NewBoolVar("")
+        arcs.append((int(v), int(v), lit))
+        loops.append(lit)
+    if loops:
+        model.Add(sum(loops) == int(p.n_unused))
 
 
 def _run(p: ReconnectionProblem, model, time_limit: float | None, workers: int, t0: float, chosen_of) -> ExactResult:
@@ -134,6 +146,7 @@ def _solve_directed(p: ReconnectionProblem, model, time_limit: float | None, wor
         lit = model.NewBoolVar("")
         model.Add(lit == 1)
         arcs.append((int(a), int(b), lit))
+    _spare_loops(p, model, arcs)
     model.AddCircuit(arcs)
     if p.min_kept > 0:
         model.Add(sum(lits[e] for e in np.flatnonzero(p.tour_edge)) >= p.min_kept)

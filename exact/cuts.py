@@ -38,16 +38,34 @@ def components(n_nodes: int, edges: np.ndarray, weight: np.ndarray, links: np.nd
 
 
 def component_cuts(n_nodes: int, edges: np.ndarray, weight: np.ndarray,
-                   links: np.ndarray) -> list[np.ndarray]:
-    """One cut per component when the support graph is disconnected, else none."""
+                   links: np.ndarray, mandatory: np.ndarray | None = None) -> list[np.ndarray]:
+    """One cut per component when the support graph is disconnected, else none.
+
+    With ``mandatory`` (spare placeholders) a component of optional nodes
+    only is an empty placeholder, not a subtour: it is ignored.
+    """
     k, comp = components(n_nodes, edges, weight, links)
+    if mandatory is not None:
+        keep = np.unique(comp[mandatory])
+        if len(keep) <= 1:
+            return []
+        return [np.flatnonzero(comp == c) for c in keep]
     if k <= 1:
         return []
     return [np.flatnonzero(comp == c) for c in range(k)]
 
 
+def valid_for(S: np.ndarray, mandatory: np.ndarray | None) -> bool:
+    """Whether x(δ(S)) ≥ 2 holds for every tour: S and its complement each hold a node every tour visits."""
+    if mandatory is None:
+        return True
+    inside = np.zeros(len(mandatory), bool)
+    inside[S] = True
+    return bool((inside & mandatory).any() and (~inside & mandatory).any())
+
+
 def violated_cuts(n_nodes: int, edges: np.ndarray, weight: np.ndarray, links: np.ndarray,
-                  eps: float = 1e-6, scale: float = 1e7) -> list[np.ndarray]:
+                  eps: float = 1e-6, scale: float = 1e7, mandatory: np.ndarray | None = None) -> list[np.ndarray]:
     """Every cut of a Gomory-Hu tree of the support graph with value below 2 − eps.
 
     Gusfield's algorithm: n − 1 maximum flows (scipy's Dinic, which needs
@@ -56,7 +74,8 @@ def violated_cuts(n_nodes: int, edges: np.ndarray, weight: np.ndarray, links: np
     test "violated?" is approximate). The tree holds a minimum s-t cut for
     every pair, so it finds the global minimum cut and many more violated
     sets in one call. Returns node sets (the side not holding node 0 when
-    that is smaller), without duplicates.
+    that is smaller), without duplicates; with ``mandatory``, only sets
+    :func:`valid_for` it (a minimum cut between two mandatory nodes always is).
     """
     from scipy.sparse import csr_matrix
     from scipy.sparse.csgraph import breadth_first_order, connected_components, maximum_flow
@@ -96,7 +115,8 @@ def violated_cuts(n_nodes: int, edges: np.ndarray, weight: np.ndarray, links: np
             S = side[comp]
             if S.sum() * 2 > n_nodes:
                 S = ~S
-            found.setdefault(S.tobytes(), np.flatnonzero(S))
+            if valid_for(np.flatnonzero(S), mandatory):
+                found.setdefault(S.tobytes(), np.flatnonzero(S))
     return list(found.values())
 
 

@@ -35,7 +35,8 @@ def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: fl
     p = problem
     E = len(p.edges)
     model = mathopt.Model(name="jra-reconnection")
-    x = [model.add_binary_variable() for _ in range(E)]
+    # Edge columns, then the slack of each optional node (spare placeholders).
+    x = [model.add_binary_variable() for _ in range(p.n_columns)]
     for e in np.flatnonzero(p.fixed):
         x[e].lower_bound = 1.0
     deg, rhs = p.degree_rows()
@@ -57,8 +58,8 @@ def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: fl
     def callback(data: "mathopt.CallbackData") -> "mathopt.CallbackResult":
         result = mathopt.CallbackResult()
         if data.event == mathopt.Event.MIP_SOLUTION and data.solution is not None:
-            value = np.fromiter((data.solution[v] for v in x), float, E)
-            for S in component_cuts(p.n_nodes, p.edges, value, p.links):
+            value = np.fromiter((data.solution[v] for v in x[:E]), float, E)
+            for S in component_cuts(p.n_nodes, p.edges, value, p.links, p.mandatory):
                 result.add_lazy_constraint(subtour_row(S))
                 lazy[0] += 1
         return result
@@ -73,7 +74,8 @@ def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: fl
                                      cuts=None if scip_cuts else mathopt.Emphasis.OFF)
     model_params = None
     if p.hint is not None:
-        hint = mathopt.SolutionHint(variable_values={x[e]: float(p.hint[e]) for e in range(E)})
+        full = p.column_hint()
+        hint = mathopt.SolutionHint(variable_values={v: float(h) for v, h in zip(x, full)})
         model_params = mathopt.ModelSolveParameters(solution_hints=[hint])
     registration = mathopt.CallbackRegistration(events={mathopt.Event.MIP_SOLUTION}, add_lazy_constraints=True)
     # SCIP's event handler prints a harmless error line when the solve ends (OR-Tools 9.15).
@@ -86,7 +88,7 @@ def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: fl
     chosen = objective = None
     if res.has_primal_feasible_solution():
         values = res.variable_values()
-        chosen = np.array([values[v] > 0.5 for v in x], bool)
+        chosen = np.array([values[v] > 0.5 for v in x[:E]], bool)
         objective = float(p.cost[chosen].sum())
     if reason == T.OPTIMAL:
         status = OPTIMAL

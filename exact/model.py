@@ -21,7 +21,15 @@ A :class:`ReconnectionProblem` is the paper's reduced JRA (sections 2.2, 2.5,
 
 Nodes are numbered in one range: items ``0..n_items-1``, then placeholders
 ``n_items..n_items+n_places-1``; ``node_ids`` maps them back to the full
-instance's nodes (items ``0..n``, placeholders ``m..2m-1``, m = n + 1).
+instance's nodes (items ``0..n``, placeholder columns ``m..m+mp-1``).
+
+Spare placeholders (p > n) make some placeholder nodes *optional*: a
+0/1 slack s_v per optional node v (s_v = 1 - y_v, y_v the paper-style
+"placeholder v is used") joins its degree rows, x(δ_k(v)) + deg·s_v = deg,
+and Σ s_v = ``n_unused``. Slack columns come after the edge columns.
+Subtour rows x(δ(S)) ≥ 2 are valid exactly for sets S with a mandatory
+node (an item, the start, a kept path's end) on both sides; the separation
+(:mod:`jra_jax.exact.cuts`) only returns such sets.
 """
 
 from __future__ import annotations
@@ -73,6 +81,12 @@ class ReconnectionProblem:
         Full-instance local (item, placeholder) edges kept from the tour (L_r).
     base_cost : float
         Cost of ``kept_edges``: the full tour costs ``base_cost`` plus the chosen edges.
+    optional : (N,) bool array or None
+        Placeholder nodes that may stay empty (spare placeholders); None: all mandatory.
+    n_unused : int
+        How many optional nodes stay empty.
+    places : int or None
+        The full instance's number of placeholder columns ``mp`` (None: m).
     """
 
     n_items: int
@@ -89,6 +103,9 @@ class ReconnectionProblem:
     kept_edges: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.int64))
     base_cost: float = 0.0
     kind: np.ndarray | None = None
+    optional: np.ndarray | None = None
+    n_unused: int = 0
+    places: int | None = None
 
     def __post_init__(self) -> None:
         degree = np.asarray(self.degree)
@@ -96,6 +113,35 @@ class ReconnectionProblem:
             object.__setattr__(self, "degree", degree[:, None])
         if self.kind is None:
             object.__setattr__(self, "kind", np.zeros(len(self.edges), np.int64))
+        if self.optional is not None and not np.asarray(self.optional).any():
+            object.__setattr__(self, "optional", None)
+
+    @property
+    def slack_nodes(self) -> np.ndarray:
+        """The optional nodes, in the order of their slack columns."""
+        return np.zeros(0, np.int64) if self.optional is None else np.flatnonzero(self.optional)
+
+    @property
+    def n_columns(self) -> int:
+        """Edge columns, then one slack column per optional node."""
+        return len(self.edges) + len(self.slack_nodes)
+
+    @property
+    def mandatory(self) -> np.ndarray | None:
+        """(N,) bool: nodes every solution visits (None: all of them)."""
+        return None if self.optional is None else ~np.asarray(self.optional, bool)
+
+    def column_cost(self) -> np.ndarray:
+        """Costs of all columns (slack columns cost nothing)."""
+        return np.concatenate([np.asarray(self.cost, float), np.zeros(len(self.slack_nodes))])
+
+    def column_hint(self) -> np.ndarray | None:
+        """The hint over all columns: an optional node the hint does not touch stays empty."""
+        if self.hint is None:
+            return None
+        touched = np.zeros(self.n_nodes, bool)
+        touched[self.edges[self.hint].ravel()] = True
+        return np.concatenate([self.hint, ~touched[self.slack_nodes]])
 
     @property
     def n_nodes(self) -> int:
@@ -106,13 +152,25 @@ class ReconnectionProblem:
         return int(self.degree.shape[1])
 
     def degree_rows(self) -> tuple[csr_matrix, np.ndarray]:
-        """The degree constraints as (A, b) with A x = b: one row per node and kind.
+        """The degree constraints as (A, b) with A x = b over all columns: one row per node and kind.
 
         Row ``k·N + v`` holds the kind-k candidates at node v and asks for
-        ``degree[v, k]`` of them.
+        ``degree[v, k]`` of them; with optional nodes, their slack columns
+        join their rows and one last row asks for ``n_unused`` slacks.
         """
         A = incidence(self.n_nodes, self.edges, self.kind, self.kinds)
-        return A, self.degree.T.reshape(-1).astype(float)
+        b = self.degree.T.reshape(-1).astype(float)
+        slack = self.slack_nodes
+        if len(slack) == 0:
+            return A, b
+        from scipy.sparse import hstack, vstack
+
+        N, K, O = self.n_nodes, self.kinds, len(slack)
+        rows = (np.arange(K)[:, None] * N + slack[None, :]).ravel()
+        cols = np.tile(np.arange(O), K)
+        S = csr_matrix((self.degree[slack].T.ravel().astype(float), (rows, cols)), shape=(K * N, O))
+        card = csr_matrix(np.concatenate([np.zeros(len(self.edges)), np.ones(O)])[None, :])
+        return vstack([hstack([A, S]), card]).tocsr(), np.concatenate([b, [float(self.n_unused)]])
 
     def restrict(self, keep: np.ndarray) -> "ReconnectionProblem":
         """The same problem on the candidates ``keep`` (a bool mask), e.g. after reduced-cost fixing."""
@@ -129,15 +187,15 @@ def large_alpha_min_kept(m: int, alpha: float) -> int:
 
 
 def pair_mask(instance: Instance, mask: np.ndarray | None, name: str) -> np.ndarray | None:
-    """A (K, m, m) bool mask from ``mask`` given as (K, m, m) or, for K = 1, (m, m)."""
+    """A (K, m, mp) bool mask from ``mask`` given as (K, m, mp) or, for K = 1, (m, mp)."""
     if mask is None:
         return None
     mask = np.asarray(mask, bool)
-    K, m = instance.kinds, instance.m
-    if mask.shape == (m, m) and K == 1:
+    K, m, mp = instance.kinds, instance.m, instance.mp
+    if mask.shape == (m, mp) and K == 1:
         return mask[None]
-    if mask.shape != (K, m, m):
-        raise InputError(f"{name}: expected a ({K}, {m}, {m}) mask of pairs per kind, got shape {mask.shape}")
+    if mask.shape != (K, m, mp):
+        raise InputError(f"{name}: expected a ({K}, {m}, {mp}) mask of pairs per kind, got shape {mask.shape}")
     return mask
 
 
@@ -162,18 +220,31 @@ def reconnection_problem(instance: Instance, tour: Tour | None = None, free: np.
         when K = 1); the tour's edges are always allowed so that the current
         tour stays feasible. Forbidden arcs (infinite cost) never are.
     """
-    m, K = instance.m, instance.kinds
+    m, mp, K = instance.m, instance.mp, instance.kinds
     n = m - 1
     candidates = pair_mask(instance, candidates, "candidates")
     if tour is None:
         if alpha is not None:
             raise InputError("Large-α needs a current tour")
         tour_edges = np.array([[0, n, n]], np.int64)  # only the fixed pair is known
-        free_mask = np.ones(2 * m, bool)
+        free_mask = np.ones(m + mp, bool)
     else:
         tour_edges = tour.kind_edges(K)
-        free_mask = _free_mask(free, m)
-    kept, need = _kept_and_need(tour_edges, free_mask, m, K)
+        free_mask = _free_mask(free, m + mp)
+    kept, need = _kept_and_need(tour_edges, free_mask, m, mp, K)
+    # Spare placeholders: every free placeholder column but the start may
+    # end up empty (a used one swapped for a spare); spares outside V_S stay so.
+    optional = np.zeros(m + mp, bool)
+    n_unused = 0
+    if mp > m:
+        used = np.zeros(m + mp, bool)
+        used[tour_edges[:, 2] + m] = True
+        spare = ~used
+        spare[:m] = False
+        need[spare & ~free_mask] = 0
+        optional[m:] = free_mask[m:]
+        optional[m + n] = False
+        n_unused = (mp - m) - int((spare & ~free_mask).sum())
     active = np.flatnonzero(need.sum(1) > 0)
     if tour is not None and len(active) == 0:
         raise InputError("V_S breaks no edge of the tour: nothing to reconnect")
@@ -181,7 +252,7 @@ def reconnection_problem(instance: Instance, tour: Tour | None = None, free: np.
     items = active[active < m]
     places = active[active >= m] - m
     ni = len(items)
-    uid = -np.ones(2 * m, np.int64)
+    uid = -np.ones(m + mp, np.int64)
     uid[items] = np.arange(ni)
     uid[places + m] = ni + np.arange(len(places))
     kk, ii, pp, is_tour = _candidate_pairs(instance, tour_edges, kept, items, places, need, candidates)
@@ -197,28 +268,30 @@ def reconnection_problem(instance: Instance, tour: Tour | None = None, free: np.
         fixed=np.zeros(E, bool), tour_edge=is_tour, min_kept=min_kept,
         hint=is_tour.copy() if tour is not None else None,
         node_ids=np.concatenate([items, places + m]), kept_edges=kept[:, 1:],
-        base_cost=float(costs[kept[:, 0], kept[:, 1], kept[:, 2]].sum()))
+        base_cost=float(costs[kept[:, 0], kept[:, 1], kept[:, 2]].sum()),
+        optional=optional[active] if mp > m else None, n_unused=n_unused, places=mp)
 
 
-def _free_mask(free: np.ndarray | None, m: int) -> np.ndarray:
-    mask = np.zeros(2 * m, bool)
+def _free_mask(free: np.ndarray | None, nodes: int) -> np.ndarray:
+    mask = np.zeros(nodes, bool)
     if free is None:
         mask[:] = True
         return mask
     free = np.asarray(free, dtype=np.int64)
-    if free.size and (free.min() < 0 or free.max() >= 2 * m):
-        raise InputError(f"free node ids must lie in 0..{2 * m - 1}")
+    if free.size and (free.min() < 0 or free.max() >= nodes):
+        raise InputError(f"free node ids must lie in 0..{nodes - 1}")
     mask[free] = True
     return mask
 
 
-def _kept_and_need(tour_edges: np.ndarray, free_mask: np.ndarray, m: int, K: int) -> tuple[np.ndarray, np.ndarray]:
-    """L_r (tour edges not touching V_S; the fixed pair always stays) and the (2m, K) edges each node still needs."""
+def _kept_and_need(tour_edges: np.ndarray, free_mask: np.ndarray, m: int, mp: int,
+                   K: int) -> tuple[np.ndarray, np.ndarray]:
+    """L_r (tour edges not touching V_S; the fixed pair always stays) and the (m + mp, K) edges each node still needs."""
     n = m - 1
     touch = free_mask[tour_edges[:, 1]] | free_mask[tour_edges[:, 2] + m]
     is_fixed = (tour_edges[:, 1] == n) & (tour_edges[:, 2] == n) & (tour_edges[:, 0] == 0)
     kept = tour_edges[~touch | is_fixed]
-    need = np.full((2 * m, K), 2 // K, np.int64)
+    need = np.full((m + mp, K), 2 // K, np.int64)
     np.subtract.at(need, (kept[:, 1], kept[:, 0]), 1)
     np.subtract.at(need, (kept[:, 2] + m, kept[:, 0]), 1)
     return kept, need
@@ -232,11 +305,11 @@ def _candidate_pairs(instance: Instance, tour_edges, kept, items, places, need, 
     that kind), and it is not already kept: a kept pair between two active
     nodes would only close its own path.
     """
-    m, K = instance.m, instance.kinds
+    m, mp, K = instance.m, instance.mp, instance.kinds
     costs = instance.arc_costs
-    in_tour = np.zeros((K, m, m), bool)
+    in_tour = np.zeros((K, m, mp), bool)
     in_tour[tour_edges[:, 0], tour_edges[:, 1], tour_edges[:, 2]] = True
-    in_kept = np.zeros((m, m), bool)
+    in_kept = np.zeros((m, mp), bool)
     in_kept[kept[:, 1], kept[:, 2]] = True
     out = []
     for k in range(K):
@@ -288,13 +361,14 @@ def _kept_path_ends(kept: np.ndarray, m: int, K: int) -> list[tuple[int, int]]:
 def expand(problem: ReconnectionProblem, chosen: np.ndarray, m: int) -> Tour:
     """L* = (L_n \\ L_t) ∪ L_r, then CyclePath (paper eq. 4).
 
-    ``chosen`` is a bool mask over ``problem.edges``; temporary edges L_t were
-    never candidates, so removing them is implicit.
+    ``chosen`` is a bool mask over ``problem.edges`` (slack columns, if
+    given, are ignored); temporary edges L_t were never candidates, so
+    removing them is implicit.
     """
-    e = problem.edges[np.asarray(chosen, bool)]
+    e = problem.edges[np.asarray(chosen, bool)[:len(problem.edges)]]
     ids = problem.node_ids
     new = np.stack([ids[e[:, 0]], ids[e[:, 1]] - m], 1)
     try:
-        return Tour.from_edges(m, np.concatenate([problem.kept_edges, new]))
+        return Tour.from_edges(m, np.concatenate([problem.kept_edges, new]), problem.places)
     except TourError as exc:
         raise TourError(f"bug: the reconnection does not rebuild one tour: {exc}") from None

@@ -44,8 +44,8 @@ def _lift(chosen: np.ndarray | None, keep: np.ndarray) -> np.ndarray | None:
 
 
 def _subtours(problem: ReconnectionProblem, x: np.ndarray) -> list[np.ndarray]:
-    """Components of the support of ``x``; empty when it is one connected piece."""
-    return component_cuts(problem.n_nodes, problem.edges, x, problem.links)
+    """Components of the support of ``x`` (edge columns first; slack ignored); empty when it is one piece."""
+    return component_cuts(problem.n_nodes, problem.edges, x[:len(problem.edges)], problem.links, problem.mandatory)
 
 
 @dataclass
@@ -78,7 +78,7 @@ class _Model:
             self._add_row(on, problem.min_kept, np.inf)
 
     def _add_row(self, cols: np.ndarray, lb: float, ub: float) -> None:
-        row = csr_matrix((np.ones(len(cols)), (np.zeros(len(cols), np.int64), cols)), shape=(1, len(self.p.edges)))
+        row = csr_matrix((np.ones(len(cols)), (np.zeros(len(cols), np.int64), cols)), shape=(1, self.p.n_columns))
         self.rows.append(row)
         self.lb.append(np.array([lb], float))
         self.ub.append(np.array([ub], float))
@@ -98,10 +98,10 @@ class _Model:
         from ortools.linear_solver.python import model_builder_helper as mbh
 
         p = self.p
-        E = len(p.edges)
+        E = p.n_columns
         model = mbh.ModelBuilderHelper()
-        lo = p.fixed.astype(float)
-        model.fill_model_from_sparse_data(lo, np.ones(E), p.cost.astype(float), np.concatenate(self.lb),
+        lo = np.concatenate([p.fixed, np.zeros(E - len(p.edges), bool)]).astype(float)
+        model.fill_model_from_sparse_data(lo, np.ones(E), p.column_cost(), np.concatenate(self.lb),
                                           np.concatenate(self.ub), vstack(self.rows).tocsr())
         if integer:
             for e in range(E):
@@ -199,8 +199,9 @@ def _lp_phase(p: ReconnectionProblem, cuts: list[np.ndarray], left, threads: int
         if sol.bound is None:
             out.rc = None
             return out
-        x, out.bound, out.rc = sol.x, sol.bound, sol.rc
-        new = _subtours(p, x) or violated_cuts(p.n_nodes, p.edges, x, p.links)
+        E = len(p.edges)
+        x, out.bound, out.rc = sol.x[:E], sol.bound, None if sol.rc is None else sol.rc[:E]
+        new = _subtours(p, x) or violated_cuts(p.n_nodes, p.edges, x, p.links, mandatory=p.mandatory)
         if not new:
             return out
         for S in new[:max_cuts_per_round]:
@@ -229,7 +230,7 @@ def _highs_rounds(p: ReconnectionProblem, keep: np.ndarray, cuts: list[np.ndarra
             if out.status == SolveStatus.INFEASIBLE:
                 return _done(INFEASIBLE, None, None, bound, t0, *counts())
             break
-        x = out.x > 0.5
+        x = out.x[:len(p.edges)] > 0.5
         proven = out.status == SolveStatus.OPTIMAL
         mip_bound = out.objective if proven else out.bound
         if mip_bound is not None and np.isfinite(mip_bound):

@@ -121,7 +121,8 @@ def read_dataset(path: str | os.PathLike, metric: str = "euclidean") -> dict[int
     """All experiments of a dataset CSV, keyed by their ``Experiment`` value (file order).
 
     Optional columns ``pType,tType`` give the types of the row's item and
-    placeholder; ``metric`` applies to the coordinates.
+    placeholder; ``metric`` applies to the coordinates. A row with empty
+    ``pX,pY`` (and ``pType``) holds a spare placeholder and no item.
     """
     path = Path(path)
     blocks: dict[int, list[tuple[int, dict[str, str]]]] = {}
@@ -133,25 +134,33 @@ def read_dataset(path: str | os.PathLike, metric: str = "euclidean") -> dict[int
     out = {}
     for exp, rows in blocks.items():
         seen: dict[int, int] = {}
-        pts = np.empty((len(rows), 4))
-        types: list[tuple[str, str]] = []
-        for k, (line, row) in enumerate(rows):
+        items, places, item_types, place_types = [], [], [], []
+        for line, row in rows:
             egg = _number(path, line, row, "Egg_ID", int)
             if egg in seen:
                 raise InputError(f"{path}: line {line}, column Egg_ID: {egg} repeats line {seen[egg]} in experiment {exp}")
             seen[egg] = line
-            pts[k] = [_number(path, line, row, c) for c in ("pX", "pY", "tX", "tY")]
+            spare = not row["pX"].strip() and not row["pY"].strip()
+            if not spare:
+                items.append([_number(path, line, row, c) for c in ("pX", "pY")])
+            places.append([_number(path, line, row, c) for c in ("tX", "tY")])
             if typed:
                 pair = (row["pType"].strip(), row["tType"].strip())
+                if spare and pair[0]:
+                    raise InputError(f"{path}: line {line}, column pType: a spare placeholder's row (empty pX,pY) "
+                                     "has no item, so no item type")
                 for col, value in zip(TYPE_COLUMNS, pair):
-                    if not value:
+                    if not value and not (spare and col == "pType"):
                         raise InputError(f"{path}: line {line}, column {col}: empty type")
-                types.append(pair)
+                if not spare:
+                    item_types.append(pair[0])
+                place_types.append(pair[1])
         kwargs = {"metric": metric}
         if typed:
-            kwargs.update(item_types=[t for t, _ in types], placeholder_types=[t for _, t in types])
+            kwargs.update(item_types=item_types, placeholder_types=place_types)
         try:
-            out[exp] = Instance(pts[:, :2], pts[:, 2:], source=str(path), experiment=exp, **kwargs)
+            out[exp] = Instance(np.array(items, float).reshape(-1, 2), np.array(places, float),
+                                source=str(path), experiment=exp, **kwargs)
         except InputError as exc:
             raise InputError(f"{exc} (experiment {exp})") from None
     return out
@@ -183,9 +192,10 @@ def write_dataset(path: str | os.PathLike, instances: list[Instance]) -> None:
         w.writerow(DATA_COLUMNS + (TYPE_COLUMNS if typed else ()))
         for k, inst in enumerate(instances):
             exp = inst.experiment if inst.experiment is not None else EXPERIMENT_OFFSET + k
-            for i in range(inst.n):
-                extra = [inst.item_types[i], inst.placeholder_types[i]] if typed else []
-                w.writerow([exp, i, *(repr(float(v)) for v in (*inst.items[i], *inst.placeholders[i])), *extra])
+            for i in range(inst.p):  # rows past n hold spare placeholders: no item
+                item = [repr(float(v)) for v in inst.items[i]] if i < inst.n else ["", ""]
+                extra = [inst.item_types[i] if i < inst.n else "", inst.placeholder_types[i]] if typed else []
+                w.writerow([exp, i, *item, *(repr(float(v)) for v in inst.placeholders[i]), *extra])
 
 
 def read_optimal(path: str | os.PathLike) -> dict[int, KnownOptimum]:
