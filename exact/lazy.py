@@ -42,7 +42,8 @@ def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: fl
     deg, rhs = p.degree_rows()
     for r in range(deg.shape[0]):
         at_r = deg.indices[deg.indptr[r]:deg.indptr[r + 1]]
-        model.add_linear_constraint(mathopt.fast_sum(x[e] for e in at_r) == int(rhs[r]))
+        coef = deg.data[deg.indptr[r]:deg.indptr[r + 1]]  # 1, or a slack's degree
+        model.add_linear_constraint(mathopt.fast_sum(float(c) * x[e] for e, c in zip(at_r, coef)) == int(rhs[r]))
     if p.min_kept > 0:
         model.add_linear_constraint(mathopt.fast_sum(x[e] for e in np.flatnonzero(p.tour_edge)) >= p.min_kept)
 

@@ -243,7 +243,7 @@ class Instance:
     @property
     def typed(self) -> bool:
         """Whether types restrict the carry arcs (more than one type present)."""
-        return self.item_types is not None and len(set(self.item_types)) > 1
+        return self.item_types is not None and len(set(self.item_types) | set(self.placeholder_types)) > 1
 
     @cached_property
     def item_xy(self) -> np.ndarray:

@@ -84,11 +84,15 @@ def _merge_method(instance: Instance, ctx: SolveContext) -> Tour:
 
 
 def _exact_method(instance: Instance, ctx: SolveContext) -> Tour:
+    return _exact_stage(instance, ctx, _merge_method(instance, ctx))
+
+
+def _exact_stage(instance: Instance, ctx: SolveContext, tour: Tour) -> Tour:
+    """The whole instance on the exact layer, warm-started from ``tour``."""
     from .exact.model import expand, reconnection_problem
     from .exact.solver import solve_problem
 
     opt: ExactOptions = ctx.options  # type: ignore[assignment]
-    tour = _merge_method(instance, ctx)
     t0 = time.perf_counter()
     problem = reconnection_problem(instance, tour)
     res = solve_problem(problem, time_limit=ctx.stop.time_limit(), backend=opt.backend, threads=opt.threads)
@@ -308,6 +312,57 @@ def _from_scratch(instance: Instance, ctx: SolveContext) -> Tour | None:
     return tour
 
 
+#: With spare placeholders, at most this many rounds of (square solve, spare swaps).
+SPARE_ROUNDS = 8
+
+
+def _with_spares(instance: Instance, ctx: SolveContext, method: str) -> Tour:
+    """Spare placeholders (:mod:`jra_jax.spares`): ``method`` on square sub-instances, spare swaps in between.
+
+    Round r solves ``instance.square(columns)`` with ``method``, lifts the
+    tour back and swaps used placeholders for spare ones where that pays;
+    a round that changes nothing ends the loop. ``exact`` and ``auto`` then
+    solve the whole instance on the exact layer, every placeholder optional,
+    warm-started from the best tour: that step alone gives a bound beyond
+    the two assignments' one (a square sub-instance's bound holds for its
+    placeholders only, so none is passed on).
+    """
+    from .spares import choose_columns, matching_bound, spare_swaps
+    from .tour import lift, used_columns
+
+    t0 = time.perf_counter()
+    columns = choose_columns(instance)
+    ctx.lower_bound = matching_bound(instance)
+    best: Tour | None = None
+    for r in range(1, SPARE_ROUNDS + 1):
+        sub_ctx = SolveContext(stop=ctx.stop, options=ctx.options)
+        try:
+            sub_tour = METHODS[method](instance.square(columns), sub_ctx)
+        except NoTourFound:
+            if best is None:
+                raise
+            break
+        suffix = "" if r == 1 else f" [{r}]"
+        for st in sub_ctx.stages:
+            lifted = lift(st.tour, columns, instance.mp) if st.tour is not None else None
+            ctx.stages.append(Stage(st.name + suffix, st.cost, st.seconds, lifted, ctx.lower_bound))
+        ctx.stats["square"] = sub_ctx.stats
+        tour = lift(sub_tour, columns, instance.mp)
+        t0 = time.perf_counter()
+        tour, moves = spare_swaps(instance, tour, stop=ctx.stop)
+        ctx.stage("spare swaps" + suffix, instance, tour, t0)
+        ctx.stats["spare_rounds"], ctx.stats["spare_swaps"] = r, ctx.stats.get("spare_swaps", 0) + moves
+        improved = best is None or tour.cost(instance) < best.cost(instance) - slack(best.cost(instance))
+        if improved:
+            best = tour
+        if moves == 0 or not improved or ctx.stop():
+            break
+        columns = used_columns(best)
+    if method in ("exact", "auto") and not ctx.stop():
+        best = _exact_stage(instance, ctx, best)
+    return best
+
+
 METHODS: dict[str, Method] = {"merge": _merge_method, "exact": _exact_method, "paper": _paper_method, "auto": _auto_method}
 
 
@@ -349,7 +404,7 @@ def solve(instance: Instance, method: str = "auto", stop: StoppingCriterion | No
     ctx.stop.start()
     try:
         try:
-            tour = METHODS[method](instance, ctx)
+            tour = METHODS[method](instance, ctx) if instance.spares == 0 else _with_spares(instance, ctx, method)
         except NoTourFound as exc:
             ctx.stats["merge"] = f"failed: {exc}"
             tour = _from_scratch(instance, ctx)

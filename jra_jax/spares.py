@@ -1,0 +1,129 @@
+"""Spare placeholders (p > n): which n placeholders a tour fills.
+
+Every heuristic stage of the package works on square instances. With spare
+placeholders the solver therefore alternates between two questions:
+
+1. *which* placeholders: a rectangular assignment of the items to the
+   placeholders (the carry matching) picks the first n
+   (:func:`choose_columns`); afterwards :func:`spare_swaps` replaces a used
+   placeholder by an empty one wherever that makes the tour cheaper, with
+   every (tour position, spare) move evaluated at once in JAX;
+2. *in what order*, with the chosen placeholders fixed: any method on
+   :meth:`~jra_jax.instance.Instance.square`.
+
+:func:`jra_jax.solve.solve` repeats the two while the swaps pay, then
+certifies on the whole instance, where the exact layer treats every
+placeholder as optional (:mod:`jra_jax.exact.model`): only that step sees
+every tour, so only it gives a bound.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+import jax
+import jax.numpy as jnp
+
+from .instance import Instance
+from .stop import NoLimit, StoppingCriterion
+from .tour import Tour
+
+#: Finite stand-in for forbidden arcs in the assignments (scipy refuses inf rows).
+_BIG = 1e12
+
+
+def user_columns(instance: Instance) -> np.ndarray:
+    """The p placeholder columns other than the start (column n)."""
+    return np.flatnonzero(np.arange(instance.mp) != instance.n)
+
+
+def choose_columns(instance: Instance) -> np.ndarray:
+    """n placeholder columns for a first tour: the cheapest carry matching of the items onto all placeholders.
+
+    Returns the columns in item order (``columns[i]`` receives item i), a
+    valid argument of :meth:`~jra_jax.instance.Instance.square`. Types are
+    respected: forbidden carry arcs cost :data:`_BIG`, and every type has
+    enough placeholders (checked when the instance was built).
+    """
+    n = instance.n
+    cols = user_columns(instance)
+    carry = np.where(np.isfinite(instance.arc_costs[0, :n][:, cols]), instance.arc_costs[0, :n][:, cols], _BIG)
+    _, pick = linear_sum_assignment(carry)
+    return cols[pick]
+
+
+def matching_bound(instance: Instance) -> float:
+    """A bound for every tour with any n of the p placeholders: two independent assignments.
+
+    A tour's carry arcs match the items to n distinct placeholders (plus the
+    fixed goal→start arc), and its empty arcs match every item, the goal
+    included, to distinct placeholder columns; the cheapest such matchings,
+    each over all placeholders, cost no more than the tour.
+    """
+    n, K = instance.n, instance.kinds
+    cols = user_columns(instance)
+    A = instance.arc_costs
+    carry = A[0, :n][:, cols]
+    _, c1 = linear_sum_assignment(np.where(np.isfinite(carry), carry, _BIG))
+    empty = np.array(A[K - 1])  # empty arcs [item, column] (K = 1: the same edges)
+    empty[n, n] = np.inf  # the fixed pair is a carry arc, never an empty one
+    _, c2 = linear_sum_assignment(np.where(np.isfinite(empty), empty, _BIG))
+    total = carry[np.arange(n), c1].sum() + A[0, n, n] + empty[np.arange(instance.m), c2].sum()
+    return float(total) if total < _BIG else float("-inf")
+
+
+@jax.jit
+def _swap_gains(carry: jnp.ndarray, empty: jnp.ndarray, before: jnp.ndarray, after: jnp.ndarray,
+                used: jnp.ndarray, spare: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """Best (position, spare) exchange: the placeholder at tour position k (between items
+    ``before[k]`` and ``after[k]``) replaced by spare column ``spare[s]``.
+
+    Returns the flat index of the best move in the (n, S) table and its
+    cost change (negative: the tour gets cheaper).
+    """
+    now = carry[before, used] + empty[after, used]
+    new = carry[before][:, spare] + empty[after][:, spare]
+    delta = new - now[:, None]
+    k = jnp.argmin(delta)
+    return k, delta.ravel()[k]
+
+
+def spare_swaps(instance: Instance, tour: Tour, stop: StoppingCriterion | None = None,
+                max_moves: int | None = None) -> tuple[Tour, int]:
+    """Replace used placeholders by spare ones while that lowers the cost (best move first).
+
+    Keeps the visiting order of the items; a spare may take the place of a
+    used placeholder of its own type only (other carry arcs are forbidden,
+    so their gain is never negative). Returns the tour and the number of
+    moves made. Every move's gain is checked against the recomputed cost.
+    """
+    stop = stop if stop is not None else NoLimit()
+    n, K, mp = instance.n, instance.kinds, instance.mp
+    if mp == instance.m:
+        return tour, 0
+    A = instance.arc_costs
+    carry = jnp.asarray(np.where(np.isfinite(A[0]), A[0], _BIG))
+    empty = jnp.asarray(np.where(np.isfinite(A[K - 1]), A[K - 1], _BIG))
+    q_I = np.asarray(tour.q_I)
+    q_P = np.array(tour.q_P)
+    before = jnp.asarray(q_I[1:])
+    after = jnp.asarray(np.roll(q_I, -1)[1:])
+    spare = tour.spare_columns(mp)
+    cost = tour.cost(instance)
+    moves = 0
+    limit = max_moves if max_moves is not None else 4 * n
+    while moves < limit and not stop():
+        k, gain = _swap_gains(carry, empty, before, after, jnp.asarray(q_P[1:]), jnp.asarray(spare))
+        gain = float(gain)
+        if gain >= -1e-12 * max(1.0, abs(cost)):
+            break
+        pos, s = divmod(int(k), len(spare))
+        q_P[1 + pos], spare[s] = spare[s], q_P[1 + pos]
+        candidate = Tour.from_sequences(q_I, q_P, mp)
+        new_cost = candidate.cost(instance)
+        if not new_cost < cost:  # a gain of rounding noise only
+            break
+        tour, cost = candidate, new_cost
+        moves += 1
+    return tour, moves
