@@ -22,6 +22,13 @@ whatever the solver's tolerance, and before pricing has finished; pricing
 fixing follows from the same inequality: a tour of cost ≤ U contains no edge
 with rc_e > U − L.
 
+Spare placeholders (p > n) give every placeholder v a slack column s_v ∈ [0, 1]
+(``1 - y_v`` in the spare-placeholder model: v stays empty), with
+x(δ(v)) + 2 s_v = 2 and Σ_v s_v = p − n (dual μ); subtour rows are kept for
+sets with an item or the start on both sides only. The Lagrangian gains
+(p − n) μ + Σ_v min(0, −2 y_v − μ), the slacks' part, so it stays a bound
+for any duals.
+
 Directed instances (K = 2 kinds, see :mod:`jra_jax.instance`) give every
 pair a carry column and an empty column and every node one degree row per
 kind with right-hand side 1 (duals y_v^carry, y_v^empty); the subtour rows
@@ -80,11 +87,11 @@ class LowerBound:
     lp_value : float
         The LP optimum on the final candidate set (equals ``value`` up to
         tolerance once pricing has converged).
-    y_item, y_place : (K, m) arrays
+    y_item, y_place : (K, m) and (K, mp) arrays
         Degree duals, one row per kind.
-    cuts : (s, 2m) bool array
+    cuts : (s, m + mp) bool array
         Subtour cut sets S in node numbering; ``w`` (s,) their duals.
-    candidates : (K, m, m) bool array
+    candidates : (K, m, mp) bool array
         The final LP column set L_c, per kind.
     rounds, priced : int
         LP solves, and pairs added by pricing.
@@ -104,6 +111,7 @@ class LowerBound:
     seconds: float
     solver: str
     stats: dict = field(default_factory=dict)
+    mu: float = 0.0
 
     def reduced_costs(self, instance: Instance) -> np.ndarray:
         """(K, m, m) reduced costs of every (kind, item, placeholder) under this bound's duals."""
@@ -125,27 +133,31 @@ def _priced(costs: np.ndarray, yi: np.ndarray, yp: np.ndarray, S: np.ndarray, w:
     handful of nodes (n=2000: median 6 of 4,002). The dense product was most
     of the bound's time at n=5000. The cut term is the same for every kind.
     """
-    m = costs.shape[1]
+    m, mp = costs.shape[1], costs.shape[2]
     pos = w > 0
     Sp, wp = S[pos], w[pos]
-    held = wp @ Sp if len(wp) else np.zeros(2 * m)
+    held = wp @ Sp if len(wp) else np.zeros(m + mp)
     rc = costs - (yi + held[:m])[:, :, None] - (yp + held[m:])[:, None, :]
     if len(wp):
         k, v = np.nonzero(Sp)
         item = v < m
         A = csr_matrix((wp[k[item]], (k[item], v[item])), shape=(len(wp), m))
-        B = csr_matrix((np.ones(int((~item).sum())), (k[~item], v[~item] - m)), shape=(len(wp), m))
+        B = csr_matrix((np.ones(int((~item).sum())), (k[~item], v[~item] - m)), shape=(len(wp), mp))
         both = (A.T @ B).tocoo()
         rc[:, both.row, both.col] += 2.0 * both.data
     return rc
 
 
-def _lagrangian(rc: np.ndarray, y_item, y_place, w, fixed: tuple[int, int, int]) -> float:
+def _lagrangian(rc: np.ndarray, y_item, y_place, w, fixed: tuple[int, int, int], mu: float = 0.0,
+                spare: np.ndarray | None = None, unused: int = 0) -> float:
+    """L(y, w, μ); ``spare`` are the placeholder columns with a slack, ``unused`` = p − n."""
     K = rc.shape[0]
     finite = np.isfinite(rc)
     neg = np.where(finite, np.minimum(rc, 0.0), 0.0)
     k, i, p = fixed
     value = (2.0 / K) * (y_item.sum() + y_place.sum()) + 2 * w.sum() + neg.sum() - neg[k, i, p] + rc[k, i, p]
+    if spare is not None and len(spare):
+        value += unused * mu + np.minimum(0.0, -(2.0 / K) * y_place[:, spare].sum(0) - mu).sum()
     # Round-off: the sum runs over ~m² terms, and an integral LP puts the
     # exact value on the optimum, so without a margin float noise (1e-15)
     # can lift it just above. 1e-12 of the terms' magnitude covers it.
@@ -177,9 +189,29 @@ def _crossing(S: np.ndarray, pairs: np.ndarray, m: int) -> np.ndarray:
     return S[:, pairs[:, 1]] != S[:, pairs[:, 2] + m]
 
 
-def _degree_block(pairs: np.ndarray, m: int, K: int):
-    """(K·2m, E) degree rows of (kind, item, placeholder) columns: row k·2m + v is node v's kind-k row."""
-    return incidence(2 * m, np.stack([pairs[:, 1], pairs[:, 2] + m], 1), pairs[:, 0], K)
+def _degree_block(pairs: np.ndarray, m: int, K: int, mp: int | None = None):
+    """(K·N, E) degree rows of (kind, item, placeholder) columns, N = m + mp: row k·N + v is node v's kind-k row."""
+    N = m + (m if mp is None else mp)
+    return incidence(N, np.stack([pairs[:, 1], pairs[:, 2] + m], 1), pairs[:, 0], K)
+
+
+def _slack_block(instance: Instance) -> csr_matrix:
+    """(K·N + 1, p) the slack columns of the spare placeholders: 2/K in each kind's row, 1 in the count row."""
+    m, mp, K = instance.m, instance.mp, instance.kinds
+    N = m + mp
+    spare = _spare_columns(instance)
+    O = len(spare)
+    rows = np.concatenate([(np.arange(K)[:, None] * N + m + spare[None, :]).ravel(), np.full(O, K * N)])
+    cols = np.concatenate([np.tile(np.arange(O), K), np.arange(O)])
+    vals = np.concatenate([np.full(K * O, 2.0 / K), np.ones(O)])
+    return csr_matrix((vals, (rows, cols)), shape=(K * N + 1, O))
+
+
+def _spare_columns(instance: Instance) -> np.ndarray:
+    """Placeholder columns that may stay empty: all but the start, when p > n; else none."""
+    if instance.spares == 0:
+        return np.zeros(0, np.int64)
+    return np.flatnonzero(np.arange(instance.mp) != instance.n)
 
 
 class _CvxpyLP:
@@ -202,18 +234,28 @@ class _CvxpyLP:
         self.cuts += cuts
 
     def solve(self, time_limit: float | None = None):
-        """Returns x, y_item, y_place (K, m), w and the objective on the current pairs and cuts."""
+        """Returns x, y_item (K, m), y_place (K, mp), w, the objective and μ on the current pairs and cuts."""
         import cvxpy as cp
 
         instance, cand, cuts, solver = self.instance, self.cand, self.cuts, self.solver
-        m, K = instance.m, instance.kinds
+        m, mp, K = instance.m, instance.mp, instance.kinds
+        N = m + mp
         E = len(cand)
         c = instance.arc_costs[cand[:, 0], cand[:, 1], cand[:, 2]]
-        A_deg = _degree_block(cand, m, K)
+        A_deg = _degree_block(cand, m, K, mp)
         x = cp.Variable(E, name="x")
         fixed = np.flatnonzero((cand[:, 0] == 0) & (cand[:, 1] == m - 1) & (cand[:, 2] == m - 1))
-        degree = A_deg @ x == 2 // K
-        cons = [degree, x >= 0, x <= 1, x[fixed] == 1]
+        count = None
+        if instance.spares:
+            # s_v: placeholder v stays empty (spare placeholders, module docstring).
+            B = _slack_block(instance)
+            s_v = cp.Variable(B.shape[1], name="s")
+            degree = A_deg @ x + B[:K * N] @ s_v == 2 / K
+            count = cp.sum(s_v) == instance.spares
+            cons = [degree, count, s_v >= 0, s_v <= 1, x >= 0, x <= 1, x[fixed] == 1]
+        else:
+            degree = A_deg @ x == 2 / K
+            cons = [degree, x >= 0, x <= 1, x[fixed] == 1]
         subtour = None
         if cuts:
             A_cut = csr_matrix(_crossing(np.stack(cuts), cand, m).astype(float))
@@ -230,9 +272,10 @@ class _CvxpyLP:
             raise SolverError(f"LP solver {solver} returned status {prob.status}")
         # cvxpy reports equality duals with the opposite sign to y in
         # c - A^T y (checked for HiGHS and Clarabel alike).
-        y = -np.asarray(degree.dual_value, float).reshape(K, 2 * m)
+        y = -np.asarray(degree.dual_value, float).reshape(K, N)
         w = np.maximum(np.asarray(subtour.dual_value, float), 0.0) if subtour is not None else np.zeros(0)
-        return np.asarray(x.value, float), y[:, :m], y[:, m:], w, float(prob.value)
+        mu = -float(np.asarray(count.dual_value).ravel()[0]) if count is not None else 0.0
+        return np.asarray(x.value, float), y[:, :m], y[:, m:], w, float(prob.value), mu
 
 
 class _WarmLP:
@@ -249,7 +292,9 @@ class _WarmLP:
 
         self.instance = instance
         m = self.m = instance.m
+        self.mp = instance.mp
         K = self.K = instance.kinds
+        N = self.N = m + self.mp
         self.cand = np.zeros((0, 3), np.int64)
         self.cuts: list[np.ndarray] = []
         self._inf = highspy.kHighsInf
@@ -259,14 +304,26 @@ class _WarmLP:
             self.h.setOptionValue(name, value)
         self._ok = highspy.HighsModelStatus.kOptimal
         self._time_limit = highspy.HighsModelStatus.kTimeLimit
-        rhs = np.full(K * 2 * m, 2.0 / K)
-        self.h.addRows(K * 2 * m, rhs, rhs, 0, np.zeros(K * 2 * m, np.int32), np.zeros(0, np.int32), np.zeros(0))
+        # Rows: K·N degree rows, with spare placeholders one count row, then cuts.
+        self.count = 1 if instance.spares else 0
+        rhs = np.concatenate([np.full(K * N, 2.0 / K), np.full(self.count, float(instance.spares))])
+        self.h.addRows(len(rhs), rhs, rhs, 0, np.zeros(len(rhs), np.int32), np.zeros(0, np.int32), np.zeros(0))
+        # Columns: the spare slacks first, then the priced pairs.
+        self.n_slack = 0
+        if self.count:
+            B = _slack_block(instance).tocsc()
+            B.sort_indices()
+            O = self.n_slack = B.shape[1]
+            self.h.addCols(O, np.zeros(O), np.zeros(O), np.ones(O), B.nnz,
+                           B.indptr[:-1].astype(np.int32), B.indices.astype(np.int32), B.data)
 
     def add_pairs(self, pairs: np.ndarray) -> None:
         if len(pairs) == 0:
             return
         m, E = self.m, len(pairs)
-        blocks = [_degree_block(pairs, m, self.K)]
+        blocks = [_degree_block(pairs, m, self.K, self.mp)]
+        if self.count:
+            blocks.append(csr_matrix((1, E)))
         if self.cuts:
             blocks.append(csr_matrix(_crossing(np.stack(self.cuts), pairs, m).astype(float)))
         A = vstack(blocks).tocsc()
@@ -282,6 +339,10 @@ class _WarmLP:
             return
         k = len(cuts)
         A = csr_matrix(_crossing(np.stack(cuts), self.cand, self.m).astype(float))
+        if self.n_slack:
+            from scipy.sparse import hstack
+
+            A = hstack([csr_matrix((k, self.n_slack)), A]).tocsr()
         self.h.addRows(k, np.full(k, 2.0), np.full(k, self._inf), A.nnz,
                        A.indptr[:-1].astype(np.int32), A.indices.astype(np.int32), A.data)
         self.cuts += cuts
@@ -295,16 +356,21 @@ class _WarmLP:
             raise SolverError(f"LP solver HIGHS-WARM returned status {self.h.modelStatusToString(status)}")
         sol = self.h.getSolution()
         y = np.asarray(sol.row_dual, float)  # HiGHS: reduced cost = c - A^T y
-        m, K = self.m, self.K
-        deg = y[:K * 2 * m].reshape(K, 2 * m)
-        return (np.asarray(sol.col_value, float), deg[:, :m], deg[:, m:], np.maximum(y[K * 2 * m:], 0.0),
-                float(self.h.getInfo().objective_function_value))
+        m, K, N, c = self.m, self.K, self.N, self.count
+        deg = y[:K * N].reshape(K, N)
+        mu = float(y[K * N]) if c else 0.0
+        return (np.asarray(sol.col_value, float)[self.n_slack:], deg[:, :m], deg[:, m:],
+                np.maximum(y[K * N + c:], 0.0), float(self.h.getInfo().objective_function_value), mu)
 
 
 def initial_columns(instance: Instance, tour: Tour | None, k: int) -> np.ndarray:
-    """(K, m, m) bool: each node's k cheapest allowed pairs of the other side per kind, plus the tour's edges."""
+    """(K, m, mp) bool: each node's k cheapest allowed pairs of the other side per kind, plus the tour's edges."""
     mask = nearest_pairs(instance.arc_costs, k)
-    if tour is None:  # the merged tour makes the LP feasible
+    if tour is None and instance.spares:  # a tour makes the LP feasible
+        from .spares import first_tour
+
+        tour = first_tour(instance)
+    elif tour is None:
         from .merge import initial_tour
 
         tour = initial_tour(instance).tour
@@ -339,7 +405,8 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
     if solver not in LP_SOLVERS:
         raise InputError(f"unknown LP solver {solver!r}; choose one of {', '.join(LP_SOLVERS)}")
     t0 = time.perf_counter()
-    m = instance.m
+    m, N = instance.m, instance.m + instance.mp
+    spare = _spare_columns(instance)
     costs = instance.arc_costs
     cand_mask = initial_columns(instance, tour, k)
     cand_mask[0, m - 1, m - 1] = True
@@ -351,19 +418,19 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
     lp_value = np.nan
     while rounds < max_rounds:
         left = None if time_limit is None else max(0.0, time_limit - (time.perf_counter() - t0))
-        x, yi, yp, w, lp_value = lp.solve(left)
+        x, yi, yp, w, lp_value, mu = lp.solve(left)
         rounds += 1
-        S = np.stack(lp.cuts) if lp.cuts else np.zeros((0, 2 * m), bool)
+        S = np.stack(lp.cuts) if lp.cuts else np.zeros((0, N), bool)
         rc = _priced(costs, yi, yp, S, w)
-        value = _lagrangian(rc, yi, yp, w, (0, m - 1, m - 1))
+        value = _lagrangian(rc, yi, yp, w, (0, m - 1, m - 1), mu, spare, instance.spares)
         if value > best:
-            best, best_duals = value, (yi, yp, S, w)
+            best, best_duals = value, (yi, yp, S, w, mu)
         if time_limit is not None and time.perf_counter() - t0 > time_limit:
             break
         # Price and separate in the same round: a cut found on an incomplete
         # edge set is still a valid row, and one LP solve serves both.
         neg = (rc < -slack(lp_value, tol)) & ~cand_mask
-        new = _separate(m, lp.cand, x)
+        new = _separate(m, lp.cand, x, mp=instance.mp, spares=bool(instance.spares))
         if not neg.any() and not new:
             break
         priced += int(neg.sum())
@@ -371,37 +438,51 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
         # Cuts first: the new columns then get their entries in the new rows too.
         lp.add_cuts(new[:max_cuts_per_round])
         lp.add_pairs(np.argwhere(neg))
-    yi, yp, S, w = best_duals
+    yi, yp, S, w, mu = best_duals
     return LowerBound(value=best, lp_value=lp_value, y_item=yi, y_place=yp, cuts=S, w=w,
                       candidates=cand_mask, rounds=rounds, priced=priced,
                       seconds=time.perf_counter() - t0, solver=solver,
-                      stats={"cuts": len(lp.cuts), "edges": int(cand_mask.sum())})
+                      stats={"cuts": len(lp.cuts), "edges": int(cand_mask.sum())}, mu=mu)
 
 
-def _separate(m: int, cand: np.ndarray, x: np.ndarray, eps: float = 1e-6) -> list[np.ndarray]:
-    """Violated subtour cuts as (2m,) bool node sets: components, then nearly-integral pieces, then a Gomory-Hu tree."""
+def _separate(m: int, cand: np.ndarray, x: np.ndarray, eps: float = 1e-6, mp: int | None = None,
+              spares: bool = False) -> list[np.ndarray]:
+    """Violated subtour cuts as (m + mp,) bool node sets: components, then nearly-integral pieces, then a Gomory-Hu tree.
+
+    With spare placeholders only sets with an item or the start on both
+    sides are valid: a set of placeholders alone may be left empty.
+    """
+    from .exact.cuts import valid_for
+
+    mp = m if mp is None else mp
+    N = m + mp
     edges = np.stack([cand[:, 1], cand[:, 2] + m], 1)
     no_links = np.zeros((0, 2), np.int64)
-    found = component_cuts(2 * m, edges, x, no_links)
+    mandatory = None
+    if spares:
+        mandatory = np.zeros(N, bool)
+        mandatory[:m] = True
+        mandatory[m + m - 1] = True  # the start column n
+    found = component_cuts(N, edges, x, no_links, mandatory)
     if not found:
         # Pieces held together by edges at (almost) 1 whose boundary carries
         # less than 2: many violated cuts from one cheap labelling.
         from .exact.cuts import components
 
-        k, comp = components(2 * m, edges, np.where(x > 1 - eps, x, 0.0), no_links)
+        k, comp = components(N, edges, np.where(x > 1 - eps, x, 0.0), no_links)
         if k > 1:
             inside = comp[edges[:, 0]] == comp[edges[:, 1]]
             boundary = np.bincount(comp[edges[:, 0]], weights=x * ~inside, minlength=k) + \
                 np.bincount(comp[edges[:, 1]], weights=x * ~inside, minlength=k)
             found = [np.flatnonzero(comp == c) for c in np.flatnonzero(boundary < 2 - eps)
-                     if 1 < (comp == c).sum() < 2 * m - 1]
+                     if 1 < (comp == c).sum() < N - 1 and valid_for(np.flatnonzero(comp == c), mandatory)]
     if not found:
-        found = violated_cuts(2 * m, edges, x, no_links, eps=eps)
+        found = violated_cuts(N, edges, x, no_links, eps=eps, mandatory=mandatory)
     out = []
     for nodes in found:
-        S = np.zeros(2 * m, bool)
+        S = np.zeros(N, bool)
         S[nodes] = True
-        if S.sum() > m:  # the smaller side gives the sparser row
+        if S.sum() > N // 2:  # the smaller side gives the sparser row
             S = ~S
         out.append(S)
     return out

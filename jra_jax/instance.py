@@ -571,3 +571,31 @@ def with_carry_factor(instance: Instance, factor: float) -> Instance:
     src = instance.source[:-1] + f", carry={factor:g})" if instance.source.endswith(")") \
         else f"{instance.source} carry×{factor:g}"
     return dataclasses.replace(instance, source=src, load_costs=load, empty_costs=D.T.copy())
+
+
+def generate_tray(n: int, rows: int, cols: int, seed: int = 0, *, types: int = 0, closed: bool = True) -> Instance:
+    """A tray like the shared ``tray_*`` data: n uniform items, a ``rows`` × ``cols`` grid of slots.
+
+    Slots sit at the cell centres of the unit square, row by row; start and
+    goal at the origin. ``types`` > 0 gives the items ``n / types`` of each
+    type (n must divide) and the slots ``rows · cols / types`` of each, in a
+    seeded order. The same arguments always give the same instance.
+    """
+    p = int(rows) * int(cols)
+    if not isinstance(n, (int, np.integer)) or n < 1 or p < n:
+        raise InputError(f"generate_tray: need 1 <= n <= rows * cols, got n={n!r} for {rows}x{cols}")
+    rng = np.random.default_rng(seed)
+    items = rng.random((n, 2))
+    r, c = np.divmod(np.arange(p), int(cols))
+    places = np.stack([(c + 0.5) / cols, (r + 0.5) / rows], 1)
+    kwargs: dict = {"closed": closed}
+    name = f"tray(n={n}, {rows}x{cols}, seed={seed}"
+    if types:
+        if n % types or p % types:
+            raise InputError(f"generate_tray: {types} types must divide n={n} and the {p} slots")
+        kwargs.update(item_types=[f"t{v}" for v in rng.permutation(np.repeat(np.arange(types), n // types))],
+                      placeholder_types=[f"t{v}" for v in rng.permutation(np.repeat(np.arange(types), p // types))])
+        name += f", types={types}"
+    if not closed:
+        name += ", open"
+    return Instance(items, places, source=name + ")", **kwargs)

@@ -348,4 +348,20 @@ def nearest_pairs(costs, k: int):
         costs = costs[None]
     finite = np.isfinite(costs)
     big = np.where(finite, costs, np.finfo(float).max / 4)
+    if costs.shape[1] != costs.shape[2]:  # spare placeholders: rows and columns on their own
+        return np.stack([_nearest_rectangular(c, int(k)) for c in big]) & finite
     return np.stack([np.asarray(nearest_candidates(jnp.asarray(c), int(k))) for c in big]) & finite
+
+
+def _nearest_rectangular(costs, k: int):
+    """(m, mp) bool: the k cheapest of each row and of each column (numpy; no square kernel shape)."""
+    import numpy as np
+
+    m, mp = costs.shape
+    mask = np.zeros((m, mp), bool)
+    kr, kc = min(k, mp), min(k, m)
+    rows = np.argpartition(costs, kr - 1, axis=1)[:, :kr]
+    mask[np.arange(m)[:, None], rows] = True
+    cols = np.argpartition(costs, kc - 1, axis=0)[:kc, :]
+    mask[cols, np.arange(mp)[None, :]] = True
+    return mask

@@ -237,7 +237,7 @@ def _certify_stage(instance: Instance, ctx: SolveContext, tour: Tour, survivors,
 
     opt: AutoOptions = ctx.options  # type: ignore[assignment]
     t0 = time.perf_counter()
-    res = ppr(instance, tour, np.arange(2 * instance.m), candidates=survivors, cuts=bound.cuts,
+    res = ppr(instance, tour, np.arange(instance.m + instance.mp), candidates=survivors, cuts=bound.cuts,
               time_limit=ctx.stop.time_limit(), backend=opt.backend, threads=opt.threads)
     tour = res.tour
     ctx.stats["certify_status"] = res.status
@@ -314,6 +314,11 @@ def _from_scratch(instance: Instance, ctx: SolveContext) -> Tour | None:
 
 #: With spare placeholders, at most this many rounds of (square solve, spare swaps).
 SPARE_ROUNDS = 8
+#: The method run on the square sub-instances when the whole instance is solved
+#: exactly afterwards: a proof on a sub-instance holds for its placeholders only.
+#: tray n=60, p=72, K=3 (1000-1003): auto inside 0.96/4.02/2.61/1.86 s,
+#: merge inside 0.72/3.49/0.94/0.94 s, paper inside 0.83/3.33/0.92/0.91 s.
+SPARE_INNER = {"exact": "merge", "auto": "paper"}
 
 
 def _with_spares(instance: Instance, ctx: SolveContext, method: str) -> Tour:
@@ -337,7 +342,7 @@ def _with_spares(instance: Instance, ctx: SolveContext, method: str) -> Tour:
     for r in range(1, SPARE_ROUNDS + 1):
         sub_ctx = SolveContext(stop=ctx.stop, options=ctx.options)
         try:
-            sub_tour = METHODS[method](instance.square(columns), sub_ctx)
+            sub_tour = METHODS[SPARE_INNER.get(method, method)](instance.square(columns), sub_ctx)
         except NoTourFound:
             if best is None:
                 raise
@@ -358,8 +363,17 @@ def _with_spares(instance: Instance, ctx: SolveContext, method: str) -> Tour:
         if moves == 0 or not improved or ctx.stop():
             break
         columns = used_columns(best)
-    if method in ("exact", "auto") and not ctx.stop():
-        best = _exact_stage(instance, ctx, best)
+    if ctx.stop():
+        return best
+    if method == "exact":
+        return _exact_stage(instance, ctx, best)
+    if method == "auto":
+        survivors, bound = _bound_stage(instance, best, ctx)
+        if meets(best.cost(instance), ctx.lower_bound):
+            ctx.status = OPTIMAL
+            return best
+        if not ctx.stop():
+            best = _certify_stage(instance, ctx, best, survivors, bound)
     return best
 
 

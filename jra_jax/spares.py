@@ -127,3 +127,13 @@ def spare_swaps(instance: Instance, tour: Tour, stop: StoppingCriterion | None =
         tour, cost = candidate, new_cost
         moves += 1
     return tour, moves
+
+
+def first_tour(instance: Instance) -> Tour:
+    """A tour without search: the merge on the placeholders of :func:`choose_columns`, then spare swaps."""
+    from .merge import initial_tour
+    from .tour import lift
+
+    columns = choose_columns(instance)
+    tour = lift(initial_tour(instance.square(columns)).tour, columns, instance.mp)
+    return spare_swaps(instance, tour)[0]
