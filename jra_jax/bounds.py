@@ -26,8 +26,12 @@ Spare placeholders (p > n) give every placeholder v a slack column s_v ∈ [0, 1
 (``1 - y_v`` in the spare-placeholder model: v stays empty), with
 x(δ(v)) + 2 s_v = 2 and Σ_v s_v = p − n (dual μ); subtour rows are kept for
 sets with an item or the start on both sides only. The Lagrangian gains
-(p − n) μ + Σ_v min(0, −2 y_v − μ), the slacks' part, so it stays a bound
-for any duals.
+(p − n) μ + Σ_v min(0, rc_{s_v}), the slacks' part, so it stays a bound
+for any duals. On its own this LP is weak: it spreads every item over
+several half-used placeholders (tray n=200, p=240: 7 % below the optimum).
+The warm LP therefore also separates x_e ≤ y_v, i.e. x_e + s_v ≤ 1 for a
+pair e at placeholder v (an edge only at a used placeholder), whose duals
+λ_e ≤ 0 enter rc_e, rc_{s_v} and the constant Σ λ_e.
 
 Directed instances (K = 2 kinds, see :mod:`jra_jax.instance`) give every
 pair a carry column and an empty column and every node one degree row per
@@ -112,10 +116,14 @@ class LowerBound:
     solver: str
     stats: dict = field(default_factory=dict)
     mu: float = 0.0
+    logic_pairs: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), np.int64))
+    logic_duals: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    spare_value: np.ndarray | None = None
 
     def reduced_costs(self, instance: Instance) -> np.ndarray:
-        """(K, m, m) reduced costs of every (kind, item, placeholder) under this bound's duals."""
-        return _priced(instance.arc_costs, self.y_item, self.y_place, self.cuts, self.w)
+        """(K, m, mp) reduced costs of every (kind, item, placeholder) under this bound's duals."""
+        rc = _priced(instance.arc_costs, self.y_item, self.y_place, self.cuts, self.w)
+        return _with_logic(rc, self.logic_pairs, self.logic_duals)
 
     def surviving_edges(self, instance: Instance, upper: float, tol: float = 1e-9) -> np.ndarray:
         """(K, m, m) bool: pairs that can lie on a tour of cost ≤ ``upper`` (reduced-cost fixing)."""
@@ -148,16 +156,31 @@ def _priced(costs: np.ndarray, yi: np.ndarray, yp: np.ndarray, S: np.ndarray, w:
     return rc
 
 
+def _with_logic(rc: np.ndarray, pairs: np.ndarray, lam: np.ndarray) -> np.ndarray:
+    """rc − λ_e on the pairs with a row x_e + s_v ≤ 1 (λ ≤ 0, so rc only grows)."""
+    if len(pairs):
+        rc = rc.copy()
+        np.subtract.at(rc, (pairs[:, 0], pairs[:, 1], pairs[:, 2]), lam)
+    return rc
+
+
 def _lagrangian(rc: np.ndarray, y_item, y_place, w, fixed: tuple[int, int, int], mu: float = 0.0,
-                spare: np.ndarray | None = None, unused: int = 0) -> float:
-    """L(y, w, μ); ``spare`` are the placeholder columns with a slack, ``unused`` = p − n."""
+                spare: np.ndarray | None = None, unused: int = 0, logic: tuple | None = None) -> float:
+    """L(y, w, μ, λ); ``spare`` are the placeholder columns with a slack, ``unused`` = p − n,
+    ``logic`` the (pairs, λ) of the rows x_e + s_v ≤ 1 (``rc`` already holds their −λ_e)."""
     K = rc.shape[0]
     finite = np.isfinite(rc)
     neg = np.where(finite, np.minimum(rc, 0.0), 0.0)
     k, i, p = fixed
     value = (2.0 / K) * (y_item.sum() + y_place.sum()) + 2 * w.sum() + neg.sum() - neg[k, i, p] + rc[k, i, p]
     if spare is not None and len(spare):
-        value += unused * mu + np.minimum(0.0, -(2.0 / K) * y_place[:, spare].sum(0) - mu).sum()
+        rc_s = -(2.0 / K) * y_place[:, spare].sum(0) - mu
+        if logic is not None and len(logic[0]):
+            at = np.zeros(y_place.shape[1])
+            np.add.at(at, logic[0][:, 2], logic[1])
+            rc_s = rc_s - at[spare]
+            value += logic[1].sum()
+        value += unused * mu + np.minimum(0.0, rc_s).sum()
     # Round-off: the sum runs over ~m² terms, and an integral LP puts the
     # exact value on the optimum, so without a margin float noise (1e-15)
     # can lift it just above. 1e-12 of the terms' magnitude covers it.
@@ -308,6 +331,12 @@ class _WarmLP:
         self.count = 1 if instance.spares else 0
         rhs = np.concatenate([np.full(K * N, 2.0 / K), np.full(self.count, float(instance.spares))])
         self.h.addRows(len(rhs), rhs, rhs, 0, np.zeros(len(rhs), np.int32), np.zeros(0, np.int32), np.zeros(0))
+        self.n_rows = len(rhs)
+        self.cut_rows: list[int] = []
+        self.logic_rows: list[int] = []
+        self.logic_cand: list[int] = []  # index into cand of each x_e + s_v <= 1 row
+        self.slack_of = -np.ones(self.mp, np.int64)
+        self.slack_of[_spare_columns(instance)] = np.arange(len(_spare_columns(instance)))
         # Columns: the spare slacks first, then the priced pairs.
         self.n_slack = 0
         if self.count:
@@ -321,12 +350,14 @@ class _WarmLP:
         if len(pairs) == 0:
             return
         m, E = self.m, len(pairs)
-        blocks = [_degree_block(pairs, m, self.K, self.mp)]
-        if self.count:
-            blocks.append(csr_matrix((1, E)))
-        if self.cuts:
-            blocks.append(csr_matrix(_crossing(np.stack(self.cuts), pairs, m).astype(float)))
-        A = vstack(blocks).tocsc()
+        D = _degree_block(pairs, m, self.K, self.mp).tocoo()
+        rows, cols = [D.row], [D.col]
+        if self.cuts:  # cut rows sit among the x_e + s_v <= 1 rows
+            j, e = np.nonzero(_crossing(np.stack(self.cuts), pairs, m))
+            rows.append(np.asarray(self.cut_rows, np.int64)[j])
+            cols.append(e)
+        rows, cols = np.concatenate(rows), np.concatenate(cols)
+        A = csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(self.n_rows, E)).tocsc()
         A.sort_indices()
         lower = ((pairs[:, 0] == 0) & (pairs[:, 1] == m - 1) & (pairs[:, 2] == m - 1)).astype(float)  # fixed pair
         cost = self.instance.arc_costs[pairs[:, 0], pairs[:, 1], pairs[:, 2]]
@@ -346,6 +377,32 @@ class _WarmLP:
         self.h.addRows(k, np.full(k, 2.0), np.full(k, self._inf), A.nnz,
                        A.indptr[:-1].astype(np.int32), A.indices.astype(np.int32), A.data)
         self.cuts += cuts
+        self.cut_rows += list(range(self.n_rows, self.n_rows + k))
+        self.n_rows += k
+
+    def add_logic(self, idx: np.ndarray) -> None:
+        """Rows x_e + s_v <= 1 for the candidate pairs ``idx`` (indices into ``cand``) at spare-eligible columns."""
+        if len(idx) == 0:
+            return
+        k = len(idx)
+        slack_col = self.slack_of[self.cand[idx, 2]]
+        starts = np.arange(0, 2 * k, 2, dtype=np.int32)
+        index = np.stack([slack_col, self.n_slack + idx], 1).ravel().astype(np.int32)
+        self.h.addRows(k, np.full(k, -self._inf), np.ones(k), 2 * k, starts, index, np.ones(2 * k))
+        self.logic_rows += list(range(self.n_rows, self.n_rows + k))
+        self.logic_cand += list(np.asarray(idx, np.int64))
+        self.n_rows += k
+
+    def violated_logic(self, x: np.ndarray, s: np.ndarray, eps: float = 1e-6, limit: int = 5000) -> np.ndarray:
+        """Candidate pairs at spare-eligible columns with x_e > y_v = 1 - s_v, most violated first."""
+        if not self.n_slack:
+            return np.zeros(0, np.int64)
+        sc = self.slack_of[self.cand[:, 2]]
+        over = np.where(sc >= 0, x + s[np.maximum(sc, 0)] - 1.0, -1.0)
+        if self.logic_cand:
+            over[np.asarray(self.logic_cand)] = -1.0
+        idx = np.flatnonzero(over > eps)
+        return idx[np.argsort(-over[idx])][:limit]
 
     def solve(self, time_limit: float | None = None):
         self.h.setOptionValue("time_limit", float(time_limit) if time_limit is not None else self._inf)
@@ -359,8 +416,16 @@ class _WarmLP:
         m, K, N, c = self.m, self.K, self.N, self.count
         deg = y[:K * N].reshape(K, N)
         mu = float(y[K * N]) if c else 0.0
-        return (np.asarray(sol.col_value, float)[self.n_slack:], deg[:, :m], deg[:, m:],
-                np.maximum(y[K * N + c:], 0.0), float(self.h.getInfo().objective_function_value), mu)
+        col = np.asarray(sol.col_value, float)
+        self.slack_value = col[:self.n_slack]
+        # A <= row's dual is <= 0 and a >= row's >= 0 in any valid bound: clip round-off.
+        self.logic_duals = np.minimum(y[np.asarray(self.logic_rows, np.int64)], 0.0)
+        return (col[self.n_slack:], deg[:, :m], deg[:, m:], np.maximum(y[np.asarray(self.cut_rows, np.int64)], 0.0),
+                float(self.h.getInfo().objective_function_value), mu)
+
+    def logic(self) -> tuple[np.ndarray, np.ndarray]:
+        """(pairs, λ) of the x_e + s_v <= 1 rows at the last solve."""
+        return self.cand[np.asarray(self.logic_cand, np.int64)].reshape(-1, 3), self.logic_duals
 
 
 def initial_columns(instance: Instance, tour: Tour | None, k: int) -> np.ndarray:
@@ -421,28 +486,35 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
         x, yi, yp, w, lp_value, mu = lp.solve(left)
         rounds += 1
         S = np.stack(lp.cuts) if lp.cuts else np.zeros((0, N), bool)
-        rc = _priced(costs, yi, yp, S, w)
-        value = _lagrangian(rc, yi, yp, w, (0, m - 1, m - 1), mu, spare, instance.spares)
+        logic = lp.logic() if hasattr(lp, "logic") else (np.zeros((0, 3), np.int64), np.zeros(0))
+        rc = _with_logic(_priced(costs, yi, yp, S, w), *logic)
+        value = _lagrangian(rc, yi, yp, w, (0, m - 1, m - 1), mu, spare, instance.spares, logic)
         if value > best:
-            best, best_duals = value, (yi, yp, S, w, mu)
+            best, best_duals = value, (yi, yp, S, w, mu, logic)
+            spare_value = getattr(lp, "slack_value", None)
         if time_limit is not None and time.perf_counter() - t0 > time_limit:
             break
         # Price and separate in the same round: a cut found on an incomplete
         # edge set is still a valid row, and one LP solve serves both.
         neg = (rc < -slack(lp_value, tol)) & ~cand_mask
         new = _separate(m, lp.cand, x, mp=instance.mp, spares=bool(instance.spares))
-        if not neg.any() and not new:
+        tight = lp.violated_logic(x, lp.slack_value) if hasattr(lp, "logic") else []
+        if not neg.any() and not new and not len(tight):
             break
+        if hasattr(lp, "logic"):
+            lp.add_logic(tight)
         priced += int(neg.sum())
         cand_mask |= neg
         # Cuts first: the new columns then get their entries in the new rows too.
         lp.add_cuts(new[:max_cuts_per_round])
         lp.add_pairs(np.argwhere(neg))
-    yi, yp, S, w, mu = best_duals
+    yi, yp, S, w, mu, logic = best_duals
     return LowerBound(value=best, lp_value=lp_value, y_item=yi, y_place=yp, cuts=S, w=w,
                       candidates=cand_mask, rounds=rounds, priced=priced,
                       seconds=time.perf_counter() - t0, solver=solver,
-                      stats={"cuts": len(lp.cuts), "edges": int(cand_mask.sum())}, mu=mu)
+                      stats={"cuts": len(lp.cuts), "edges": int(cand_mask.sum()), "logic_rows": len(logic[0])},
+                      mu=mu, logic_pairs=logic[0], logic_duals=logic[1],
+                      spare_value=spare_value if instance.spares else None)
 
 
 def _separate(m: int, cand: np.ndarray, x: np.ndarray, eps: float = 1e-6, mp: int | None = None,

@@ -332,13 +332,22 @@ def _with_spares(instance: Instance, ctx: SolveContext, method: str) -> Tour:
     the two assignments' one (a square sub-instance's bound holds for its
     placeholders only, so none is passed on).
     """
-    from .spares import choose_columns, matching_bound, spare_swaps
+    from .spares import choose_columns, columns_from_lp, first_tour, matching_bound, spare_swaps
     from .tour import lift, used_columns
 
     t0 = time.perf_counter()
     columns = choose_columns(instance)
     ctx.lower_bound = matching_bound(instance)
     best: Tour | None = None
+    bound = None
+    if method == "auto":
+        # The subtour LP first: which placeholders it fills is a far better
+        # guess than the carry matching (tray n=200: 7 % better tours).
+        best = first_tour(instance)
+        ctx.stage("merge (all placeholders)", instance, best, t0)
+        _, bound = _bound_stage(instance, best, ctx)
+        if bound.spare_value is not None:
+            columns = columns_from_lp(instance, bound.spare_value)
     for r in range(1, SPARE_ROUNDS + 1):
         sub_ctx = SolveContext(stop=ctx.stop, options=ctx.options)
         try:
@@ -368,12 +377,13 @@ def _with_spares(instance: Instance, ctx: SolveContext, method: str) -> Tour:
     if method == "exact":
         return _exact_stage(instance, ctx, best)
     if method == "auto":
-        survivors, bound = _bound_stage(instance, best, ctx)
+        ctx.raise_bound(bound.value, best, instance)
         if meets(best.cost(instance), ctx.lower_bound):
             ctx.status = OPTIMAL
             return best
-        if not ctx.stop():
-            best = _certify_stage(instance, ctx, best, survivors, bound)
+        survivors = bound.surviving_edges(instance, best.cost(instance))
+        ctx.stats["surviving_edges"] = int(survivors.sum())
+        best = _certify_stage(instance, ctx, best, survivors, bound)
     return best
 
 

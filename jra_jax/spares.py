@@ -137,3 +137,30 @@ def first_tour(instance: Instance) -> Tour:
     columns = choose_columns(instance)
     tour = lift(initial_tour(instance.square(columns)).tour, columns, instance.mp)
     return spare_swaps(instance, tour)[0]
+
+
+def columns_from_lp(instance: Instance, spare_value: np.ndarray) -> np.ndarray:
+    """n placeholder columns the subtour LP uses most: per type, the ones with the smallest slack s_v.
+
+    ``spare_value`` is the LP's s_v for each column of :func:`user_columns`
+    (1: the LP leaves v empty). On trays the LP is nearly integral while
+    the carry matching of :func:`choose_columns` ignores the empty moves;
+    tray n=200, 12x20 slots: 7 % above the bound from the carry matching.
+    Returns the columns in item order, matched to the items by the carry
+    costs (a valid argument of :meth:`~jra_jax.instance.Instance.square`).
+    """
+    n = instance.n
+    cols = user_columns(instance)
+    if instance.item_types is None:
+        keep = cols[np.argsort(spare_value, kind="stable")[:n]]
+    else:
+        ptypes = np.asarray(instance.placeholder_types)[instance.column_placeholder[cols]]
+        itypes = np.asarray(instance.item_types)
+        keep = []
+        for t in np.unique(itypes):
+            of_t = np.flatnonzero(ptypes == t)
+            keep.append(cols[of_t[np.argsort(spare_value[of_t], kind="stable")[:int((itypes == t).sum())]]])
+        keep = np.concatenate(keep)
+    carry = instance.arc_costs[0, :n][:, keep]
+    _, pick = linear_sum_assignment(np.where(np.isfinite(carry), carry, _BIG))
+    return keep[pick]
