@@ -1,0 +1,221 @@
+"""Spare placeholders (p > n): more slots than items, through every method, the bound and the formats."""
+
+import itertools
+import json
+
+import numpy as np
+import pytest
+
+from jra_jax import Instance, InputError
+from jra_jax.bounds import subtour_bound
+from jra_jax.cli.main import main
+from jra_jax.instance import generate_tray
+from jra_jax.io import read_dataset, read_json, write_dataset, write_json
+from jra_jax.result import result_from_dict
+from jra_jax.solve import solve
+from jra_jax.spares import spare_swaps
+from jra_jax.tour import Tour, validate
+
+
+def brute_force_spares(items, places, item_types=None, place_types=None, closed=True):
+    """Cheapest tour by enumeration, from the coordinates: every item order, every injective choice of slots.
+
+    Start and goal at the origin; Euclidean; a carry needs equal types; an
+    open tour pays nothing for the last move to the goal.
+    """
+    items, places = np.asarray(items, float), np.asarray(places, float)
+    n, p = len(items), len(places)
+    d = lambda a, b: float(np.hypot(*(a - b)))  # noqa: E731
+    origin = np.zeros(2)
+    best = np.inf
+    for order in itertools.permutations(range(n)):
+        for slots in itertools.permutations(range(p), n):
+            if item_types is not None and any(str(item_types[i]) != str(place_types[j]) for i, j in zip(order, slots)):
+                continue
+            c = d(origin, items[order[0]])
+            for k, (i, j) in enumerate(zip(order, slots)):
+                c += d(items[i], places[j])
+                if k + 1 < n:
+                    c += d(places[j], items[order[k + 1]])
+            c += d(places[slots[-1]], origin) if closed else 0.0
+            best = min(best, c)
+    return best
+
+
+def _cases():
+    rng = np.random.default_rng(2026)
+    out = []
+    for k in range(10):
+        n = int(rng.integers(1, 5))
+        p = int(rng.integers(n + 1, 7))
+        kw = {"closed": k % 3 != 2}
+        if k % 2:
+            t = rng.integers(0, 2, n)
+            kw.update(item_types=[int(v) for v in t],
+                      placeholder_types=[int(v) for v in np.concatenate([t, rng.integers(0, 2, p - n)])])
+        out.append((rng.random((n, 2)), rng.random((p, 2)), kw))
+    return out
+
+
+CASES = _cases()
+
+
+@pytest.mark.parametrize("case", range(len(CASES)))
+@pytest.mark.parametrize("method", ["exact", "auto"])
+def test_spares_match_brute_force(case, method):
+    items, places, kw = CASES[case]
+    inst = Instance(items, places, **kw)
+    best = brute_force_spares(items, places, kw.get("item_types"), kw.get("placeholder_types"), kw["closed"])
+    res = solve(inst, method)
+    validate(res.tour, inst)
+    assert res.status == "optimal"
+    assert res.cost == pytest.approx(best, rel=1e-9, abs=1e-12)
+    assert res.lower_bound <= res.cost * (1 + 1e-9)
+
+
+@pytest.mark.parametrize("case", range(len(CASES)))
+def test_spare_bounds_never_exceed_the_optimum(case):
+    items, places, kw = CASES[case]
+    inst = Instance(items, places, **kw)
+    best = brute_force_spares(items, places, kw.get("item_types"), kw.get("placeholder_types"), kw["closed"])
+    for solver in ("HIGHS-WARM", "HIGHS", "CLARABEL"):
+        assert subtour_bound(inst, solver=solver).value <= best * (1 + 1e-9)
+    for method in ("merge", "paper"):
+        res = solve(inst, method)
+        validate(res.tour, inst)
+        assert res.cost >= best * (1 - 1e-9)
+        assert res.lower_bound is None or res.lower_bound <= best * (1 + 1e-9)
+
+
+def test_no_spare_placeholder_in_the_edges():
+    inst = generate_tray(12, 3, 5, seed=4)
+    res = solve(inst, "auto")
+    assert res.status == "optimal"
+    n, p = inst.n, inst.p
+    doc = res.to_dict()
+    edges = np.array(doc["edges"])
+    assert edges.shape == (2 * (n + 1), 2)
+    used = set(edges[:, 1].tolist())
+    assert len(used) == n + 1 and n + p + 1 in used and all(n + 1 <= v <= n + p + 1 for v in used)
+    assert [n, n + p + 1] in edges.tolist()
+    seq = doc["sequence"]
+    assert seq[0] == n + p + 1 and seq[-1] == n and len(seq) == 2 * n + 2
+    again = result_from_dict(json.loads(json.dumps(doc)), inst)
+    assert again.cost == pytest.approx(res.cost)
+
+
+def test_far_spares_change_nothing():
+    """Spare slots far away are never worth using: the optimum is the square instance's, edge for edge."""
+    rng = np.random.default_rng(5)
+    items, places = rng.random((7, 2)), rng.random((7, 2))
+    square = solve(Instance(items, places), "auto")
+    far = np.vstack([places, 50 + rng.random((3, 2))])
+    spares = solve(Instance(items, far), "auto")
+    assert spares.status == square.status == "optimal"
+    assert spares.cost == pytest.approx(square.cost, rel=1e-12)
+    shift = lambda e: [[i, j if j < 15 else 18] for i, j in e]  # noqa: E731  (the start moves from 15 to 18)
+    assert sorted(map(tuple, spares.tour.global_edges(10).tolist())) == \
+        sorted(map(tuple, shift(square.tour.global_edges().tolist())))
+
+
+def test_p_equal_n_is_the_square_instance():
+    rng = np.random.default_rng(6)
+    items, places = rng.random((9, 2)), rng.random((9, 2))
+    a = solve(Instance(items, places), "auto")
+    b = solve(Instance.from_matrices(*_user_matrices(items, places)), "auto")
+    assert a.cost == pytest.approx(b.cost, rel=1e-12)
+    assert a.tour.global_edges().tolist() == b.tour.global_edges().tolist()
+
+
+def _user_matrices(items, places):
+    I = np.vstack([items, [[0, 0]]])
+    P = np.vstack([places, [[0, 0]]])
+    D = np.linalg.norm(I[:, None] - P[None], axis=-1)
+    return D, D.T.copy()
+
+
+def test_rectangular_matrices_equal_coordinates():
+    rng = np.random.default_rng(8)
+    items, places = rng.random((3, 2)), rng.random((5, 2))
+    load, empty = _user_matrices(items, places)
+    assert load.shape == (4, 6) and empty.shape == (6, 4)
+    a = solve(Instance(items, places), "exact")
+    b = solve(Instance.from_matrices(load, empty), "exact")
+    assert a.cost == pytest.approx(b.cost, rel=1e-12) == pytest.approx(brute_force_spares(items, places))
+
+
+def test_open_never_costs_more_than_closed():
+    for seed in range(3):
+        closed = generate_tray(8, 2, 5, seed=seed)
+        opened = generate_tray(8, 2, 5, seed=seed, closed=False)
+        a, b = solve(closed, "auto"), solve(opened, "auto")
+        assert a.status == b.status == "optimal"
+        assert b.cost <= a.cost + 1e-12
+
+
+def test_spare_swaps_keep_tours_valid_and_never_cost_more():
+    inst = generate_tray(10, 3, 6, seed=1, types=2)
+    rng = np.random.default_rng(0)
+    cols = np.flatnonzero(np.arange(inst.mp) != inst.n)
+    ptypes = np.asarray(inst.placeholder_types)[inst.column_placeholder[cols]]
+    for _ in range(5):
+        order = rng.permutation(inst.n)
+        q_P = [inst.n]
+        taken = set()
+        for i in order:  # a random compatible slot for each item
+            ok = [c for c, t in zip(cols, ptypes) if t == inst.item_types[i] and c not in taken]
+            c = int(rng.choice(ok))
+            taken.add(c)
+            q_P.append(c)
+        tour = Tour.from_sequences(np.concatenate([[inst.n], order]), np.array(q_P), inst.mp)
+        validate(tour, inst)
+        better, moves = spare_swaps(inst, tour)
+        validate(better, inst)
+        assert better.cost(inst) <= tour.cost(inst) + 1e-12
+        assert (moves > 0) == (better.cost(inst) < tour.cost(inst))
+
+
+def test_spare_input_errors(tmp_path):
+    with pytest.raises(InputError, match="3 items but 2 placeholders"):
+        Instance(np.zeros((3, 2)), np.zeros((2, 2)))
+    with pytest.raises(InputError, match="type 'b': 2 items but 1 placeholders; each type needs at least as many"):
+        Instance(np.zeros((3, 2)), np.zeros((4, 2)), item_types=["a", "b", "b"], placeholder_types=["a", "a", "a", "b"])
+    with pytest.raises(InputError, match=r"empty_costs: expected shape \(5, 3\)"):
+        Instance.from_matrices(np.ones((3, 5)), np.ones((3, 3)))
+    with pytest.raises(InputError, match="2 items but 1 placeholders"):
+        Instance.from_matrices(np.ones((3, 2)), np.ones((2, 3)))
+    path = tmp_path / "tray.json"
+    path.write_text(json.dumps({"format": "jra-instance", "version": 2, "items": [[0, 0], [1, 1]],
+                                "placeholders": [[0, 1]]}))
+    with pytest.raises(InputError, match="2 items but 1 placeholders"):
+        read_json(path)
+
+
+def test_spare_rows_in_the_dataset_csv(tmp_path):
+    inst = generate_tray(5, 2, 4, seed=3, types=0)
+    typed = generate_tray(4, 2, 4, seed=3, types=2)
+    for one in (inst, typed):
+        path = tmp_path / "tray.csv"
+        write_dataset(path, [one])
+        back = read_dataset(path)[1000]
+        assert back.n == one.n and back.p == one.p
+        assert np.array_equal(back.placeholders, one.placeholders)
+        assert back.placeholder_types == one.placeholder_types
+        assert solve(back, "auto").cost == pytest.approx(solve(one, "auto").cost, rel=1e-12)
+    path.write_text("Experiment,Egg_ID,pX,pY,tX,tY,pType,tType\n1000,0,0.1,0.2,0.3,0.4,a,a\n"
+                    "1000,1,,,0.5,0.5,a,b\n")
+    with pytest.raises(InputError, match="line 3, column pType"):
+        read_dataset(path)
+
+
+def test_cli_solves_a_tray(tmp_path, capsys):
+    inst = generate_tray(10, 3, 4, seed=2, types=2)
+    path = tmp_path / "tray.json"
+    write_json(path, inst)
+    out = tmp_path / "result.json"
+    assert main(["solve", str(path), "--json", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["status"] == "optimal" and doc["instance"]["p"] == 12
+    assert read_json(path).p == 12
+    assert main(["bound", str(path)]) == 0
+    assert "lower bound" in capsys.readouterr().out
