@@ -72,8 +72,17 @@ def plot_tour(instance: Instance, tour: Tour | None = None, ax=None, title: str 
         handles += [Line2D([], [], ls="", marker="o", color="tab:orange", label="items"),
                     Line2D([], [], ls="", marker="s", mfc="none", color="tab:green", label="placeholders")]
     ax.scatter(instance.items[:, 0], instance.items[:, 1], s=20, c=ci, zorder=3, edgecolors="k", linewidths=0.3)
-    ax.scatter(instance.placeholders[:, 0], instance.placeholders[:, 1], s=26, marker="s",
-               facecolors="none", edgecolors=cp, linewidths=1.2, zorder=3)
+    empty_slot = np.zeros(instance.p, bool)  # spare placeholders the tour leaves empty
+    if tour is not None and instance.spares:
+        empty_slot[instance.column_placeholder[tour.spare_columns(instance.mp)]] = True
+    cp = np.broadcast_to(np.asarray(matplotlib.colors.to_rgba_array(cp)), (instance.p, 4))
+    ax.scatter(instance.placeholders[~empty_slot, 0], instance.placeholders[~empty_slot, 1], s=26, marker="s",
+               facecolors="none", edgecolors=cp[~empty_slot], linewidths=1.2, zorder=3)
+    if empty_slot.any():
+        ax.scatter(instance.placeholders[empty_slot, 0], instance.placeholders[empty_slot, 1], s=26, marker="s",
+                   facecolors="none", edgecolors=cp[empty_slot], linewidths=0.8, alpha=0.35, zorder=3)
+        handles.append(Line2D([], [], ls="", marker="s", mfc="none", color="0.3", alpha=0.35,
+                              label=f"spare, empty ({int(empty_slot.sum())})"))
     ax.scatter(*instance.start, s=110, marker="*", c="tab:red", zorder=4)
     handles.append(Line2D([], [], ls="", marker="*", ms=10, color="tab:red", label="start/goal"))
     if not np.allclose(instance.start, instance.goal):
