@@ -9,7 +9,16 @@ typed300   ``typed/random_n_300_k3_typed_data.csv``: uniform points, 3 types
 cheb300    ``experimental_n_300_data.csv`` under the Chebyshev metric (XY gantry)
 carry200   ``experimental_n_200_data.csv`` as matrices, carry moves 1.5× the empty move
 typed1000  generated n=1000 with 4 types (``--seed``), under ``--time-limit``
+tray40     ``typed/tray_n_40_p_48/``: 40 uniform items, a 6×8 grid of slots (JSON v2)
+tray60     ``typed/tray_n_60_p_72_k3/``: 60 items, 72 slots, 3 types
+tray200    generated trays (``--seed``): 200 items, a 12×20 grid (:func:`~jra_jax.instance.generate_tray`)
+open300    ``experimental_n_300_data.csv`` as open tours (no return to rest)
 ========== ==================================================================
+
+Peer ``exact`` is jra-jax's own ``exact`` method (merge, then the whole
+instance on the MIP), the reference for trays, where LKH-3 and OR-Tools
+routing do not apply (they cannot leave a slot out); for open tours LKH-3
+gets the same transform with a zero-cost return arc.
 
 Per instance: jra-jax ``auto`` (cost, status, proven gap, seconds), LKH-3
 through elkai (default parameters, ``RUNS = 1``) and OR-Tools routing
@@ -34,8 +43,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import numpy as np  # noqa: E402
 
 from jra_jax import Instance, generate  # noqa: E402
-from jra_jax.instance import with_carry_factor  # noqa: E402
-from jra_jax.io import read_dataset, write_json  # noqa: E402
+from jra_jax.instance import generate_tray, with_carry_factor  # noqa: E402
+from jra_jax.io import read_dataset, read_json, with_overrides, write_json  # noqa: E402
 from jra_jax.solve import solve  # noqa: E402
 from jra_jax.stop import MaxRuntime  # noqa: E402
 from jra_jax.tour import validate  # noqa: E402
@@ -63,6 +72,14 @@ def family(name: str, data: Path, count: int, seeds: list[int]) -> list[Instance
         return [carry_matrices(i) for i in list(read_dataset(data / "experimental_n_200_data.csv").values())[:count]]
     if name == "typed1000":
         return [generate(1000, s, types=4) for s in seeds]
+    if name in ("tray40", "tray60"):
+        folder = typed / ("tray_n_40_p_48" if name == "tray40" else "tray_n_60_p_72_k3")
+        return [read_json(f) for f in sorted(folder.glob("*.json"))[:count]]
+    if name == "tray200":
+        return [generate_tray(200, 12, 20, seed=s) for s in seeds]
+    if name == "open300":
+        return [with_overrides(i, closed=False)
+                for i in list(read_dataset(data / "experimental_n_300_data.csv").values())[:count]]
     raise SystemExit(f"unknown family {name!r}")
 
 
@@ -80,7 +97,7 @@ def main() -> None:
     ap.add_argument("--count", type=int, default=10, help="instances per dataset family")
     ap.add_argument("--seed", default="1", help="seeds of the generated family (comma list)")
     ap.add_argument("--time-limit", type=float, default=None, help="seconds per jra-jax solve")
-    ap.add_argument("--peers", default="lkh", help="comma list of lkh, ortools, or none")
+    ap.add_argument("--peers", default="lkh", help="comma list of lkh, ortools, exact, or none")
     ap.add_argument("--ortools-seconds", type=float, default=10.0)
     ap.add_argument("--lkh-time-limit", type=float, default=None,
                     help="LKH-3 TIME_LIMIT in seconds (default none: its own stopping rules)")
@@ -97,7 +114,7 @@ def main() -> None:
     for fam in args.family.split(","):
         rows = []
         print(f"\n### {fam}\n")
-        table_head(["instance", "n", "K", "jra cost", "status", "gap %", "seconds"],
+        table_head(["instance", "n", "p", "K", "jra cost", "status", "gap %", "seconds"],
                    [[f"{p} cost", f"{p} s", f"jra − {p} %"] for p in peers])
         for inst in family(fam, args.data, args.count, seeds):
             if args.write:
@@ -112,13 +129,19 @@ def main() -> None:
                 tag = inst.experiment if inst.experiment is not None else re.sub(r"[^0-9a-z]+", "_", inst.source.lower())
                 res.write_json(args.json_dir / f"{fam}_{tag}.json")
             row = {"res": res, "peers": {}}
-            line = (f"| {inst.experiment if inst.experiment is not None else inst.source} | {inst.n} | {inst.kinds} "
+            line = (f"| {inst.experiment if inst.experiment is not None else inst.source} | {inst.n} | {inst.p} | {inst.kinds} "
                     f"| {res.cost:.6f} | {res.status} | {100 * (res.gap or 0):.4f} | {res.seconds:.2f} |")
             for p in peers:
                 t = time.perf_counter()
                 try:
-                    tour = lkh(inst, time_limit=args.lkh_time_limit) if p == "lkh" else \
-                        ortools_routing(inst, args.ortools_seconds)
+                    if p == "exact":
+                        ref = solve(inst, "exact", stop=MaxRuntime(args.time_limit) if args.time_limit else None)
+                        tour = ref.tour
+                    elif inst.spares:
+                        raise ValueError("spare placeholders: a TSP tour cannot leave a slot out")
+                    else:
+                        tour = lkh(inst, time_limit=args.lkh_time_limit) if p == "lkh" else \
+                            ortools_routing(inst, args.ortools_seconds)
                     validate(tour, inst)
                     cost = tour.cost(inst)
                 except (ValueError, RuntimeError) as exc:  # e.g. a time-limited LKH tour through a penalty edge
