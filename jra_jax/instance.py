@@ -389,14 +389,27 @@ class Instance:
         Placeholder ``k`` of the result is column ``columns[k]`` here, so a
         tour of the result maps back through :func:`jra_jax.tour.lift`.
         """
+        n = self.n
+        cols = np.asarray(columns, np.int64)
+        if cols.shape != (n,):
+            raise InputError(f"{self.label()}: square() needs {n} placeholder columns, got {cols.shape}")
+        return self.restrict(cols)
+
+    def restrict(self, columns: Sequence[int]) -> "Instance":
+        """The instance on the placeholders of ``columns`` only (at least n distinct columns, not the start).
+
+        Placeholder ``k`` of the result is column ``columns[k]`` here; with n
+        columns this is :meth:`square`. A tour of the result maps back
+        through :func:`jra_jax.tour.lift`.
+        """
         import dataclasses
 
         n = self.n
         cols = np.asarray(columns, np.int64)
-        if cols.shape != (n,) or len(set(cols.tolist())) != n or (cols == n).any() or \
+        if cols.ndim != 1 or len(cols) < n or len(set(cols.tolist())) != len(cols) or (cols == n).any() or \
                 cols.min(initial=0) < 0 or cols.max(initial=0) >= self.mp:
-            raise InputError(f"{self.label()}: square() needs {n} distinct placeholder columns in 0..{self.p} "
-                             f"other than the start column {n}")
+            raise InputError(f"{self.label()}: restrict() needs at least {n} distinct placeholder columns in "
+                             f"0..{self.p} other than the start column {n}")
         full = np.concatenate([cols, [n]])
         changes: dict = {"directed": self.directed}
         if self.placeholder_types is not None:

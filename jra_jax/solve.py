@@ -321,33 +321,92 @@ SPARE_ROUNDS = 8
 SPARE_INNER = {"exact": "merge", "auto": "paper"}
 
 
-def _with_spares(instance: Instance, ctx: SolveContext, method: str) -> Tour:
-    """Spare placeholders (:mod:`jra_jax.spares`): ``method`` on square sub-instances, spare swaps in between.
+def _with_spares(instance: Instance, ctx: SolveContext, method: str, support: bool = True) -> Tour:
+    """Spare placeholders (:mod:`jra_jax.spares`): which n placeholders, then the order on them.
 
-    Round r solves ``instance.square(columns)`` with ``method``, lifts the
-    tour back and swaps used placeholders for spare ones where that pays;
-    a round that changes nothing ends the loop. ``exact`` and ``auto`` then
-    solve the whole instance on the exact layer, every placeholder optional,
-    warm-started from the best tour: that step alone gives a bound beyond
-    the two assignments' one (a square sub-instance's bound holds for its
-    placeholders only, so none is passed on).
+    ``merge``, ``paper`` and ``exact`` run :func:`_spare_rounds` from the
+    carry matching's placeholders; ``exact`` then solves the whole instance
+    on the exact layer, every placeholder optional, warm-started from the
+    best tour. ``auto`` solves the subtour LP over all placeholders first
+    and, with ``support``, solves the instance restricted to the placeholders
+    the LP uses (``s_v < 1``; tray n=100, 10x12 slots: 104 of 120, its
+    optimum is the instance's) the same way; then it certifies the whole
+    instance on the pairs that survive reduced-cost fixing. Only that last
+    step (or ``exact``'s) sees every tour: a bound on a sub-instance holds
+    for its placeholders only, so none is passed on.
     """
-    from .spares import choose_columns, columns_from_lp, first_tour, matching_bound, spare_swaps
-    from .tour import lift, used_columns
+    from .spares import choose_columns, columns_from_lp, first_tour, matching_bound, user_columns
 
     t0 = time.perf_counter()
-    columns = choose_columns(instance)
     ctx.lower_bound = matching_bound(instance)
-    best: Tour | None = None
-    bound = None
-    if method == "auto":
-        # The subtour LP first: which placeholders it fills is a far better
-        # guess than the carry matching (tray n=200: 7 % better tours).
-        best = first_tour(instance)
-        ctx.stage("merge (all placeholders)", instance, best, t0)
-        _, bound = _bound_stage(instance, best, ctx)
-        if bound.spare_value is not None:
-            columns = columns_from_lp(instance, bound.spare_value)
+    if method != "auto":
+        best = _spare_rounds(instance, ctx, method, choose_columns(instance), None)
+        if method == "exact" and not ctx.stop():
+            best = _exact_stage(instance, ctx, best)
+        return best
+    best = first_tour(instance)
+    ctx.stage("merge (all placeholders)", instance, best, t0)
+    _, bound = _bound_stage(instance, best, ctx)
+    if ctx.stop():
+        return best
+    keep = user_columns(instance)[bound.spare_value < 1 - 1e-6] if bound.spare_value is not None else None
+    if support and keep is not None and len(keep) < instance.p:
+        best = _support_stage(instance, ctx, best, keep)
+    else:
+        # The LP's placeholders are a far better first guess than the carry
+        # matching's (tray n=200: 7 % cheaper tours).
+        columns = columns_from_lp(instance, bound.spare_value) if bound.spare_value is not None \
+            else choose_columns(instance)
+        best = _spare_rounds(instance, ctx, "auto", columns, best)
+    if ctx.stop():
+        return best
+    ctx.raise_bound(bound.value, best, instance)
+    if meets(best.cost(instance), ctx.lower_bound):
+        ctx.status = OPTIMAL
+        return best
+    survivors = bound.surviving_edges(instance, best.cost(instance))
+    ctx.stats["surviving_edges"] = int(survivors.sum())
+    return _certify_stage(instance, ctx, best, survivors, bound)
+
+
+def _lift_stages(ctx: SolveContext, sub_ctx: SolveContext, columns: np.ndarray, places: int, prefix: str = "",
+                 suffix: str = "") -> None:
+    """Record a sub-instance's stages as stages of the instance (tours lifted; the sub's bounds dropped)."""
+    from .tour import lift
+
+    for st in sub_ctx.stages:
+        lifted = lift(st.tour, columns, places) if st.tour is not None else None
+        ctx.stages.append(Stage(prefix + st.name + suffix, st.cost, st.seconds, lifted, ctx.lower_bound))
+
+
+def _support_stage(instance: Instance, ctx: SolveContext, best: Tour, keep: np.ndarray) -> Tour:
+    """``auto`` on the placeholders ``keep`` only (the LP's support); the better of its tour and ``best``."""
+    from .tour import lift
+
+    sub = instance.restrict(keep)
+    sub_ctx = SolveContext(stop=ctx.stop, options=ctx.options)
+    try:
+        sub_tour = _auto_method(sub, sub_ctx) if sub.spares == 0 else _with_spares(sub, sub_ctx, "auto", False)
+    except NoTourFound:
+        return best
+    _lift_stages(ctx, sub_ctx, keep, instance.mp, prefix="support: ")
+    ctx.stats["support"] = {"placeholders": int(len(keep)), "status": sub_ctx.status, **sub_ctx.stats}
+    tour = lift(sub_tour, keep, instance.mp)
+    return tour if tour.cost(instance) < best.cost(instance) else best
+
+
+def _spare_rounds(instance: Instance, ctx: SolveContext, method: str, columns: np.ndarray,
+                  best: Tour | None) -> Tour:
+    """Rounds of (``method`` on ``instance.square(columns)``, spare swaps) while they pay.
+
+    Round r lifts the square tour back and swaps used placeholders for
+    spare ones where that is cheaper; the next round solves the square
+    instance on the placeholders now used. A round that changes nothing
+    ends the loop.
+    """
+    from .spares import spare_swaps
+    from .tour import lift, used_columns
+
     for r in range(1, SPARE_ROUNDS + 1):
         sub_ctx = SolveContext(stop=ctx.stop, options=ctx.options)
         try:
@@ -357,9 +416,7 @@ def _with_spares(instance: Instance, ctx: SolveContext, method: str) -> Tour:
                 raise
             break
         suffix = "" if r == 1 else f" [{r}]"
-        for st in sub_ctx.stages:
-            lifted = lift(st.tour, columns, instance.mp) if st.tour is not None else None
-            ctx.stages.append(Stage(st.name + suffix, st.cost, st.seconds, lifted, ctx.lower_bound))
+        _lift_stages(ctx, sub_ctx, columns, instance.mp, suffix=suffix)
         ctx.stats["square"] = sub_ctx.stats
         tour = lift(sub_tour, columns, instance.mp)
         t0 = time.perf_counter()
@@ -372,18 +429,6 @@ def _with_spares(instance: Instance, ctx: SolveContext, method: str) -> Tour:
         if moves == 0 or not improved or ctx.stop():
             break
         columns = used_columns(best)
-    if ctx.stop():
-        return best
-    if method == "exact":
-        return _exact_stage(instance, ctx, best)
-    if method == "auto":
-        ctx.raise_bound(bound.value, best, instance)
-        if meets(best.cost(instance), ctx.lower_bound):
-            ctx.status = OPTIMAL
-            return best
-        survivors = bound.surviving_edges(instance, best.cost(instance))
-        ctx.stats["surviving_edges"] = int(survivors.sum())
-        best = _certify_stage(instance, ctx, best, survivors, bound)
     return best
 
 

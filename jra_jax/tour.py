@@ -187,9 +187,10 @@ def tour_from_global_edges(instance: Instance, edges) -> Tour:
 
 
 def lift(tour: Tour, columns: np.ndarray, places: int) -> Tour:
-    """A tour of ``instance.square(columns)`` as a tour of ``instance`` (``places`` = its mp)."""
+    """A tour of ``instance.restrict(columns)`` (or ``square``) as a tour of ``instance`` (``places`` = its mp)."""
     n = tour.n
-    full = np.concatenate([np.asarray(columns, np.int64), [n]])
+    columns = np.asarray(columns, np.int64)
+    full = np.concatenate([columns[:n], [n], columns[n:]])  # the sub-instance's local column order
     return Tour.from_sequences(tour.q_I, full[tour.q_P], places)
 
 
