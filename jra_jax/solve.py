@@ -316,8 +316,9 @@ def _from_scratch(instance: Instance, ctx: SolveContext) -> Tour | None:
 SPARE_ROUNDS = 8
 #: The method run on the square sub-instances when the whole instance is solved
 #: exactly afterwards: a proof on a sub-instance holds for its placeholders only.
-#: tray n=60, p=72, K=3 (1000-1003): auto inside 0.96/4.02/2.61/1.86 s,
-#: merge inside 0.72/3.49/0.94/0.94 s, paper inside 0.83/3.33/0.92/0.91 s.
+#: tray n=60, p=72, K=3 (1000-1003), before the support stage: auto inside
+#: 0.96/4.02/2.61/1.86 s, merge 0.72/3.49/0.94/0.94 s, paper 0.83/3.33/0.92/0.91 s;
+#: with it (1000-1009): paper median 0.48 s (max 2.2), auto median 0.95 s (max 7.3).
 SPARE_INNER = {"exact": "merge", "auto": "paper"}
 
 
