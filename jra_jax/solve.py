@@ -213,7 +213,8 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
     rc = bound.reduced_costs(instance)
     # Cells of one grid share no nodes: with workers > 1 they are solved
     # side by side (jra_jax.lp_ppr._parallel_grid).
-    pool = cell_pool(opt.workers) if opt.workers > 1 else None
+    # (Transplanting a cell's exchange assumes square column numbering: spares run one cell at a time.)
+    pool = cell_pool(opt.workers) if opt.workers > 1 and not instance.spares else None
     try:
         for r, (k, per_cell) in enumerate(schedule):
             if ctx.stop() or proven(tour):
@@ -322,7 +323,8 @@ SPARE_ROUNDS = 8
 SPARE_INNER = {"exact": "merge", "auto": "paper"}
 
 
-def _with_spares(instance: Instance, ctx: SolveContext, method: str, support: bool = True) -> Tour:
+def _with_spares(instance: Instance, ctx: SolveContext, method: str, support: bool = True,
+                 certify: bool = True) -> Tour:
     """Spare placeholders (:mod:`jra_jax.spares`): which n placeholders, then the order on them.
 
     ``merge``, ``paper`` and ``exact`` run :func:`_spare_rounds` from the
@@ -362,8 +364,15 @@ def _with_spares(instance: Instance, ctx: SolveContext, method: str, support: bo
     if ctx.stop():
         return best
     ctx.raise_bound(bound.value, best, instance)
-    if meets(best.cost(instance), ctx.lower_bound):
+    proven = lambda t: meets(t.cost(instance), ctx.lower_bound)  # noqa: E731
+    if not proven(best):
+        # LP-PPR cells make every free placeholder optional: they move items
+        # to empty slots, which square rounds cannot (tray n=200: 17.43 -> 16.98).
+        best = _lp_ppr_stages(instance, ctx, best, bound, proven)
+    if proven(best):
         ctx.status = OPTIMAL
+        return best
+    if not certify or ctx.stop():
         return best
     survivors = bound.surviving_edges(instance, best.cost(instance))
     ctx.stats["surviving_edges"] = int(survivors.sum())
@@ -387,7 +396,9 @@ def _support_stage(instance: Instance, ctx: SolveContext, best: Tour, keep: np.n
     sub = instance.restrict(keep)
     sub_ctx = SolveContext(stop=ctx.stop, options=ctx.options)
     try:
-        sub_tour = _auto_method(sub, sub_ctx) if sub.spares == 0 else _with_spares(sub, sub_ctx, "auto", False)
+        # No proof on the sub-instance: only the whole instance's counts.
+        sub_tour = _paper_method(sub, sub_ctx) if sub.spares == 0 else \
+            _with_spares(sub, sub_ctx, "auto", support=False, certify=False)
     except NoTourFound:
         return best
     _lift_stages(ctx, sub_ctx, keep, instance.mp, prefix="support: ")
