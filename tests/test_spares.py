@@ -219,3 +219,30 @@ def test_cli_solves_a_tray(tmp_path, capsys):
     assert read_json(path).p == 12
     assert main(["bound", str(path)]) == 0
     assert "lower bound" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("seed,types", [(1, 0), (2, 2)])
+def test_auto_equals_the_whole_instance_mip_on_trays(seed, types):
+    """Two independent paths to the optimum: auto (LP, support, LP-PPR, certify) and exact (the whole MIP)."""
+    inst = generate_tray(24, 4, 8, seed=seed, types=types)
+    a, b = solve(inst, "auto"), solve(inst, "exact")
+    assert a.status == b.status == "optimal"
+    validate(a.tour, inst)
+    assert a.cost == pytest.approx(b.cost, rel=1e-9)
+    assert len(a.tour.spare_columns(inst.mp)) == inst.spares
+
+
+def test_restrict_and_lift_round_trip():
+    inst = generate_tray(6, 2, 5, seed=3, types=2)
+    from jra_jax.spares import user_columns
+    from jra_jax.tour import lift
+
+    keep = user_columns(inst)[::-1][:8]  # any >= n columns, in any order
+    sub = inst.restrict(keep)
+    assert sub.n == inst.n and sub.p == 8
+    res = solve(sub, "exact")
+    tour = lift(res.tour, keep, inst.mp)
+    validate(tour, inst)
+    assert tour.cost(inst) == pytest.approx(res.cost, rel=1e-12)
+    with pytest.raises(InputError, match="at least 6 distinct"):
+        inst.restrict(keep[:5])
