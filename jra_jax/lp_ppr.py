@@ -276,7 +276,7 @@ def _parallel_grid(instance: Instance, tour: Tour, cells: list[np.ndarray], allo
         tally.not_proven += res.status != OPTIMAL
         if not res.improved:
             continue
-        moved = transplant(base, res.tour, tour, instance.kinds)
+        moved = transplant(base, res.tour, tour, instance.kinds, instance.mp)
         if moved is None:
             tally.redone += 1
             again = ppr(instance, tour, free, candidates=_with_tour(allowed, tour),
@@ -288,7 +288,7 @@ def _parallel_grid(instance: Instance, tour: Tour, cells: list[np.ndarray], allo
     return tour
 
 
-def transplant(base: Tour, changed: Tour, current: Tour, kinds: int = 1) -> Tour | None:
+def transplant(base: Tour, changed: Tour, current: Tour, kinds: int = 1, places: int | None = None) -> Tour | None:
     """Apply the edge exchange that turned ``base`` into ``changed`` to ``current``.
 
     Returns None when it does not fit: an edge it removes is gone from
@@ -296,16 +296,17 @@ def transplant(base: Tour, changed: Tour, current: Tour, kinds: int = 1) -> Tour
     Hamiltonian cycle through the fixed pair.
     """
     m = base.m
+    mp = m if places is None else places  # placeholder columns (more than m with spare placeholders)
     # Edges are coded with their kind (carry or empty): a transplanted tour
     # whose edges swapped roles would be another tour, with another cost.
-    code = lambda t: np.sort(t.kind_edges(kinds) @ np.array([m * m, m, 1]))  # noqa: E731
+    code = lambda t: np.sort(t.kind_edges(kinds) @ np.array([m * mp, mp, 1]))  # noqa: E731
     b, c, cur = code(base), code(changed), code(current)
     removed, added = np.setdiff1d(b, c), np.setdiff1d(c, b)
     if not np.isin(removed, cur).all() or np.isin(added, cur).any():
         return None
     edges = np.concatenate([np.setdiff1d(cur, removed), added])
     try:
-        out = Tour.from_edges(m, np.stack([(edges // m) % m, edges % m], 1))
+        out = Tour.from_edges(m, np.stack([(edges // mp) % m, edges % mp], 1), mp)
     except TourError:
         return None
     return out if np.array_equal(code(out), np.sort(edges)) else None

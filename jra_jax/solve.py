@@ -213,8 +213,7 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
     rc = bound.reduced_costs(instance)
     # Cells of one grid share no nodes: with workers > 1 they are solved
     # side by side (jra_jax.lp_ppr._parallel_grid).
-    # (Transplanting a cell's exchange assumes square column numbering: spares run one cell at a time.)
-    pool = cell_pool(opt.workers) if opt.workers > 1 and not instance.spares else None
+    pool = cell_pool(opt.workers) if opt.workers > 1 else None
     try:
         for r, (k, per_cell) in enumerate(schedule):
             if ctx.stop() or proven(tour):

@@ -246,3 +246,23 @@ def test_restrict_and_lift_round_trip():
     assert tour.cost(inst) == pytest.approx(res.cost, rel=1e-12)
     with pytest.raises(InputError, match="at least 6 distinct"):
         inst.restrict(keep[:5])
+
+
+@pytest.mark.parametrize("parallel", [False, True])
+def test_lp_ppr_moves_items_to_empty_slots(parallel):
+    """LP-PPR cells make free slots optional; side by side in workers the exchanges transplant onto the tour."""
+    from jra_jax.lp_ppr import cell_pool, lp_ppr_pass
+    from jra_jax.spares import first_tour
+
+    inst = generate_tray(40, 6, 8, seed=5, types=2)
+    start = first_tour(inst)
+    bound = subtour_bound(inst, start)
+    pool = cell_pool(2) if parallel else None
+    try:
+        tour, info = lp_ppr_pass(inst, start, bound.reduced_costs(inst), 4, 10, cuts=bound.cuts, pool=pool)
+    finally:
+        if pool is not None:
+            pool.close()
+    validate(tour, inst)
+    assert info.improved > 0 and tour.cost(inst) < start.cost(inst)
+    assert len(tour.spare_columns(inst.mp)) == inst.spares
