@@ -364,9 +364,11 @@ def _with_spares(instance: Instance, ctx: SolveContext, method: str, support: bo
         return best
     ctx.raise_bound(bound.value, best, instance)
     proven = lambda t: meets(t.cost(instance), ctx.lower_bound)  # noqa: E731
-    if not proven(best):
+    if not proven(best) and instance.n >= EXACT_BELOW_ITEMS:
         # LP-PPR cells make every free placeholder optional: they move items
         # to empty slots, which square rounds cannot (tray n=200: 17.43 -> 16.98).
+        # Below EXACT_BELOW_ITEMS certification alone is quicker (tray n=40:
+        # median 0.25 s without them, 0.80 s with).
         best = _lp_ppr_stages(instance, ctx, best, bound, proven)
     if proven(best):
         ctx.status = OPTIMAL
@@ -395,9 +397,14 @@ def _support_stage(instance: Instance, ctx: SolveContext, best: Tour, keep: np.n
     sub = instance.restrict(keep)
     sub_ctx = SolveContext(stop=ctx.stop, options=ctx.options)
     try:
-        # No proof on the sub-instance: only the whole instance's counts.
-        sub_tour = _paper_method(sub, sub_ctx) if sub.spares == 0 else \
-            _with_spares(sub, sub_ctx, "auto", support=False, certify=False)
+        # Small: the sub-instance's optimum is usually the instance's, and
+        # proving it first is quick; large: no proof on the sub-instance
+        # (only the whole instance's counts), LP-PPR on the whole does the rest.
+        small = instance.n < EXACT_BELOW_ITEMS
+        if sub.spares == 0:
+            sub_tour = (_auto_method if small else _paper_method)(sub, sub_ctx)
+        else:
+            sub_tour = _with_spares(sub, sub_ctx, "auto", support=False, certify=small)
     except NoTourFound:
         return best
     _lift_stages(ctx, sub_ctx, keep, instance.mp, prefix="support: ")
