@@ -125,8 +125,13 @@ def result_from_dict(doc: dict, instance: Instance) -> Result:
         raise InputError(f"result is for n={doc['instance']['n']}, instance has n={instance.n}")
     if doc["instance"].get("p", instance.n) != instance.p:
         raise InputError(f"result is for p={doc['instance']['p']} placeholders, instance has p={instance.p}")
+    stages = tuple(Stage(s["name"], float(s["cost"]), float(s["seconds"]), bound=s.get("bound")) for s in doc["stages"])
+    if doc["cost"] is None:  # no tour: proven infeasible, or none found in time
+        if doc["edges"]:
+            raise InputError("result has edges but no cost")
+        return Result(instance, doc["method"], None, float("inf"), float(doc["seconds"]), stages,
+                      doc["lower_bound"], doc["status"])
     tour = tour_from_global_edges(instance, np.array(doc["edges"]))
     validate(tour, instance)
-    stages = tuple(Stage(s["name"], float(s["cost"]), float(s["seconds"]), bound=s.get("bound")) for s in doc["stages"])
     return Result(instance, doc["method"], tour, float(doc["cost"]), float(doc["seconds"]),
                   stages, doc["lower_bound"], doc["status"])

@@ -221,6 +221,10 @@ def test_proven_infeasible_instance_has_no_tour():
     assert res.status == "infeasible" and res.tour is None
     doc = res.to_dict()
     assert doc["edges"] == [] and doc["cost"] is None
+    from jra_jax.result import result_from_dict
+
+    again = result_from_dict(json.loads(json.dumps(doc)), inst)
+    assert again.tour is None and again.status == "infeasible" and again.cost == np.inf
 
 
 def test_cli_exit_3_when_infeasible_and_metric_flag(tmp_path, data_dir):
