@@ -50,7 +50,7 @@ from dataclasses import dataclass, field
 
 import jax
 import numpy as np
-from scipy.sparse import csr_matrix, vstack
+from scipy.sparse import csr_matrix
 
 from .errors import InputError, SolverError
 from .exact.cuts import component_cuts, incidence, violated_cuts

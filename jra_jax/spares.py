@@ -19,11 +19,10 @@ every tour, so only it gives a bound.
 
 from __future__ import annotations
 
-import numpy as np
-from scipy.optimize import linear_sum_assignment
-
 import jax
 import jax.numpy as jnp
+import numpy as np
+from scipy.optimize import linear_sum_assignment
 
 from .instance import Instance
 from .stop import NoLimit, StoppingCriterion

@@ -5,10 +5,10 @@ import json
 
 import numpy as np
 import pytest
-
-from jra_jax import Instance, InputError
-from jra_jax.bounds import subtour_bound
 from jra_jax.cli.main import main
+
+from jra_jax import InputError, Instance
+from jra_jax.bounds import subtour_bound
 from jra_jax.instance import generate_tray
 from jra_jax.io import read_dataset, read_json, write_dataset, write_json
 from jra_jax.result import result_from_dict
