@@ -340,7 +340,8 @@ def _with_spares(instance: Instance, ctx: SolveContext, method: str, support: bo
     from .spares import choose_columns, columns_from_lp, first_tour, matching_bound, user_columns
 
     t0 = time.perf_counter()
-    ctx.lower_bound = matching_bound(instance)
+    first_bound = matching_bound(instance)
+    ctx.lower_bound = first_bound if np.isfinite(first_bound) else None
     if method != "auto":
         best = _spare_rounds(instance, ctx, method, choose_columns(instance), None)
         if method == "exact" and not ctx.stop():
