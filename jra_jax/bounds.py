@@ -31,7 +31,18 @@ for any duals. On its own this LP is weak: it spreads every item over
 several half-used placeholders (tray n=200, p=240: 7 % below the optimum).
 The warm LP therefore also separates x_e ≤ y_v, i.e. x_e + s_v ≤ 1 for a
 pair e at placeholder v (an edge only at a used placeholder), whose duals
-λ_e ≤ 0 enter rc_e, rc_{s_v} and the constant Σ λ_e.
+λ_e ≤ 0 enter rc_e, rc_{s_v} and the constant Σ λ_e; and, with K = 1,
+blossoms with slot use
+
+    x(E(H)) + x(F) ≤ Σ_{v ∈ H} y_v + (|F| − 1)/2,  F ⊆ δ(H), |F| odd,
+
+valid for every tour (its visited part of H is 2-regular: if all of F is
+on the tour, an even x(δ(H')) exceeds |F|). With p = n they are implied (the
+bipartite degree polytope is integral); with slack the LP averages two
+slot configurations and violates them. Handles are the components of the
+fractional support, teeth its edges at 1; each row's dual enters rc of the
+pairs inside H (dense, like a cut's both-ends term), of F, of the slacks in
+H, and the constant. Tray n=200: 16.907 → 16.939 (the optimum 16.977).
 
 Directed instances (K = 2 kinds, see :mod:`jra_jax.instance`) give every
 pair a carry column and an empty column and every node one degree row per
@@ -119,11 +130,12 @@ class LowerBound:
     logic_pairs: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), np.int64))
     logic_duals: np.ndarray = field(default_factory=lambda: np.zeros(0))
     spare_value: np.ndarray | None = None
+    blossoms: tuple | None = None
 
     def reduced_costs(self, instance: Instance) -> np.ndarray:
         """(K, m, mp) reduced costs of every (kind, item, placeholder) under this bound's duals."""
         rc = _priced(instance.arc_costs, self.y_item, self.y_place, self.cuts, self.w)
-        return _with_logic(rc, self.logic_pairs, self.logic_duals)
+        return _with_blossoms(_with_logic(rc, self.logic_pairs, self.logic_duals), self.blossoms)
 
     def surviving_edges(self, instance: Instance, upper: float, tol: float = 1e-9) -> np.ndarray:
         """(K, m, m) bool: pairs that can lie on a tour of cost ≤ ``upper`` (reduced-cost fixing)."""
@@ -164,8 +176,27 @@ def _with_logic(rc: np.ndarray, pairs: np.ndarray, lam: np.ndarray) -> np.ndarra
     return rc
 
 
+def _with_blossoms(rc: np.ndarray, blossoms: tuple | None) -> np.ndarray:
+    """rc − λ_r on the pairs of each blossom row r: both ends in its handle H_r, or in its teeth F_r (λ ≤ 0)."""
+    if blossoms is None or len(blossoms[3]) == 0:
+        return rc
+    H, F, _, lam = blossoms
+    m = rc.shape[1]
+    rc = rc.copy()
+    k, v = np.nonzero(H)
+    item = v < m
+    A = csr_matrix((lam[k[item]], (k[item], v[item])), shape=(len(lam), m))
+    B = csr_matrix((np.ones(int((~item).sum())), (k[~item], v[~item] - m)), shape=(len(lam), rc.shape[2]))
+    both = (A.T @ B).tocoo()
+    rc[0, both.row, both.col] -= both.data
+    for r, pairs in enumerate(F):
+        np.subtract.at(rc, (pairs[:, 0], pairs[:, 1], pairs[:, 2]), lam[r])
+    return rc
+
+
 def _lagrangian(rc: np.ndarray, y_item, y_place, w, fixed: tuple[int, int, int], mu: float = 0.0,
-                spare: np.ndarray | None = None, unused: int = 0, logic: tuple | None = None) -> float:
+                spare: np.ndarray | None = None, unused: int = 0, logic: tuple | None = None,
+                blossoms: tuple | None = None) -> float:
     """L(y, w, μ, λ); ``spare`` are the placeholder columns with a slack, ``unused`` = p − n,
     ``logic`` the (pairs, λ) of the rows x_e + s_v ≤ 1 (``rc`` already holds their −λ_e)."""
     K = rc.shape[0]
@@ -180,6 +211,11 @@ def _lagrangian(rc: np.ndarray, y_item, y_place, w, fixed: tuple[int, int, int],
             np.add.at(at, logic[0][:, 2], logic[1])
             rc_s = rc_s - at[spare]
             value += logic[1].sum()
+        if blossoms is not None and len(blossoms[3]):
+            H, _, rhs, lam = blossoms
+            m = y_item.shape[1]
+            rc_s = rc_s - lam @ H[:, m + spare]
+            value += float(lam @ rhs)
         value += unused * mu + np.minimum(0.0, rc_s).sum()
     # Round-off: the sum runs over ~m² terms, and an integral LP puts the
     # exact value on the optimum, so without a margin float noise (1e-15)
@@ -335,6 +371,11 @@ class _WarmLP:
         self.cut_rows: list[int] = []
         self.logic_rows: list[int] = []
         self.logic_cand: list[int] = []  # index into cand of each x_e + s_v <= 1 row
+        self.blossom_rows: list[int] = []
+        self.blossom_H: list[np.ndarray] = []  # (N,) bool handle of each blossom row
+        self.blossom_F: list[np.ndarray] = []  # (|F|, 3) its teeth pairs
+        self.blossom_rhs: list[float] = []
+        self.blossom_duals = np.zeros(0)
         self.slack_of = -np.ones(self.mp, np.int64)
         self.slack_of[_spare_columns(instance)] = np.arange(len(_spare_columns(instance)))
         # Columns: the spare slacks first, then the priced pairs.
@@ -355,6 +396,11 @@ class _WarmLP:
         if self.cuts:  # cut rows sit among the x_e + s_v <= 1 rows
             j, e = np.nonzero(_crossing(np.stack(self.cuts), pairs, m))
             rows.append(np.asarray(self.cut_rows, np.int64)[j])
+            cols.append(e)
+        if self.blossom_H:  # a new pair with both ends in a handle joins that blossom row
+            H = np.stack(self.blossom_H)
+            j, e = np.nonzero(H[:, pairs[:, 1]] & H[:, pairs[:, 2] + m])
+            rows.append(np.asarray(self.blossom_rows, np.int64)[j])
             cols.append(e)
         rows, cols = np.concatenate(rows), np.concatenate(cols)
         A = csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(self.n_rows, E)).tocsc()
@@ -393,6 +439,57 @@ class _WarmLP:
         self.logic_cand += list(np.asarray(idx, np.int64))
         self.n_rows += k
 
+    def add_blossoms(self, found: list[tuple[np.ndarray, np.ndarray]]) -> None:
+        """Rows x(E(H)) + x(F) + Σ_{v ∈ H optional} s_v <= |H| + (|F| - 1)/2 (``found``: handle, teeth as cand indices)."""
+        m = self.m
+        for H, F in found:
+            inside = np.flatnonzero(H[self.cand[:, 1]] & H[self.cand[:, 2] + m])
+            opt = self.slack_of[np.flatnonzero(H[m:])]
+            opt = opt[opt >= 0]
+            idx = np.concatenate([opt, self.n_slack + inside, self.n_slack + F]).astype(np.int32)
+            rhs = float(H.sum()) + (len(F) - 1) / 2
+            self.h.addRows(1, np.array([-self._inf]), np.array([rhs]), len(idx), np.zeros(1, np.int32), idx,
+                           np.ones(len(idx)))
+            self.blossom_rows.append(self.n_rows)
+            self.blossom_H.append(H)
+            self.blossom_F.append(self.cand[F])
+            self.blossom_rhs.append(rhs)
+            self.n_rows += 1
+
+    def violated_blossoms(self, x: np.ndarray, s: np.ndarray, eps: float = 1e-6) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Blossoms with slot use (see the module docstring): handles are the components of the fractional
+        support, teeth the edges at 1 leaving them, when they are odd in number and the row is violated."""
+        from scipy.sparse.csgraph import connected_components
+
+        if not self.n_slack or self.K != 1:
+            return []
+        m, N, cand = self.m, self.N, self.cand
+        u, v = cand[:, 1], cand[:, 2] + m
+        frac = (x > eps) & (x < 1 - eps)
+        g = csr_matrix((np.ones(int(frac.sum())), (u[frac], v[frac])), shape=(N, N))
+        k, comp = connected_components(g, directed=False)
+        sizes = np.bincount(comp, minlength=k)
+        seen = {h.tobytes() for h in self.blossom_H}
+        out = []
+        for c in np.flatnonzero(sizes >= 3):
+            H = comp == c
+            if H.tobytes() in seen:
+                continue
+            inside = H[u] & H[v]
+            F = np.flatnonzero((x >= 1 - eps) & (H[u] != H[v]))
+            if len(F) % 2 == 0:
+                continue
+            opt = self.slack_of[np.flatnonzero(H[m:])]
+            used = H.sum() - s[opt[opt >= 0]].sum()
+            if x[inside].sum() + x[F].sum() > used + (len(F) - 1) / 2 + eps:
+                out.append((H, F))
+        return out
+
+    def blossoms(self) -> tuple:
+        """(H (R, N) bool, teeth pairs per row, rhs (R,), λ (R,)) of the blossom rows at the last solve."""
+        H = np.stack(self.blossom_H) if self.blossom_H else np.zeros((0, self.N), bool)
+        return H, list(self.blossom_F), np.asarray(self.blossom_rhs, float), self.blossom_duals
+
     def violated_logic(self, x: np.ndarray, s: np.ndarray, eps: float = 1e-6, limit: int = 5000) -> np.ndarray:
         """Candidate pairs at spare-eligible columns with x_e > y_v = 1 - s_v, most violated first."""
         if not self.n_slack:
@@ -420,6 +517,7 @@ class _WarmLP:
         self.slack_value = col[:self.n_slack]
         # A <= row's dual is <= 0 and a >= row's >= 0 in any valid bound: clip round-off.
         self.logic_duals = np.minimum(y[np.asarray(self.logic_rows, np.int64)], 0.0)
+        self.blossom_duals = np.minimum(y[np.asarray(self.blossom_rows, np.int64)], 0.0)
         return (col[self.n_slack:], deg[:, :m], deg[:, m:], np.maximum(y[np.asarray(self.cut_rows, np.int64)], 0.0),
                 float(self.h.getInfo().objective_function_value), mu)
 
@@ -487,10 +585,11 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
         rounds += 1
         S = np.stack(lp.cuts) if lp.cuts else np.zeros((0, N), bool)
         logic = lp.logic() if hasattr(lp, "logic") else (np.zeros((0, 3), np.int64), np.zeros(0))
-        rc = _with_logic(_priced(costs, yi, yp, S, w), *logic)
-        value = _lagrangian(rc, yi, yp, w, (0, m - 1, m - 1), mu, spare, instance.spares, logic)
+        blossoms = lp.blossoms() if hasattr(lp, "blossoms") else None
+        rc = _with_blossoms(_with_logic(_priced(costs, yi, yp, S, w), *logic), blossoms)
+        value = _lagrangian(rc, yi, yp, w, (0, m - 1, m - 1), mu, spare, instance.spares, logic, blossoms)
         if value > best:
-            best, best_duals = value, (yi, yp, S, w, mu, logic)
+            best, best_duals = value, (yi, yp, S, w, mu, logic, blossoms)
             spare_value = getattr(lp, "slack_value", None)
         if time_limit is not None and time.perf_counter() - t0 > time_limit:
             break
@@ -499,22 +598,25 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
         neg = (rc < -slack(lp_value, tol)) & ~cand_mask
         new = _separate(m, lp.cand, x, mp=instance.mp, spares=bool(instance.spares))
         tight = lp.violated_logic(x, lp.slack_value) if hasattr(lp, "logic") else []
-        if not neg.any() and not new and not len(tight):
+        # Blossoms only once subtours and logic rows are in: they are cut on the settled support.
+        odd = lp.violated_blossoms(x, lp.slack_value) if hasattr(lp, "blossoms") and not new and not len(tight) else []
+        if not neg.any() and not new and not len(tight) and not odd:
             break
         if hasattr(lp, "logic"):
             lp.add_logic(tight)
+            lp.add_blossoms(odd)
         priced += int(neg.sum())
         cand_mask |= neg
         # Cuts first: the new columns then get their entries in the new rows too.
         lp.add_cuts(new[:max_cuts_per_round])
         lp.add_pairs(np.argwhere(neg))
-    yi, yp, S, w, mu, logic = best_duals
+    yi, yp, S, w, mu, logic, blossoms = best_duals
     return LowerBound(value=best, lp_value=lp_value, y_item=yi, y_place=yp, cuts=S, w=w,
                       candidates=cand_mask, rounds=rounds, priced=priced,
                       seconds=time.perf_counter() - t0, solver=solver,
                       stats={"cuts": len(lp.cuts), "edges": int(cand_mask.sum()), "logic_rows": len(logic[0])},
                       mu=mu, logic_pairs=logic[0], logic_duals=logic[1],
-                      spare_value=spare_value if instance.spares else None)
+                      spare_value=spare_value if instance.spares else None, blossoms=blossoms)
 
 
 def _separate(m: int, cand: np.ndarray, x: np.ndarray, eps: float = 1e-6, mp: int | None = None,

@@ -266,3 +266,16 @@ def test_lp_ppr_moves_items_to_empty_slots(parallel):
     validate(tour, inst)
     assert info.improved > 0 and tour.cost(inst) < start.cost(inst)
     assert len(tour.spare_columns(inst.mp)) == inst.spares
+
+
+def test_blossom_rows_keep_the_bound_below_the_optimum():
+    """Blossoms with slot use (x(E(H)) + x(F) + Σ s_v <= |H| + (|F| - 1)/2) are valid: never above the optimum."""
+    from jra_jax.spares import first_tour
+
+    rows = 0
+    for seed in range(12):
+        inst = generate_tray(8 + seed % 6, 3, 5, seed=seed)
+        bound = subtour_bound(inst, first_tour(inst))
+        rows += len(bound.blossoms[3])
+        assert bound.value <= solve(inst, "exact").cost * (1 + 1e-9)
+    assert rows > 0  # the family is exercised
