@@ -46,6 +46,8 @@ def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: fl
         model.add_linear_constraint(mathopt.fast_sum(float(c) * x[e] for e, c in zip(at_r, coef)) == int(rhs[r]))
     if p.min_kept > 0:
         model.add_linear_constraint(mathopt.fast_sum(x[e] for e in np.flatnonzero(p.tour_edge)) >= p.min_kept)
+    for cols, rhs in p.packings:
+        model.add_linear_constraint(mathopt.fast_sum(x[c] for c in cols) <= rhs)
 
     def subtour_row(S: np.ndarray):
         cross, k = cut_coefficients(S, p.n_nodes, p.edges, p.links)

@@ -87,6 +87,9 @@ class ReconnectionProblem:
         How many optional nodes stay empty.
     places : int or None
         The full instance's number of placeholder columns ``mp`` (None: m).
+    packings : tuple of (columns, rhs)
+        Extra rows Σ_{c ∈ columns} x_c ≤ rhs over all columns (edges, then
+        slacks), e.g. the bound's blossoms with slot use; valid for every tour.
     """
 
     n_items: int
@@ -106,6 +109,7 @@ class ReconnectionProblem:
     optional: np.ndarray | None = None
     n_unused: int = 0
     places: int | None = None
+    packings: tuple = ()
 
     def __post_init__(self) -> None:
         degree = np.asarray(self.degree)
@@ -174,9 +178,16 @@ class ReconnectionProblem:
 
     def restrict(self, keep: np.ndarray) -> "ReconnectionProblem":
         """The same problem on the candidates ``keep`` (a bool mask), e.g. after reduced-cost fixing."""
+        keep = np.asarray(keep, bool)
+        E, E_new = len(self.edges), int(keep.sum())
+        new_index = np.cumsum(keep) - 1
+        packings = []
+        for cols, rhs in self.packings:  # a dropped edge is 0 in every cheaper solution: leave it out
+            edge, slack = cols[cols < E], cols[cols >= E]
+            packings.append((np.concatenate([new_index[edge[keep[edge]]], slack - E + E_new]), rhs))
         return replace(self, edges=self.edges[keep], cost=self.cost[keep], fixed=self.fixed[keep],
                        tour_edge=self.tour_edge[keep], kind=self.kind[keep],
-                       hint=None if self.hint is None else self.hint[keep])
+                       hint=None if self.hint is None else self.hint[keep], packings=tuple(packings))
 
 
 def large_alpha_min_kept(m: int, alpha: float) -> int:

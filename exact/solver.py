@@ -76,6 +76,8 @@ class _Model:
         if problem.min_kept > 0:
             on = np.flatnonzero(problem.tour_edge)
             self._add_row(on, problem.min_kept, np.inf)
+        for cols, rhs in problem.packings:
+            self._add_row(cols, -np.inf, rhs)
 
     def _add_row(self, cols: np.ndarray, lb: float, ub: float) -> None:
         row = csr_matrix((np.ones(len(cols)), (np.zeros(len(cols), np.int64), cols)), shape=(1, self.p.n_columns))

@@ -10,7 +10,7 @@ V_S = N_clc, the nodes the cycle merging touched.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable, Iterable
 
 import numpy as np
@@ -55,7 +55,7 @@ class PPRResult:
 def ppr(instance: Instance, tour: Tour, free: np.ndarray, *, time_limit: float | None = None,
         alpha: float | None = None, candidates: np.ndarray | None = None,
         backend: str = "mip", threads: int = 1, tol: float = 1e-9,
-        cuts: np.ndarray | None = None) -> PPRResult:
+        cuts: np.ndarray | None = None, blossoms: tuple | None = None) -> PPRResult:
     """Reconnect ``tour`` around the node set ``free`` (V_S) optimally.
 
     Parameters
@@ -83,7 +83,8 @@ def ppr(instance: Instance, tour: Tour, free: np.ndarray, *, time_limit: float |
     free = np.asarray(free, dtype=np.int64)
     if free.size == 0:
         return PPRResult(tour, False, OPTIMAL, None, 0.0)
-    problem, seed_cuts = prepare(instance, tour, free, alpha=alpha, candidates=candidates, cuts=cuts)
+    problem, seed_cuts = prepare(instance, tour, free, alpha=alpha, candidates=candidates, cuts=cuts,
+                                 blossoms=blossoms)
     if time_limit is not None:  # building the reduced problem used part of the budget
         time_limit = max(0.0, time_limit - (time.perf_counter() - t0))
     res = solve_problem(problem, time_limit=time_limit, backend=backend, threads=threads, cuts=seed_cuts)
@@ -92,10 +93,17 @@ def ppr(instance: Instance, tour: Tour, free: np.ndarray, *, time_limit: float |
 
 def prepare(instance: Instance, tour: Tour, free: np.ndarray, *, alpha: float | None = None,
             candidates: np.ndarray | None = None,
-            cuts: np.ndarray | None = None) -> tuple[ReconnectionProblem, list[np.ndarray] | None]:
-    """The first half of :func:`ppr`: G_PPR(tour, V_S) and the bound's cuts restricted to it."""
+            cuts: np.ndarray | None = None,
+            blossoms: tuple | None = None) -> tuple[ReconnectionProblem, list[np.ndarray] | None]:
+    """The first half of :func:`ppr`: G_PPR(tour, V_S) and the bound's cuts restricted to it.
+
+    ``blossoms`` (:attr:`jra_jax.bounds.LowerBound.blossoms`) become packing
+    rows of the problem when it holds every node (certification).
+    """
     problem = reconnection_problem(instance, tour, np.asarray(free, dtype=np.int64), alpha=alpha,
                                    candidates=candidates)
+    if blossoms is not None and len(blossoms[3]) and problem.n_nodes == instance.m + instance.mp:
+        problem = replace(problem, packings=_packings(instance, problem, blossoms))
     seed_cuts = None
     if cuts is not None and len(cuts):
         sub = np.asarray(cuts, bool)[:, problem.node_ids]
@@ -174,3 +182,33 @@ def reconnect_regions(instance: Instance, tour: Tour, regions: Iterable[np.ndarr
 def jar_merge(instance: Instance, merged: MergeResult, **kwargs) -> PPRResult:
     """JAR-merge (paper 2.4): PPR on the merged tour with V_S = N_clc."""
     return ppr(instance, merged.tour, merged.n_clc, **kwargs)
+
+
+def _packings(instance: Instance, problem: ReconnectionProblem, blossoms: tuple) -> tuple:
+    """The bound's blossom rows over the problem's columns (a problem on every node of ``instance``).
+
+    Kept edges (the fixed pair) are not columns: one inside H or in F is a
+    constant 1 on the left, so the right side drops by one.
+    """
+    H_all, F_all, rhs_all, _ = blossoms
+    m, mp = instance.m, instance.mp
+    ids = problem.node_ids
+    E = len(problem.edges)
+    full_i, full_c = ids[problem.edges[:, 0]], ids[problem.edges[:, 1]] - m
+    code = full_i * mp + full_c  # K = 1: one column per pair
+    order = np.argsort(code)
+    slack_of = -np.ones(problem.n_nodes, np.int64)
+    slack_of[problem.slack_nodes] = E + np.arange(len(problem.slack_nodes))
+    kept = problem.kept_edges
+    out = []
+    for H, F, rhs in zip(H_all, F_all, rhs_all):
+        Hs = H[ids]
+        inside = np.flatnonzero(Hs[problem.edges[:, 0]] & Hs[problem.edges[:, 1]])
+        fc = F[:, 1] * mp + F[:, 2]
+        pos = np.searchsorted(code[order], fc)
+        hit = (pos < E) & (code[order][np.minimum(pos, E - 1)] == fc)
+        teeth = order[pos[hit]]
+        slack = slack_of[np.flatnonzero(Hs)]
+        const = int((H[kept[:, 0]] & H[kept[:, 1] + m]).sum()) + int(np.isin(kept[:, 0] * mp + kept[:, 1], fc).sum())
+        out.append((np.unique(np.concatenate([inside, teeth, slack[slack >= 0]])).astype(np.int64), float(rhs) - const))
+    return tuple(out)

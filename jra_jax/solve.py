@@ -238,6 +238,7 @@ def _certify_stage(instance: Instance, ctx: SolveContext, tour: Tour, survivors,
     opt: AutoOptions = ctx.options  # type: ignore[assignment]
     t0 = time.perf_counter()
     res = ppr(instance, tour, np.arange(instance.m + instance.mp), candidates=survivors, cuts=bound.cuts,
+              blossoms=bound.blossoms,
               time_limit=ctx.stop.time_limit(), backend=opt.backend, threads=opt.threads)
     tour = res.tour
     ctx.stats["certify_status"] = res.status

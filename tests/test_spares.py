@@ -272,10 +272,18 @@ def test_blossom_rows_keep_the_bound_below_the_optimum():
     """Blossoms with slot use (x(E(H)) + x(F) + Σ s_v <= |H| + (|F| - 1)/2) are valid: never above the optimum."""
     from jra_jax.spares import first_tour
 
+    from jra_jax.ppr import ppr
+
     rows = 0
     for seed in range(12):
         inst = generate_tray(8 + seed % 6, 3, 5, seed=seed)
-        bound = subtour_bound(inst, first_tour(inst))
-        rows += len(bound.blossoms[3])
-        assert bound.value <= solve(inst, "exact").cost * (1 + 1e-9)
+        start = first_tour(inst)
+        bound = subtour_bound(inst, start)
+        best = solve(inst, "exact").cost
+        assert bound.value <= best * (1 + 1e-9)
+        if len(bound.blossoms[3]):
+            rows += len(bound.blossoms[3])
+            # The same rows as packings of the whole-instance MIP keep its optimum.
+            res = ppr(inst, start, np.arange(inst.m + inst.mp), cuts=bound.cuts, blossoms=bound.blossoms)
+            assert res.status == "optimal" and res.tour.cost(inst) == pytest.approx(best, rel=1e-9)
     assert rows > 0  # the family is exercised
