@@ -268,9 +268,7 @@ def _slack_block(instance: Instance) -> csr_matrix:
 
 def _spare_columns(instance: Instance) -> np.ndarray:
     """Placeholder columns that may stay empty: all but the start, when p > n; else none."""
-    if instance.spares == 0:
-        return np.zeros(0, np.int64)
-    return np.flatnonzero(np.arange(instance.mp) != instance.n)
+    return instance.user_columns if instance.spares else np.zeros(0, np.int64)
 
 
 class _CvxpyLP:
@@ -377,7 +375,8 @@ class _WarmLP:
         self.blossom_rhs: list[float] = []
         self.blossom_duals = np.zeros(0)
         self.slack_of = -np.ones(self.mp, np.int64)
-        self.slack_of[_spare_columns(instance)] = np.arange(len(_spare_columns(instance)))
+        spare = _spare_columns(instance)
+        self.slack_of[spare] = np.arange(len(spare))
         # Columns: the spare slacks first, then the priced pairs.
         self.n_slack = 0
         if self.count:

@@ -231,9 +231,12 @@ class Instance:
         out.setflags(write=False)
         return out
 
-    def placeholder_nodes(self, columns: np.ndarray) -> np.ndarray:
-        """Node numbers (``n+1+j``, the start ``n+p+1``) of local placeholder columns."""
-        return self.column_placeholder[np.asarray(columns, np.int64)] + self.m
+    @cached_property
+    def user_columns(self) -> np.ndarray:
+        """The p placeholder columns other than the start column n (the ones a tour may leave empty)."""
+        out = np.flatnonzero(np.arange(self.mp) != self.n)
+        out.setflags(write=False)
+        return out
 
     @property
     def has_coordinates(self) -> bool:
@@ -265,7 +268,7 @@ class Instance:
     def compatible(self) -> np.ndarray:
         """(m, mp) bool: item i may be carried to column j (same type); the rest pair only to each other."""
         n = self.n
-        user = np.flatnonzero(np.arange(self.mp) != n)
+        user = self.user_columns
         ok = np.zeros((self.m, self.mp), bool)
         if self.item_types is None:
             ok[:n, user] = True
@@ -315,7 +318,7 @@ class Instance:
         out = np.array(self._local_matrices[1] if self.load_costs is not None else self._metric_costs.T, float)
         out[n, n] = np.inf
         if not self.closed:
-            out[np.arange(self.mp) != n, n] = 0.0  # open tour: nothing to pay for "returning" to the goal
+            out[self.user_columns, n] = 0.0  # open tour: nothing to pay for "returning" to the goal
         out.setflags(write=False)
         return out
 
@@ -328,7 +331,7 @@ class Instance:
             return True  # every metric here is symmetric
         n = self.n
         L, E = self._local_matrices
-        user = np.arange(self.mp) != n
+        user = self.user_columns
         inner = L[:n, user]
         return bool(np.isfinite(inner).all() and np.isfinite(E[:, :n]).all() and np.isfinite(E[user, n]).all()
                     and np.isfinite(L[n, n]) and np.array_equal(inner, E[user, :n].T))
@@ -357,7 +360,7 @@ class Instance:
             raise InputError(f"{self.label()}: the instance is typed or asymmetric; it has load and empty costs, "
                              "not one cost per edge")
         n = self.n
-        user = np.arange(self.mp) != n
+        user = self.user_columns
         if self.load_costs is None:
             out = np.array(self._metric_costs)
         else:

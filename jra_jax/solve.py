@@ -338,7 +338,7 @@ def _with_spares(instance: Instance, ctx: SolveContext, method: str, support: bo
     step (or ``exact``'s) sees every tour: a bound on a sub-instance holds
     for its placeholders only, so none is passed on.
     """
-    from .spares import choose_columns, columns_from_lp, first_tour, matching_bound, user_columns
+    from .spares import choose_columns, columns_from_lp, first_tour, matching_bound
 
     t0 = time.perf_counter()
     first_bound = matching_bound(instance)
@@ -353,7 +353,7 @@ def _with_spares(instance: Instance, ctx: SolveContext, method: str, support: bo
     _, bound = _bound_stage(instance, best, ctx)
     if ctx.stop():
         return best
-    keep = user_columns(instance)[bound.spare_value < 1 - 1e-6] if bound.spare_value is not None else None
+    keep = instance.user_columns[bound.spare_value < 1 - 1e-6] if bound.spare_value is not None else None
     if support and keep is not None and len(keep) < instance.p:
         best = _support_stage(instance, ctx, best, keep)
     else:

@@ -32,11 +32,6 @@ from .tour import Tour
 _BIG = 1e12
 
 
-def user_columns(instance: Instance) -> np.ndarray:
-    """The p placeholder columns other than the start (column n)."""
-    return np.flatnonzero(np.arange(instance.mp) != instance.n)
-
-
 def choose_columns(instance: Instance) -> np.ndarray:
     """n placeholder columns for a first tour: the cheapest carry matching of the items onto all placeholders.
 
@@ -46,7 +41,7 @@ def choose_columns(instance: Instance) -> np.ndarray:
     enough placeholders (checked when the instance was built).
     """
     n = instance.n
-    cols = user_columns(instance)
+    cols = instance.user_columns
     carry = np.where(np.isfinite(instance.arc_costs[0, :n][:, cols]), instance.arc_costs[0, :n][:, cols], _BIG)
     _, pick = linear_sum_assignment(carry)
     return cols[pick]
@@ -61,7 +56,7 @@ def matching_bound(instance: Instance) -> float:
     each over all placeholders, cost no more than the tour.
     """
     n, K = instance.n, instance.kinds
-    cols = user_columns(instance)
+    cols = instance.user_columns
     A = instance.arc_costs
     carry = A[0, :n][:, cols]
     _, c1 = linear_sum_assignment(np.where(np.isfinite(carry), carry, _BIG))
@@ -141,7 +136,7 @@ def first_tour(instance: Instance) -> Tour:
 def columns_from_lp(instance: Instance, spare_value: np.ndarray) -> np.ndarray:
     """n placeholder columns the subtour LP uses most: per type, the ones with the smallest slack s_v.
 
-    ``spare_value`` is the LP's s_v for each column of :func:`user_columns`
+    ``spare_value`` is the LP's s_v for each column of :attr:`~jra_jax.instance.Instance.user_columns`
     (1: the LP leaves v empty). On trays the LP is nearly integral while
     the carry matching of :func:`choose_columns` ignores the empty moves;
     tray n=200, 12x20 slots: 7 % above the bound from the carry matching.
@@ -149,7 +144,7 @@ def columns_from_lp(instance: Instance, spare_value: np.ndarray) -> np.ndarray:
     costs (a valid argument of :meth:`~jra_jax.instance.Instance.square`).
     """
     n = instance.n
-    cols = user_columns(instance)
+    cols = instance.user_columns
     if instance.item_types is None:
         keep = cols[np.argsort(spare_value, kind="stable")[:n]]
     else:

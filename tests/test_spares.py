@@ -234,10 +234,9 @@ def test_auto_equals_the_whole_instance_mip_on_trays(seed, types):
 
 def test_restrict_and_lift_round_trip():
     inst = generate_tray(6, 2, 5, seed=3, types=2)
-    from jra_jax.spares import user_columns
     from jra_jax.tour import lift
 
-    keep = user_columns(inst)[::-1][:8]  # any >= n columns, in any order
+    keep = inst.user_columns[::-1][:8]  # any >= n columns, in any order
     sub = inst.restrict(keep)
     assert sub.n == inst.n and sub.p == 8
     res = solve(sub, "exact")
