@@ -148,7 +148,7 @@ def _near_slots(instance: Instance, ei: np.ndarray, ep: np.ndarray, k: int) -> n
 _BIG = 1e15
 
 
-def _assign(cost: np.ndarray, what: str) -> np.ndarray:
+def assign(cost: np.ndarray, what: str) -> np.ndarray:
     """``linear_sum_assignment`` with forbidden (inf) entries, or InputError when no assignment avoids them."""
     finite = np.isfinite(cost)
     rows, cols = linear_sum_assignment(np.where(finite, cost, _BIG))
@@ -181,10 +181,10 @@ def directed_initial_tour(instance: Instance) -> MergeResult:
     """
     m, n = instance.m, instance.n
     L, E = instance.load, instance.empty  # L[i, j] item→placeholder, E[j, i] placeholder→item
-    forward = _assign(L, "assignment of items to placeholders of their type")
+    forward = assign(L, "assignment of items to placeholders of their type")
     if forward[n] != n:  # the fixed pair is the goal's only finite carry arc
         raise InputError("bug: the carry assignment does not hold the fixed goal→start pair")
-    backward = _assign(E, "empty-move assignment")  # backward[j]: item after placeholder j
+    backward = assign(E, "empty-move assignment")  # backward[j]: item after placeholder j
     bound = float(L[np.arange(m), forward].sum() + E[np.arange(m), backward].sum())
     sigma = backward[forward]
     label = _cycle_labels(sigma)

@@ -341,8 +341,7 @@ def _with_spares(instance: Instance, ctx: SolveContext, method: str, support: bo
     from .spares import choose_columns, columns_from_lp, first_tour, matching_bound
 
     t0 = time.perf_counter()
-    first_bound = matching_bound(instance)
-    ctx.lower_bound = first_bound if np.isfinite(first_bound) else None
+    ctx.lower_bound = matching_bound(instance)
     if method != "auto":
         best = _spare_rounds(instance, ctx, method, choose_columns(instance), None)
         if method == "exact" and not ctx.stop():

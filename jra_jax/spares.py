@@ -22,14 +22,17 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from .instance import Instance
+from .merge import assign
 from .stop import NoLimit, StoppingCriterion
 from .tour import Tour
 
-#: Finite stand-in for forbidden arcs in the assignments (scipy refuses inf rows).
-_BIG = 1e12
+
+def _carry_match(instance: Instance, columns: np.ndarray) -> np.ndarray:
+    """``columns`` reordered so that ``out[i]`` receives item i: the cheapest carry matching onto them."""
+    carry = instance.arc_costs[0, :instance.n][:, columns]
+    return columns[assign(carry, "assignment of items to placeholders of their type")]
 
 
 def choose_columns(instance: Instance) -> np.ndarray:
@@ -37,14 +40,11 @@ def choose_columns(instance: Instance) -> np.ndarray:
 
     Returns the columns in item order (``columns[i]`` receives item i), a
     valid argument of :meth:`~jra_jax.instance.Instance.square`. Types are
-    respected: forbidden carry arcs cost :data:`_BIG`, and every type has
-    enough placeholders (checked when the instance was built).
+    respected (every type has enough placeholders, checked when the
+    instance was built); an InputError says when forbidden arcs leave no
+    assignment.
     """
-    n = instance.n
-    cols = instance.user_columns
-    carry = np.where(np.isfinite(instance.arc_costs[0, :n][:, cols]), instance.arc_costs[0, :n][:, cols], _BIG)
-    _, pick = linear_sum_assignment(carry)
-    return cols[pick]
+    return _carry_match(instance, instance.user_columns)
 
 
 def matching_bound(instance: Instance) -> float:
@@ -56,15 +56,12 @@ def matching_bound(instance: Instance) -> float:
     each over all placeholders, cost no more than the tour.
     """
     n, K = instance.n, instance.kinds
-    cols = instance.user_columns
     A = instance.arc_costs
-    carry = A[0, :n][:, cols]
-    _, c1 = linear_sum_assignment(np.where(np.isfinite(carry), carry, _BIG))
+    carry = A[0, np.arange(n), choose_columns(instance)].sum()
     empty = np.array(A[K - 1])  # empty arcs [item, column] (K = 1: the same edges)
     empty[n, n] = np.inf  # the fixed pair is a carry arc, never an empty one
-    _, c2 = linear_sum_assignment(np.where(np.isfinite(empty), empty, _BIG))
-    total = carry[np.arange(n), c1].sum() + A[0, n, n] + empty[np.arange(instance.m), c2].sum()
-    return float(total) if total < _BIG else float("-inf")
+    heads = assign(empty, "empty-move assignment")
+    return float(carry + A[0, n, n] + empty[np.arange(instance.m), heads].sum())
 
 
 @jax.jit
@@ -96,9 +93,8 @@ def spare_swaps(instance: Instance, tour: Tour, stop: StoppingCriterion | None =
     n, K, mp = instance.n, instance.kinds, instance.mp
     if mp == instance.m:
         return tour, 0
-    A = instance.arc_costs
-    carry = jnp.asarray(np.where(np.isfinite(A[0]), A[0], _BIG))
-    empty = jnp.asarray(np.where(np.isfinite(A[K - 1]), A[K - 1], _BIG))
+    A = instance.arc_costs  # forbidden arcs are inf: their gains are inf, never chosen
+    carry, empty = jnp.asarray(A[0]), jnp.asarray(A[K - 1])
     q_I = np.asarray(tour.q_I)
     q_P = np.array(tour.q_P)
     before = jnp.asarray(q_I[1:])
@@ -155,6 +151,4 @@ def columns_from_lp(instance: Instance, spare_value: np.ndarray) -> np.ndarray:
             of_t = np.flatnonzero(ptypes == t)
             keep.append(cols[of_t[np.argsort(spare_value[of_t], kind="stable")[:int((itypes == t).sum())]]])
         keep = np.concatenate(keep)
-    carry = instance.arc_costs[0, :n][:, keep]
-    _, pick = linear_sum_assignment(np.where(np.isfinite(carry), carry, _BIG))
-    return keep[pick]
+    return _carry_match(instance, keep)
