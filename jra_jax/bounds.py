@@ -159,13 +159,18 @@ def _priced(costs: np.ndarray, yi: np.ndarray, yp: np.ndarray, S: np.ndarray, w:
     held = wp @ Sp if len(wp) else np.zeros(m + mp)
     rc = costs - (yi + held[:m])[:, :, None] - (yp + held[m:])[:, None, :]
     if len(wp):
-        k, v = np.nonzero(Sp)
-        item = v < m
-        A = csr_matrix((wp[k[item]], (k[item], v[item])), shape=(len(wp), m))
-        B = csr_matrix((np.ones(int((~item).sum())), (k[~item], v[~item] - m)), shape=(len(wp), mp))
-        both = (A.T @ B).tocoo()
+        both = _both_ends(Sp, wp, m, mp)
         rc[:, both.row, both.col] += 2.0 * both.data
     return rc
+
+
+def _both_ends(sets: np.ndarray, weight: np.ndarray, m: int, mp: int):
+    """Sparse (m, mp) Σ_r weight_r [i ∈ set_r][j ∈ set_r]: the pairs with both ends in a node set (COO)."""
+    k, v = np.nonzero(sets)
+    item = v < m
+    A = csr_matrix((weight[k[item]], (k[item], v[item])), shape=(len(weight), m))
+    B = csr_matrix((np.ones(int((~item).sum())), (k[~item], v[~item] - m)), shape=(len(weight), mp))
+    return (A.T @ B).tocoo()
 
 
 def _with_logic(rc: np.ndarray, pairs: np.ndarray, lam: np.ndarray) -> np.ndarray:
@@ -181,13 +186,8 @@ def _with_blossoms(rc: np.ndarray, blossoms: tuple | None) -> np.ndarray:
     if blossoms is None or len(blossoms[3]) == 0:
         return rc
     H, F, _, lam = blossoms
-    m = rc.shape[1]
     rc = rc.copy()
-    k, v = np.nonzero(H)
-    item = v < m
-    A = csr_matrix((lam[k[item]], (k[item], v[item])), shape=(len(lam), m))
-    B = csr_matrix((np.ones(int((~item).sum())), (k[~item], v[~item] - m)), shape=(len(lam), rc.shape[2]))
-    both = (A.T @ B).tocoo()
+    both = _both_ends(H, lam, rc.shape[1], rc.shape[2])
     rc[0, both.row, both.col] -= both.data
     for r, pairs in enumerate(F):
         np.subtract.at(rc, (pairs[:, 0], pairs[:, 1], pairs[:, 2]), lam[r])
@@ -572,7 +572,8 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
     costs = instance.arc_costs
     cand_mask = initial_columns(instance, tour, k)
     cand_mask[0, m - 1, m - 1] = True
-    lp = _WarmLP(instance) if solver == "HIGHS-WARM" else _CvxpyLP(instance, solver)
+    warm = solver == "HIGHS-WARM"
+    lp = _WarmLP(instance) if warm else _CvxpyLP(instance, solver)
     lp.add_pairs(np.argwhere(cand_mask))
     rounds = priced = 0
     best = -np.inf
@@ -583,25 +584,26 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
         x, yi, yp, w, lp_value, mu = lp.solve(left)
         rounds += 1
         S = np.stack(lp.cuts) if lp.cuts else np.zeros((0, N), bool)
-        logic = lp.logic() if hasattr(lp, "logic") else (np.zeros((0, 3), np.int64), np.zeros(0))
-        blossoms = lp.blossoms() if hasattr(lp, "blossoms") else None
+        logic = lp.logic() if warm else (np.zeros((0, 3), np.int64), np.zeros(0))
+        blossoms = lp.blossoms() if warm else None
         rc = _with_blossoms(_with_logic(_priced(costs, yi, yp, S, w), *logic), blossoms)
         value = _lagrangian(rc, yi, yp, w, (0, m - 1, m - 1), mu, spare, instance.spares, logic, blossoms)
         if value > best:
             best, best_duals = value, (yi, yp, S, w, mu, logic, blossoms)
-            spare_value = getattr(lp, "slack_value", None)
+            spare_value = lp.slack_value if warm else None
         if time_limit is not None and time.perf_counter() - t0 > time_limit:
             break
         # Price and separate in the same round: a cut found on an incomplete
         # edge set is still a valid row, and one LP solve serves both.
         neg = (rc < -slack(lp_value, tol)) & ~cand_mask
         new = _separate(m, lp.cand, x, mp=instance.mp, spares=bool(instance.spares))
-        tight = lp.violated_logic(x, lp.slack_value) if hasattr(lp, "logic") else []
-        # Blossoms only once subtours and logic rows are in: they are cut on the settled support.
-        odd = lp.violated_blossoms(x, lp.slack_value) if hasattr(lp, "blossoms") and not new and not len(tight) else []
+        # The slot rows (x_e ≤ y_v, blossoms) live in the warm LP only; blossoms
+        # once subtours and x_e ≤ y_v are in: they are cut on the settled support.
+        tight = lp.violated_logic(x, lp.slack_value) if warm else []
+        odd = lp.violated_blossoms(x, lp.slack_value) if warm and not new and not len(tight) else []
         if not neg.any() and not new and not len(tight) and not odd:
             break
-        if hasattr(lp, "logic"):
+        if warm:
             lp.add_logic(tight)
             lp.add_blossoms(odd)
         priced += int(neg.sum())
