@@ -27,6 +27,24 @@ def incidence(n_nodes: int, edges: np.ndarray, kind: np.ndarray | None = None, k
     return csr_matrix((np.ones(2 * E), (rows, np.concatenate([cols, cols]))), shape=(kinds * n_nodes, E))
 
 
+def slack_block(n_nodes: int, nodes: np.ndarray, coef: np.ndarray):
+    """(kinds · n_nodes + 1, O) CSR slack columns of optional ``nodes`` (spare placeholders).
+
+    Column o enters node ``nodes[o]``'s kind-k degree row (row
+    ``k · n_nodes + v``, as in :func:`incidence`) with ``coef[k, o]`` (the
+    node's degree in that kind), and the last row, which counts the nodes
+    left empty, with 1.
+    """
+    from scipy.sparse import csr_matrix
+
+    K, O = coef.shape
+    rows = np.concatenate([(np.arange(K)[:, None] * n_nodes + np.asarray(nodes)[None, :]).ravel(),
+                           np.full(O, K * n_nodes)])
+    cols = np.concatenate([np.tile(np.arange(O), K), np.arange(O)])
+    vals = np.concatenate([np.asarray(coef, float).ravel(), np.ones(O)])
+    return csr_matrix((vals, (rows, cols)), shape=(K * n_nodes + 1, O))
+
+
 def components(n_nodes: int, edges: np.ndarray, weight: np.ndarray, links: np.ndarray,
                eps: float = 1e-6) -> tuple[int, np.ndarray]:
     """Connected components of the support graph (edges with weight > eps, plus links)."""

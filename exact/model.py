@@ -43,7 +43,7 @@ from scipy.sparse import csr_matrix
 from ..errors import InputError, TourError
 from ..instance import Instance
 from ..tour import Tour
-from .cuts import incidence
+from .cuts import incidence, slack_block
 
 
 @dataclass(frozen=True, eq=False)
@@ -169,12 +169,9 @@ class ReconnectionProblem:
             return A, b
         from scipy.sparse import hstack, vstack
 
-        N, K, O = self.n_nodes, self.kinds, len(slack)
-        rows = (np.arange(K)[:, None] * N + slack[None, :]).ravel()
-        cols = np.tile(np.arange(O), K)
-        S = csr_matrix((self.degree[slack].T.ravel().astype(float), (rows, cols)), shape=(K * N, O))
-        card = csr_matrix(np.concatenate([np.zeros(len(self.edges)), np.ones(O)])[None, :])
-        return vstack([hstack([A, S]), card]).tocsr(), np.concatenate([b, [float(self.n_unused)]])
+        S = slack_block(self.n_nodes, slack, self.degree[slack].T)
+        A = vstack([A, csr_matrix((1, len(self.edges)))])  # the count row holds slacks only
+        return hstack([A, S]).tocsr(), np.concatenate([b, [float(self.n_unused)]])
 
     def restrict(self, keep: np.ndarray) -> "ReconnectionProblem":
         """The same problem on the candidates ``keep`` (a bool mask), e.g. after reduced-cost fixing."""

@@ -64,7 +64,7 @@ import numpy as np
 from scipy.sparse import csr_matrix
 
 from .errors import InputError, SolverError
-from .exact.cuts import component_cuts, incidence, violated_cuts
+from .exact.cuts import component_cuts, incidence, slack_block, violated_cuts
 from .instance import Instance
 from .kernels import nearest_pairs
 from .options import LP_SOLVERS
@@ -256,14 +256,9 @@ def _degree_block(pairs: np.ndarray, m: int, K: int, mp: int | None = None):
 
 def _slack_block(instance: Instance) -> csr_matrix:
     """(K·N + 1, p) the slack columns of the spare placeholders: 2/K in each kind's row, 1 in the count row."""
-    m, mp, K = instance.m, instance.mp, instance.kinds
-    N = m + mp
+    m, K = instance.m, instance.kinds
     spare = _spare_columns(instance)
-    O = len(spare)
-    rows = np.concatenate([(np.arange(K)[:, None] * N + m + spare[None, :]).ravel(), np.full(O, K * N)])
-    cols = np.concatenate([np.tile(np.arange(O), K), np.arange(O)])
-    vals = np.concatenate([np.full(K * O, 2.0 / K), np.ones(O)])
-    return csr_matrix((vals, (rows, cols)), shape=(K * N + 1, O))
+    return slack_block(m + instance.mp, m + spare, np.full((K, len(spare)), 2.0 / K))
 
 
 def _spare_columns(instance: Instance) -> np.ndarray:
