@@ -270,18 +270,32 @@ def _auto_method(instance: Instance, ctx: SolveContext) -> Tour:
     if ctx.stop():
         return tour
     survivors, bound = _bound_stage(instance, tour, ctx)
+    return _prove(instance, ctx, tour, bound, survivors)
+
+
+def _prove(instance: Instance, ctx: SolveContext, tour: Tour, bound, survivors=None, lp_ppr: bool = True,
+           certify: bool = True) -> Tour:
+    """After the bound: LP-PPR passes on its reduced costs while not proven, then certification.
+
+    ``survivors`` are the pairs reduced-cost fixing keeps against ``tour``
+    (recomputed after LP-PPR, or when None); ``certify=False``
+    stops before certification.
+    """
+    def surviving(t: Tour):
+        out = bound.surviving_edges(instance, t.cost(instance))
+        ctx.stats["surviving_edges"] = int(out.sum())
+        return out
+
     proven = lambda t: meets(t.cost(instance), ctx.lower_bound)  # noqa: E731
-    if not proven(tour) and not ctx.stop():
+    if lp_ppr and not proven(tour) and not ctx.stop():
         tour = _lp_ppr_stages(instance, ctx, tour, bound, proven)
-        # A cheaper tour lowers U − L, and fewer pairs survive.
-        survivors = bound.surviving_edges(instance, tour.cost(instance))
-        ctx.stats["surviving_edges"] = int(survivors.sum())
+        survivors = surviving(tour)  # a cheaper tour lowers U − L, and fewer pairs survive
     if proven(tour):
         ctx.status = OPTIMAL
         return tour
-    if ctx.stop():
+    if not certify or ctx.stop():
         return tour
-    return _certify_stage(instance, ctx, tour, survivors, bound)
+    return _certify_stage(instance, ctx, tour, survivors if survivors is not None else surviving(tour), bound)
 
 
 def _from_scratch(instance: Instance, ctx: SolveContext) -> Tour | None:
@@ -364,21 +378,11 @@ def _with_spares(instance: Instance, ctx: SolveContext, method: str, support: bo
     if ctx.stop():
         return best
     ctx.raise_bound(bound.value, best, instance)
-    proven = lambda t: meets(t.cost(instance), ctx.lower_bound)  # noqa: E731
-    if not proven(best) and instance.n >= EXACT_BELOW_ITEMS:
-        # LP-PPR cells make every free placeholder optional: they move items
-        # to empty slots, which square rounds cannot (tray n=200: 17.43 -> 16.98).
-        # Below EXACT_BELOW_ITEMS certification alone is quicker (tray n=40:
-        # median 0.25 s without them, 0.80 s with).
-        best = _lp_ppr_stages(instance, ctx, best, bound, proven)
-    if proven(best):
-        ctx.status = OPTIMAL
-        return best
-    if not certify or ctx.stop():
-        return best
-    survivors = bound.surviving_edges(instance, best.cost(instance))
-    ctx.stats["surviving_edges"] = int(survivors.sum())
-    return _certify_stage(instance, ctx, best, survivors, bound)
+    # LP-PPR cells make every free placeholder optional: they move items to
+    # empty slots, which square rounds cannot (tray n=200: 17.43 -> 16.98).
+    # Below EXACT_BELOW_ITEMS certification alone is quicker (tray n=40:
+    # median 0.25 s without them, 0.80 s with).
+    return _prove(instance, ctx, best, bound, lp_ppr=instance.n >= EXACT_BELOW_ITEMS, certify=certify)
 
 
 def _lift_stages(ctx: SolveContext, sub_ctx: SolveContext, columns: np.ndarray, places: int, prefix: str = "",
