@@ -151,16 +151,17 @@ class Instance:
                 value.setflags(write=False)
                 object.__setattr__(self, name, value)
         if has_matrices:
+            load = _as_float_matrix(self.load_costs, "load_costs", src)  # converted once, checked below
             if self.items is not None:
                 n, p = len(self.items), len(self.placeholders)
             else:
-                n, p = (d - 1 for d in _matrix_shape(self.load_costs, "load_costs", src))
+                n, p = (d - 1 for d in load.shape)
                 if p < n:
                     raise InputError(f"{src}: load_costs: {n} items but {p} placeholders "
                                      f"(shape ({n + 1}, {p + 1})); every item needs a placeholder")
-            object.__setattr__(self, "load_costs", _as_cost_matrix(self.load_costs, "load_costs", (n + 1, p + 1), src))
+            object.__setattr__(self, "load_costs", _as_cost_matrix(load, "load_costs", (n + 1, p + 1), n, p, src))
             object.__setattr__(self, "empty_costs",
-                               _as_cost_matrix(self.empty_costs, "empty_costs", (p + 1, n + 1), src))
+                               _as_cost_matrix(self.empty_costs, "empty_costs", (p + 1, n + 1), n, p, src))
         if self.n == 0:
             raise InputError(f"{src}: the instance has no items (n = 0)")
         for name in ("item_types", "placeholder_types"):
@@ -456,16 +457,11 @@ def _as_float_matrix(value: object, name: str, src: str) -> np.ndarray:
     return arr
 
 
-def _matrix_shape(value: object, name: str, src: str) -> tuple[int, int]:
-    return _as_float_matrix(value, name, src).shape
-
-
-def _as_cost_matrix(value: object, name: str, shape: tuple[int, int], src: str) -> np.ndarray:
+def _as_cost_matrix(value: object, name: str, shape: tuple[int, int], n: int, p: int, src: str) -> np.ndarray:
     """A float matrix of ``shape`` with None / +inf for forbidden arcs; NaN and negatives refused."""
     arr = _as_float_matrix(value, name, src)
     if arr.shape != shape:
-        raise InputError(f"{src}: {name}: expected shape {shape} for n = {shape[0] - 1 if name == 'load_costs' else shape[1] - 1} "
-                         f"items and p = {shape[1] - 1 if name == 'load_costs' else shape[0] - 1} placeholders, "
+        raise InputError(f"{src}: {name}: expected shape {shape} for n = {n} items and p = {p} placeholders, "
                          f"got {arr.shape}")
     if np.isnan(arr).any():
         r, c = np.argwhere(np.isnan(arr))[0]
