@@ -269,9 +269,8 @@ def test_lp_ppr_moves_items_to_empty_slots(parallel):
 
 def test_blossom_rows_keep_the_bound_below_the_optimum():
     """Blossoms with slot use (x(E(H)) + x(F) + Σ s_v <= |H| + (|F| - 1)/2) are valid: never above the optimum."""
-    from jra_jax.spares import first_tour
-
     from jra_jax.ppr import ppr
+    from jra_jax.spares import first_tour
 
     rows = 0
     for seed in range(12):
