@@ -65,6 +65,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--method", default="auto", choices=sorted(METHODS), help="solution method (default auto)")
     p.add_argument("--no-two-opt", action="store_true",
                    help="skip the local search after the merge (with --method paper: the paper as published)")
+    p.add_argument("--three-opt", action="store_true", help="sequential 3-opt after the merge's local search")
+    p.add_argument("--ils", action="store_true",
+                   help="then double-bridge kicks until the time limit (needs --time-limit)")
     p.add_argument("--json", metavar="PATH", help="write the result object as JSON")
     p.add_argument("--plot", metavar="PATH", help="write a PNG of the tour")
     p.add_argument("--time-limit", type=_positive_float, metavar="S", help="wall-time limit in seconds")
@@ -191,6 +194,9 @@ def solve_options(args: argparse.Namespace) -> dict:
     options = {name: getattr(args, attr) for attr, name in OPTION_FLAGS.items() if getattr(args, attr) is not None}
     if args.no_two_opt:
         options["two_opt"] = False
+    for flag in ("three_opt", "ils"):
+        if getattr(args, flag, False):
+            options[flag] = True
     return options
 
 

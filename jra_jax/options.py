@@ -91,12 +91,25 @@ class MergeOptions:
     two_opt : bool
         Run the local search after the merge (2-opt on symmetric instances,
         or-opt and same-type swaps on directed ones). False: the paper's merge alone.
+    three_opt : bool
+        Then sequential 3-opt on 5 candidates per node (:mod:`jra_jax.kopt`),
+        any instance without spare placeholders. Off by default: n=300 tours
+        improve from +0.77 % to +0.59 % above the optimum in about 0.02 s,
+        but tracing its kernels costs about 0.5 s per process, and after the
+        exact stages of ``auto`` the difference is lost in the noise.
+    ils : bool
+        Also kick the 3-opt optimum with double bridges until the stop
+        criterion says stop (needs a time limit; implies ``three_opt``).
     """
 
     two_opt: bool = True
+    three_opt: bool = False
+    ils: bool = False
 
     def __post_init__(self) -> None:
-        _check(isinstance(self.two_opt, bool), f"two_opt must be True or False, got {self.two_opt!r}")
+        for name in ("two_opt", "three_opt", "ils"):
+            value = getattr(self, name)
+            _check(isinstance(value, bool), f"{name} must be True or False, got {value!r}")
 
 
 @dataclass(frozen=True)

@@ -76,6 +76,13 @@ def _merge_stages(instance: Instance, ctx: SolveContext) -> tuple[MergeResult, T
             tour, moves = two_opt_tour(instance, tour, stop=ctx.stop)
             ctx.stage("2-opt", instance, tour, t0)
             ctx.stats["two_opt_moves"] = moves
+    if (ctx.options.three_opt or ctx.options.ils) and not ctx.stop():
+        from .kopt import three_opt
+
+        t0 = time.perf_counter()
+        tour, info = three_opt(instance, tour, stop=ctx.stop, ils=ctx.options.ils)
+        ctx.stage("3-opt + kicks" if ctx.options.ils else "3-opt", instance, tour, t0)
+        ctx.stats["three_opt"] = info
     return merged, tour
 
 
@@ -492,6 +499,8 @@ def solve(instance: Instance, method: str = "auto", stop: StoppingCriterion | No
     if method not in METHODS:
         raise InputError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
     ctx = SolveContext(stop=stop if stop is not None else NoLimit(), options=options_for(method, options))
+    if ctx.options.ils and ctx.stop.time_limit() is None:
+        raise InputError("ils kicks until the time limit: give a stop criterion with one (MaxRuntime, --time-limit)")
     t0 = time.perf_counter()
     ctx.stop.start()
     try:

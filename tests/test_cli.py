@@ -100,10 +100,11 @@ def test_cli_flags_match_the_option_definitions():
     fields = field_names("auto")
     assert set(OPTION_FLAGS.values()) <= fields
     api_only = {"jar_merge", "jar_k", "candidates", "circle_time_limit", "skip_unchanged"}
-    assert fields - set(OPTION_FLAGS.values()) - {"two_opt"} == api_only
+    switches = {"two_opt", "three_opt", "ils"}  # store_true flags: --no-two-opt, --three-opt, --ils
+    assert fields - set(OPTION_FLAGS.values()) - switches == api_only
     solve_parser = build_parser()._subparsers._group_actions[0].choices["solve"]
     dests = {a.dest for a in solve_parser._actions}
-    assert set(OPTION_FLAGS) <= dests and "no_two_opt" in dests
+    assert set(OPTION_FLAGS) <= dests and {"no_two_opt", "three_opt", "ils"} <= dests
 
 
 def test_unknown_option_raises_for_every_method():
@@ -113,3 +114,14 @@ def test_unknown_option_raises_for_every_method():
     for method in ("merge", "exact", "paper", "auto"):
         with pytest.raises(InputError, match="unknown option"):
             solve(generate(3, 0), method, polish_round=1)
+
+
+def test_cli_three_opt_and_ils_flags(capsys):
+    from jra_jax.cli.main import main
+
+    assert main(["solve", "--method", "merge", "--three-opt"]) == 0
+    assert "3-opt" in capsys.readouterr().out
+    assert main(["solve", "--method", "merge", "--ils", "--time-limit", "0.3"]) == 0
+    assert "3-opt + kicks" in capsys.readouterr().out
+    assert main(["solve", "--method", "merge", "--ils"]) == 2
+    assert "time limit" in capsys.readouterr().err
