@@ -25,6 +25,17 @@ from .errors import InputError
 #: ``auto`` solves the whole instance on the exact layer below this many *items*
 #: (n=100: median 0.97 s over the 50 shared experiments, faster than bound-then-certify).
 EXACT_BELOW_ITEMS = 150
+#: ...unless a time limit below ``EXACT_SECONDS_PER_ITEM2 · n²`` makes the
+#: whole-instance MIP unlikely to finish: it improves nothing until it does,
+#: while bound → LP-PPR improves the tour within a fraction of a second.
+#: Measured (mean deviation from the optimum, 8-10 instances each): n=100 at
+#: 0.3 s exact +0.60 % vs certify +0.11 %, at 0.5 s +0.51 % vs +0.005 %, at
+#: 1 s +0.008 % vs 0.000 %; n=50 at 0.1 s +0.22 % vs 0.000 %. Without a limit
+#: exact proves sooner (n=50: mean 0.12 s vs 0.20 s).
+EXACT_SECONDS_PER_ITEM2 = 1.2e-4
+#: Below this many items the exact route is taken whatever the limit (n=32:
+#: proven in 0.05 s; at a 0.05 s limit certify was +0.09 %).
+EXACT_ALWAYS_BELOW_ITEMS = 40
 #: From this many *items* on, ``auto`` runs JAR-merge on 10 nearest pairs and the
 #: large-cell LP-PPR schedule (n=2000: one pass does in 15 s what SLPPR does in 60 s).
 LARGE_FROM_ITEMS = 500
@@ -201,7 +212,9 @@ class AutoOptions(PaperOptions):
 
     route : str
         ``"size"`` (default): ``"exact"`` below :data:`EXACT_BELOW_ITEMS`
-        items, ``"certify"`` from there on. ``"exact"``: the ``exact`` method.
+        items, ``"certify"`` from there on, and also below it when the time
+        limit is shorter than the exact layer is expected to need
+        (:data:`EXACT_SECONDS_PER_ITEM2`). ``"exact"``: the ``exact`` method.
         ``"certify"``: heuristic → bound → LP-PPR → certification on the
         pairs that survive reduced-cost fixing.
     lp_ppr : tuple of (k, items per cell), or None

@@ -23,8 +23,8 @@ from .instance import Instance
 from .local_search import local_search
 from .merge import MergeResult, initial_tour
 from .moves import two_opt_tour
-from .options import (EXACT_BELOW_ITEMS, LARGE_FROM_ITEMS, TWO_OPT_NEAR_ABOVE_PAIRS, AutoOptions, ExactOptions,
-                      MergeOptions, PaperOptions, options_for)
+from .options import (EXACT_ALWAYS_BELOW_ITEMS, EXACT_BELOW_ITEMS, EXACT_SECONDS_PER_ITEM2, LARGE_FROM_ITEMS,
+                      TWO_OPT_NEAR_ABOVE_PAIRS, AutoOptions, ExactOptions, MergeOptions, PaperOptions, options_for)
 from .result import Result, Stage
 from .status import FEASIBLE, INFEASIBLE, NO_SOLUTION, OPTIMAL, meets, slack
 from .stop import NoLimit, StoppingCriterion
@@ -269,7 +269,7 @@ def _auto_method(instance: Instance, ctx: SolveContext) -> Tour:
     one uses only those, so ``optimal`` there is optimal for the instance.
     """
     opt: AutoOptions = ctx.options  # type: ignore[assignment]
-    route = opt.route if opt.route != "size" else ("exact" if instance.n < EXACT_BELOW_ITEMS else "certify")
+    route = opt.route if opt.route != "size" else _size_route(instance, ctx.stop.time_limit())
     ctx.stats["route"] = route
     if route == "exact":
         return _exact_method(instance, ctx)
@@ -278,6 +278,16 @@ def _auto_method(instance: Instance, ctx: SolveContext) -> Tour:
         return tour
     survivors, bound = _bound_stage(instance, tour, ctx)
     return _prove(instance, ctx, tour, bound, survivors)
+
+
+def _size_route(instance: Instance, time_limit: float | None) -> str:
+    """``exact`` for small instances, unless the time limit is too short for the MIP to finish; else ``certify``."""
+    n = instance.n
+    if n >= EXACT_BELOW_ITEMS:
+        return "certify"
+    if n < EXACT_ALWAYS_BELOW_ITEMS or time_limit is None or time_limit >= EXACT_SECONDS_PER_ITEM2 * n * n:
+        return "exact"
+    return "certify"
 
 
 def _prove(instance: Instance, ctx: SolveContext, tour: Tour, bound, survivors=None, lp_ppr: bool = True,

@@ -143,3 +143,21 @@ def test_time_limit_holds_for_a_one_shot_solve_with_a_cold_and_a_warm_compilatio
     doc = json.loads((tmp_path / "r.json").read_text())
     assert doc["seconds"] <= 1.5 * 1.1 + 0.5  # compilation included
     assert len(doc["edges"]) == 2 * 301
+
+
+def test_short_time_limits_take_the_certify_route_below_the_exact_threshold():
+    from jra_jax.options import EXACT_ALWAYS_BELOW_ITEMS, EXACT_BELOW_ITEMS, EXACT_SECONDS_PER_ITEM2
+    from jra_jax.solve import _size_route
+
+    n = 100
+    need = EXACT_SECONDS_PER_ITEM2 * n * n
+    inst = generate(n, 1)
+    assert _size_route(inst, None) == "exact"
+    assert _size_route(inst, 2 * need) == "exact"
+    assert _size_route(inst, need / 2) == "certify"
+    assert _size_route(generate(EXACT_ALWAYS_BELOW_ITEMS - 1, 1), 1e-3) == "exact"
+    assert _size_route(generate(EXACT_BELOW_ITEMS, 1), None) == "certify"
+    res = solve(inst, stop=MaxRuntime(need / 2))
+    validate(res.tour, inst)
+    assert res.stats["route"] == "certify"
+    assert res.lower_bound is None or res.lower_bound <= res.cost * (1 + 1e-9)
