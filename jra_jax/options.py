@@ -43,6 +43,11 @@ LARGE_FROM_ITEMS = 500
 #: MERGE_NEAR_K nearest edges instead of all (E, E) pairs (n=1000: 19 s for the dense one).
 MERGE_NEAR_ABOVE_PAIRS = 500
 MERGE_NEAR_K = 24
+#: ``auto``'s certify route merges on this many nearest edges at every size:
+#: its exact stages make up the weaker start, and the time goes to them (n=300,
+#: 1000-1009, at 1 s: mean +0.32/+0.34 % with the dense merge, +0.16/+0.19 %
+#: with 16, +0.22 % with 8; n=300 merge 0.22 s -> 0.02 s).
+AUTO_MERGE_NEAR_K = 16
 #: Above this many *pairs* 2-opt only tries moves adding an edge to one of a node's
 #: TWO_OPT_NEAR_K nearest (n=2000: the full (2m)² evaluation per move took 40 s); JAR-merge
 #: restricts N_clc's reconnection to the 10 nearest pairs from the same size on.

@@ -23,8 +23,8 @@ from .instance import Instance
 from .local_search import local_search
 from .merge import MergeResult, initial_tour
 from .moves import two_opt_tour
-from .options import (EXACT_ALWAYS_BELOW_ITEMS, EXACT_BELOW_ITEMS, EXACT_SECONDS_PER_ITEM2, LARGE_FROM_ITEMS,
-                      TWO_OPT_NEAR_ABOVE_PAIRS, AutoOptions, ExactOptions, MergeOptions, PaperOptions, options_for)
+from .options import (AUTO_MERGE_NEAR_K, EXACT_ALWAYS_BELOW_ITEMS, EXACT_BELOW_ITEMS, EXACT_SECONDS_PER_ITEM2,
+                      LARGE_FROM_ITEMS, MERGE_NEAR_ABOVE_PAIRS, TWO_OPT_NEAR_ABOVE_PAIRS, AutoOptions, ExactOptions, MergeOptions, PaperOptions, options_for)
 from .result import Result, Stage
 from .status import FEASIBLE, INFEASIBLE, NO_SOLUTION, OPTIMAL, meets, slack
 from .stop import NoLimit, StoppingCriterion
@@ -56,10 +56,13 @@ class SolveContext:
 Method = Callable[[Instance, SolveContext], Tour]
 
 
-def _merge_stages(instance: Instance, ctx: SolveContext) -> tuple[MergeResult, Tour]:
-    """Algorithm 1 (stage "merge", with the two-matching bound), then the local search."""
+def _merge_stages(instance: Instance, ctx: SolveContext, near: int | None = None) -> tuple[MergeResult, Tour]:
+    """Algorithm 1 (stage "merge", with the two-matching bound), then the local search.
+
+    ``near`` is :func:`~jra_jax.merge.initial_tour`'s (default: by size).
+    """
     t0 = time.perf_counter()
-    merged = initial_tour(instance)
+    merged = initial_tour(instance, near=near)
     ctx.lower_bound = merged.lower_bound
     ctx.stage("merge", instance, merged.tour, t0)
     ctx.stats.update(n_cycles=merged.n_cycles, n_clc=int(len(merged.n_clc)))
@@ -181,12 +184,12 @@ def _large_alpha_stages(instance: Instance, ctx: SolveContext, tour: Tour) -> To
     return tour
 
 
-def _paper_method(instance: Instance, ctx: SolveContext) -> Tour:
-    """Merge → JAR-merge → SLPPR passes → Large-α, each stage recorded."""
+def _paper_method(instance: Instance, ctx: SolveContext, near: int | None = None) -> Tour:
+    """Merge → JAR-merge → SLPPR passes → Large-α, each stage recorded (``near``: the merge's, default by size)."""
     opt: PaperOptions = ctx.options  # type: ignore[assignment]
     # Beyond the paper: the local search after the merge (2-opt takes it from
     # about +1.2 % to +0.8 % in well under a second; two_opt=False is the paper).
-    merged, tour = _merge_stages(instance, ctx)
+    merged, tour = _merge_stages(instance, ctx, near=near)
     jar = opt.jar_merge if opt.jar_merge is not None else instance.n >= LARGE_FROM_ITEMS
     if jar and not ctx.stop():
         tour = _jar_merge_stage(instance, ctx, merged, tour)
@@ -273,7 +276,7 @@ def _auto_method(instance: Instance, ctx: SolveContext) -> Tour:
     ctx.stats["route"] = route
     if route == "exact":
         return _exact_method(instance, ctx)
-    tour = _paper_method(instance, ctx)
+    tour = _paper_method(instance, ctx, near=AUTO_MERGE_NEAR_K if instance.m <= MERGE_NEAR_ABOVE_PAIRS else None)
     if ctx.stop():
         return tour
     survivors, bound = _bound_stage(instance, tour, ctx)
