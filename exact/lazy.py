@@ -26,8 +26,9 @@ def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: fl
                gap: float = 1e-9, scip_cuts: bool = True) -> MIPOutcome:
     """Solve ``problem`` with ``cuts`` as rows and further subtour rows added lazily.
 
-    ``scip_cuts=False`` turns SCIP's own cutting planes off. Returns a
-    :class:`~jra_jax.exact.result.MIPOutcome`.
+    ``scip_cuts=False`` turns SCIP's own cutting planes off. ``threads`` is
+    accepted for symmetry with the other backends and ignored: SCIP runs one
+    thread here (see below). Returns a :class:`~jra_jax.exact.result.MIPOutcome`.
     """
     from ortools.math_opt.python import mathopt
 
@@ -70,7 +71,11 @@ def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: fl
     # scip_cuts=False: SCIP's general-purpose cuts (Gomory, MIR, ...) off.
     # On two n=300 certification problems that took 12.0 s and 6.2 s instead
     # of 21.0 s and 8.2 s; see SCIP_CUTS_ABOVE in solver.py for larger ones.
-    params = mathopt.SolveParameters(threads=int(threads), relative_gap_tolerance=gap, absolute_gap_tolerance=0.0,
+    # One SCIP thread whatever ``threads`` says: with two, SCIP rejects the
+    # constraints a callback adds (error -8, "invalid call"; OR-Tools 9.15),
+    # and every exact solve failed. ``threads`` still reaches HiGHS and CP-SAT.
+    del threads
+    params = mathopt.SolveParameters(threads=1, relative_gap_tolerance=gap, absolute_gap_tolerance=0.0,
                                      # Building the model took part of the budget (~50 µs per pair).
                                      time_limit=datetime.timedelta(
                                          seconds=max(0.01, float(seconds) - (time.perf_counter() - t0))),

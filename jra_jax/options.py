@@ -135,7 +135,9 @@ class ExactOptions(MergeOptions):
     backend : str
         ``"mip"`` (GLOP cuts then SCIP branch-and-cut), ``"mip-highs"`` or ``"cpsat"``.
     threads : int
-        Threads of every solver call.
+        Threads of each HiGHS and CP-SAT call. SCIP's branch-and-cut with
+        lazy subtour rows always runs one thread (with two, SCIP rejects rows
+        added from its callback).
     """
 
     backend: str = "mip"

@@ -142,3 +142,14 @@ def test_auto_certifies_a_known_n300_optimum(data_dir):
     # Gurobi stopped within its 1e-4 gap: ours may be cheaper, never dearer.
     assert known.cost * (1 - 1e-4) <= res.cost <= known.cost * (1 + 1e-9)
     assert res.lower_bound == pytest.approx(res.cost, rel=1e-9)
+
+
+def test_two_threads_still_prove_optimality_on_every_backend():
+    # SCIP rejects rows added from a callback when it runs two threads; the
+    # lazy solve therefore keeps one, and threads=2 reaches HiGHS and CP-SAT.
+    inst = generate(25, 3)
+    one = solve(inst, "exact")
+    for backend in ("mip", "mip-highs", "cpsat"):
+        two = solve(inst, "exact", threads=2, backend=backend)
+        assert two.status == "optimal" and "error" not in two.stats
+        assert two.cost == pytest.approx(one.cost, rel=1e-9)
