@@ -41,7 +41,10 @@ matters on directed instances, where reversals mostly cost more.
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import TimeoutError as FutureTimeout
 from functools import partial
 
 import jax
@@ -407,6 +410,40 @@ KICKS_PER_CALL = 16
 STEPS_PER_CALL = 64
 
 
+_COMPILED: dict = {}
+_COMPILER = None
+_LOCK = threading.Lock()
+
+
+def _compiled(name: str, fn, args: tuple, static: dict):
+    """A future of ``fn`` lowered and compiled for ``args`` (shapes) and ``static``, one per key, built in a thread.
+
+    Tracing and compiling these kernels takes 0.5-1 s with a warm persistent
+    cache and 2-3.5 s without; in a thread the caller can give up at its
+    deadline instead of overrunning it.
+    """
+    global _COMPILER
+    key = (name, tuple((a.shape, str(a.dtype)) for a in args), tuple(sorted(static.items())))
+    with _LOCK:
+        fut = _COMPILED.get(key)
+        if fut is None:
+            if _COMPILER is None:
+                _COMPILER = ThreadPoolExecutor(max_workers=1, thread_name_prefix="jra-kopt-compile")
+            fut = _COMPILER.submit(lambda: fn.lower(*args, **static).compile())
+            _COMPILED[key] = fut
+    return fut
+
+
+def _when_ready(fut, stop: Callable[[], bool] | None):
+    """The compiled kernel, or None if ``stop`` fires first."""
+    while True:
+        try:
+            return fut.result(timeout=0.005 if stop is not None else None)
+        except FutureTimeout:
+            if stop():
+                return None
+
+
 def three_opt(instance: Instance, tour: Tour, stop: Callable[[], bool] | None = None, ils: bool = False,
               k: int = K_CANDIDATES, seed: int = 0, rank: np.ndarray | None = None) -> tuple[Tour, dict]:
     """Sequential 3-opt to a local optimum, then (``ils``) double-bridge kicks until ``stop``.
@@ -415,9 +452,10 @@ def three_opt(instance: Instance, tour: Tour, stop: Callable[[], bool] | None = 
     ``rank`` (m, m) orders each node's candidates (default: arc cost).
     Returns the tour (never worse than ``tour``) and counts: ``moves``
     (descent steps, improving or not), ``kicks``, ``improved`` (kicks that
-    gave a cheaper tour).
+    gave a cheaper tour), and ``compiling`` (True when ``stop`` fired while
+    the kernels were still being compiled: the tour is then returned as it came).
     """
-    info = {"moves": 0, "kicks": 0, "improved": 0}
+    info = {"moves": 0, "kicks": 0, "improved": 0, "compiling": False}
     if instance.m < 4 or instance.mp != instance.m:
         return tour, info
     L, E = arc_matrices(instance)
@@ -425,14 +463,24 @@ def three_opt(instance: Instance, tour: Tour, stop: Callable[[], bool] | None = 
     Lj, Ej = jnp.asarray(L), jnp.asarray(E)
     goal, start = instance.n, instance.m + instance.n
     s, mask = jnp.asarray(interleaved(tour)), jnp.ones(2 * instance.m, bool)
+    key = jax.random.PRNGKey(seed)
+    descend = _compiled("local", local_optimum, (Lj, Ej, cand, s, mask),
+                        {"goal": goal, "start": start, "max_steps": STEPS_PER_CALL})
+    kick = _compiled("kicks", iterated, (Lj, Ej, cand, s, key),
+                     {"goal": goal, "start": start, "kicks": KICKS_PER_CALL}) if ils else None
+    descend = _when_ready(descend, stop)
+    if descend is None:
+        info["compiling"] = True
+        return tour, info
     while True:
-        s, mask, steps = local_optimum(Lj, Ej, cand, s, mask, goal, start, max_steps=STEPS_PER_CALL)
+        s, mask, steps = descend(Lj, Ej, cand, s, mask)
         info["moves"] += int(steps)
         if not bool(jnp.any(mask)) or (stop is not None and stop()):
             break
-    key = jax.random.PRNGKey(seed)
-    while ils and stop is not None and not stop():
-        s, _, better, key = iterated(Lj, Ej, cand, s, key, goal, start, kicks=KICKS_PER_CALL)
+    kick = _when_ready(kick, stop) if kick is not None and not stop() else None
+    info["compiling"] = ils and kick is None and stop is not None and stop()
+    while kick is not None and not stop():
+        s, _, better, key = kick(Lj, Ej, cand, s, key)
         info["kicks"] += KICKS_PER_CALL
         info["improved"] += int(better)
     out = from_interleaved(np.asarray(s))

@@ -81,6 +81,17 @@ def test_local_search_and_kicks_never_worsen_and_keep_tours_valid(family):
         assert kicked.cost(inst) <= local.cost(inst) + 1e-9
 
 
+def test_the_time_limit_holds_while_the_kernels_compile():
+    # A size no other test compiles: the limit must fire during compilation.
+    # (merge and 2-opt compile first, outside the timed solve.)
+    inst = generate(77, seed=5)
+    base = solve(inst, "merge")
+    res = solve(inst, "merge", ils=True, stop=MaxRuntime(0.2))
+    validate(res.tour, inst)
+    assert res.seconds < 0.2 + 0.3
+    assert res.cost <= base.cost + 1e-9
+
+
 def test_double_bridge_keeps_every_carry_arc():
     inst = generate(40, seed=1, types=2)
     tour = random_tour(inst, np.random.default_rng(0))
@@ -134,9 +145,12 @@ def test_solve_options_three_opt_and_ils():
     three = solve(inst, "merge", three_opt=True)
     assert three.cost <= base.cost + 1e-9
     assert [st.name for st in three.stages][-1] == "3-opt"
-    kicked = solve(inst, "merge", ils=True, stop=MaxRuntime(0.5))
+    kicked = solve(inst, "merge", ils=True, stop=MaxRuntime(3.0))
     validate(kicked.tour, inst)
-    assert kicked.cost <= three.cost + 1e-9 and kicked.stats["three_opt"]["kicks"] > 0
+    info = kicked.stats["three_opt"]
+    # The kernels compile in a thread: a limit that comes first returns the 2-opt tour.
+    assert info["kicks"] > 0 or info["compiling"]
+    assert kicked.cost <= (three.cost if info["moves"] else base.cost) + 1e-9
     typed = generate(40, seed=2, types=3)
     assert solve(typed, "merge", three_opt=True).cost <= solve(typed, "merge").cost + 1e-9
     with pytest.raises(InputError, match="time limit"):
