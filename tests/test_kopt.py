@@ -22,6 +22,9 @@ FAMILIES = {
 }
 
 
+APPLY_ALL = jax.jit(jax.vmap(kopt.apply_move, in_axes=(None, None, 0, None, None)), static_argnums=(3, 4))
+
+
 def random_tour(instance, rng) -> Tour:
     """A uniformly shuffled tour that respects the types (the fixed pair leading)."""
     n = instance.n
@@ -49,12 +52,14 @@ def test_every_move_gives_a_valid_tour_and_its_gain_is_exact(family):
         s = jnp.asarray(kopt.interleaved(tour))
         D = np.asarray(kopt.move_deltas(L, E, cand, s, goal, start))
         assert not np.isnan(D).any()
-        for idx in np.flatnonzero(np.isfinite(D)):
-            new, ends = kopt.apply_move(s, cand, idx, goal, start)
-            after = kopt.from_interleaved(np.asarray(new))
+        valid = np.flatnonzero(np.isfinite(D))
+        # Every index at once (one compiled shape for all families), the valid ones checked.
+        news, ends = APPLY_ALL(s, cand, jnp.arange(D.size), goal, start)
+        for idx, new, end in zip(valid, np.asarray(news)[valid], np.asarray(ends)[valid]):
+            after = kopt.from_interleaved(new)
             validate(after, inst)
             assert after.cost(inst) - tour.cost(inst) == pytest.approx(D.ravel()[idx], abs=1e-9)
-            assert set(np.asarray(ends)[np.asarray(ends) >= 0]) <= set(range(2 * inst.m))
+            assert set(end[end >= 0]) <= set(range(2 * inst.m))
             checked += 1
     assert checked > 50  # the test saw moves of every kind, not an empty neighbourhood
     kinds = {np.unravel_index(i, D.shape)[3] for i in np.flatnonzero(np.isfinite(D))}
