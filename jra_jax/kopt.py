@@ -18,8 +18,9 @@ t2's K candidates, remove t3–t4 (t4 a tour neighbour of t3), then either
 close with t4–t1 (2-opt) or add t4–t5 (t5 among t4's candidates), remove
 t5–t6 and close with t6–t1. On the alternating tour every added edge
 joins the two sides automatically (t3, t5 are on t1's side). With the tour
-read backwards as well (t2 the predecessor of t1), there are
-2 · N · K · 5 · K moves per step, all evaluated at once; the best is applied.
+read backwards as well (t2 the predecessor of t1), a start node t1 has
+2 · K · 5 · K moves; a step evaluates them for a block of start nodes at
+once (don't-look bits pick the block) and applies the best.
 
 Offsets: ``d(x) = (pos(x) − pos(t2)) mod N``, so d(t2) = 0 and d(t1) = N−1;
 the edge with offset k joins offsets k and k+1. A move is three stretches of
@@ -51,8 +52,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import kernels  # noqa: F401  (switches JAX to 64-bit floats first)
+from .errors import InputError
 from .instance import Instance
+from .kernels import neighbour_lists  # (importing kernels switches JAX to 64-bit floats first)
+from .moves import interleave
 from .tour import Tour
 
 #: Candidates per node: t3 among t2's, t5 among t4's.
@@ -76,24 +79,20 @@ def arc_matrices(instance: Instance) -> tuple[np.ndarray, np.ndarray]:
 
 
 def candidate_lists(load: np.ndarray, empty: np.ndarray, k: int, rank: np.ndarray | None = None) -> jax.Array:
-    """(2m, k) node ids: every node's k best nodes of the other side.
+    """(2m, k) node ids: every node's k best nodes of the other side (:func:`~jra_jax.kernels.neighbour_lists`).
 
     ``rank`` (m, m) orders the pairs (item, column), lowest first (default:
     the cheaper of the two arcs between them; LP reduced costs are better).
     """
     if rank is None:
         rank = np.minimum(load, empty.T)
-    rank = jnp.asarray(np.where(np.isfinite(rank), rank, np.inf))
-    m = rank.shape[0]
-    k = min(k, m)
-    _, rows = jax.lax.top_k(-rank, k)
-    _, cols = jax.lax.top_k(-rank.T, k)
-    return jnp.concatenate([rows + m, cols])
+    return neighbour_lists(jnp.asarray(np.where(np.isfinite(rank), rank, np.inf)), k)
 
 
 def interleaved(tour: Tour) -> np.ndarray:
-    """The tour as node ids ``q_I[0], m + q_P[0], q_I[1], ...``."""
-    return np.stack([tour.q_I, tour.q_P + tour.m], 1).ravel()
+    """The tour as node ids ``q_I[0], m + q_P[0], q_I[1], ...`` (:func:`~jra_jax.moves.interleave` with ids)."""
+    seq = interleave(tour)
+    return seq + tour.m * (np.arange(len(seq)) % 2)
 
 
 def from_interleaved(s: np.ndarray, places: int | None = None) -> Tour:
@@ -289,7 +288,7 @@ def tour_cost(L: jax.Array, E: jax.Array, s: jax.Array) -> jax.Array:
     return jnp.sum(_arc(L, E, s, jnp.roll(s, -1)))
 
 
-def _cuts_along(s, key, kick_pairs, cand, m):
+def _cuts_along(key, kick_pairs, m):
     """Four cut pairs x ≤ y ≤ z ≤ u ≤ ``m``: runs of at most ``kick_pairs`` pairs along the tour."""
     k = jax.random.split(key, 4)
     step = lambda sub: jax.random.randint(sub, (), 1, kick_pairs + 1)  # noqa: E731
@@ -315,7 +314,7 @@ def _double_bridge(s: jax.Array, key: jax.Array, kick_pairs: int, odd: jax.Array
     N = s.shape[0]
     m = N // 2
     t = jnp.where(odd, jnp.roll(s, -1), s)   # odd: starts at the start placeholder, ends at the goal
-    x, y, z, u = _cuts_along(t, key, kick_pairs, None, m - odd.astype(jnp.int32))
+    x, y, z, u = _cuts_along(key, kick_pairs, m - odd.astype(jnp.int32))
     j = jnp.arange(m)
     lengths = jnp.stack([x, u - z, z - y, y - x, m - u])
     starts = jnp.stack([0, z, y, x, u])
@@ -455,6 +454,8 @@ def three_opt(instance: Instance, tour: Tour, stop: Callable[[], bool] | None = 
     gave a cheaper tour), and ``compiling`` (True when ``stop`` fired while
     the kernels were still being compiled: the tour is then returned as it came).
     """
+    if ils and stop is None:
+        raise InputError("ils kicks until the stop criterion fires: give one")
     info = {"moves": 0, "kicks": 0, "improved": 0, "compiling": False}
     if instance.m < 4 or instance.mp != instance.m:
         return tour, info
@@ -477,8 +478,10 @@ def three_opt(instance: Instance, tour: Tour, stop: Callable[[], bool] | None = 
         info["moves"] += int(steps)
         if not bool(jnp.any(mask)) or (stop is not None and stop()):
             break
-    kick = _when_ready(kick, stop) if kick is not None and not stop() else None
-    info["compiling"] = ils and kick is None and stop is not None and stop()
+    if ils:  # (ils comes with a stop criterion, checked above)
+        pending = kick
+        kick = None if stop() else _when_ready(pending, stop)
+        info["compiling"] = not pending.done()
     while kick is not None and not stop():
         s, _, better, key = kick(Lj, Ej, cand, s, key)
         info["kicks"] += KICKS_PER_CALL

@@ -24,7 +24,8 @@ from .local_search import local_search
 from .merge import MergeResult, initial_tour
 from .moves import two_opt_tour
 from .options import (AUTO_MERGE_NEAR_K, EXACT_ALWAYS_BELOW_ITEMS, EXACT_BELOW_ITEMS, EXACT_SECONDS_PER_ITEM2,
-                      LARGE_FROM_ITEMS, MERGE_NEAR_ABOVE_PAIRS, TWO_OPT_NEAR_ABOVE_PAIRS, AutoOptions, ExactOptions, MergeOptions, PaperOptions, options_for)
+                      LARGE_FROM_ITEMS, MERGE_NEAR_ABOVE_PAIRS, TWO_OPT_NEAR_ABOVE_PAIRS, AutoOptions,
+                      ExactOptions, MergeOptions, PaperOptions, options_for)
 from .result import Result, Stage
 from .status import FEASIBLE, INFEASIBLE, NO_SOLUTION, OPTIMAL, meets, slack
 from .stop import NoLimit, StoppingCriterion
