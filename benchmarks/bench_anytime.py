@@ -8,23 +8,55 @@ table of mean and max deviation per budget and, with ``--plot``, draws the
 mean deviation against the budget. Example::
 
     python benchmarks/bench_anytime.py --n 300 --first 1000 --last 1004 --budgets 1,2,3,5,10 --plot docs/img/anytime_n300.png
+
+With ``--seeds`` the instances are generated (``jra_jax.generate(n, seed)``)
+and the reference is jra-jax's own certified optimum, solved once without a
+limit and cached under ``--cache``; a reference that could not be certified
+within ``--reference-limit`` is the best tour known (every run of this
+benchmark included), and the table says so::
+
+    python benchmarks/bench_anytime.py --n 1000 --seeds 1,2,3 --budgets 10,60 --plot docs/img/anytime_n1000.png
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import statistics
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_methods import add_dataset_args, dev  # noqa: E402
+from jra_jax import generate  # noqa: E402
 from jra_jax.io import read_dataset, read_optimal  # noqa: E402
 from jra_jax.solve import solve  # noqa: E402
 from jra_jax.stop import MaxRuntime  # noqa: E402
 from jra_jax.tour import validate  # noqa: E402
+
+
+@dataclass
+class _Ref:
+    cost: float
+    proven: bool
+
+
+def _reference(inst, path: Path, limit: float) -> _Ref:
+    """The instance's certified optimum (or best tour) from one unlimited ``auto`` solve, cached as JSON."""
+    if path.exists():
+        d = json.loads(path.read_text())
+        return _Ref(d["cost"], d["proven"])
+    t = time.perf_counter()
+    res = solve(inst, stop=MaxRuntime(limit))
+    validate(res.tour, inst)
+    ref = _Ref(float(res.cost), res.status == "optimal")
+    print(f"  reference solve {inst.label()}: {res.status} {res.cost:.6f} in {time.perf_counter() - t:.1f} s", flush=True)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"cost": ref.cost, "proven": ref.proven}))
+    return ref
 
 
 def main() -> None:
@@ -33,14 +65,29 @@ def main() -> None:
     ap.add_argument("--budgets", default="1,2,3,5,10")
     ap.add_argument("--peers", default="lkh")
     ap.add_argument("--plot", type=Path)
+    ap.add_argument("--seeds", help="generated instances of size --n with these seeds, instead of the dataset")
+    ap.add_argument("--reference-limit", type=float, default=900.0,
+                    help="time limit of the certifying solve that gives a generated instance's reference")
+    ap.add_argument("--cache", type=Path, default=Path("/tmp/jra-bench/anytime"))
     args = ap.parse_args()
     from peers import lkh
 
     budgets = [float(b) for b in args.budgets.split(",")]
-    data = read_dataset(args.data / f"experimental_n_{args.n}_data.csv")
-    optima = read_optimal(args.data / f"experimental_n_{args.n}_optimal.csv")
-    exps = [e for e in range(args.first, args.last + 1) if e in data and e in optima]
-    solve(data[exps[0]], "merge")  # warm-up: compile the kernels once
+    if args.seeds:
+        exps = [int(s) for s in args.seeds.split(",")]
+        data = {s: generate(args.n, s) for s in exps}
+        solve(generate(min(args.n, 300), exps[0] + 1000), "merge")  # warm-up outside the clock
+        optima = {s: _reference(data[s], args.cache / f"n{args.n}_seed{s}.json", args.reference_limit) for s in exps}
+        label = f"generated n={args.n}, seeds {args.seeds}"
+    else:
+        data = read_dataset(args.data / f"experimental_n_{args.n}_data.csv")
+        optima = {e: _Ref(o.cost, True) for e, o in read_optimal(args.data / f"experimental_n_{args.n}_optimal.csv").items()}
+        exps = [e for e in range(args.first, args.last + 1) if e in data and e in optima]
+        solve(data[exps[0]], "merge")  # warm-up: compile the kernels once
+        label = f"n={args.n}, experiments {exps[0]}-{exps[-1]}"
+    for e in exps:
+        print(f"reference {e}: {optima[e].cost:.6f} ({'certified optimal' if optima[e].proven else 'best known, not proven'})",
+              flush=True)
     rows = {}
     for T in budgets:
         for e in exps:
@@ -50,6 +97,8 @@ def main() -> None:
             jra_wall = time.perf_counter() - t
             validate(res.tour, inst)
             row = {"jra": dev(res.cost, opt), "jra_s": jra_wall}
+            if res.cost < opt - 1e-9 and not optima[e].proven:
+                print(f"  exp {e}: a tour below the unproven reference ({res.cost:.6f}): its deviation is negative")
             if "lkh" in args.peers:
                 t = time.perf_counter()
                 try:
@@ -92,7 +141,7 @@ def main() -> None:
         ax.set_ylim(bottom=0)
         ax.set_xlabel("time budget, s")
         ax.set_ylabel("mean deviation from the optimum, %")
-        ax.set_title(f"n={args.n}, experiments {exps[0]}-{exps[-1]}", fontsize=10)
+        ax.set_title(label, fontsize=10)
         ax.grid(True, which="both", color="0.92")
         ax.legend(fontsize=8)
         fig.tight_layout()

@@ -17,7 +17,7 @@ import traceback
 
 from ..errors import InputError, JRAError
 from ..instance import METRICS
-from ..options import BACKENDS, LP_SOLVERS, ROUTES
+from ..options import BACKENDS, COMB_ROUNDS, LP_SOLVERS, ROUTES
 from ..status import ERROR, INFEASIBLE, OPTIMAL
 
 
@@ -81,6 +81,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--route", choices=ROUTES,
                    help="auto method: 'size' (default: exact below 150 items, else certify), 'exact' or 'certify'")
     p.add_argument("--lp-solver", choices=LP_SOLVERS, help="LP of the bound (default HIGHS-WARM)")
+    p.add_argument("--comb-rounds", type=int, metavar="N",
+                   help=f"rounds of comb separation in the bound (default {COMB_ROUNDS}; 0: the subtour LP alone)")
     g.add_argument("--k", type=int, help="candidate neighbours per node for Large-α (default 10)")
     p.add_argument("--lp-ppr", metavar="K@CELL,...",
                    help="auto method: LP-PPR passes, e.g. 4@250,6@600 (default 4@50,4@100,6@150,4@300 below 500 items, "
@@ -116,6 +118,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--lp-solver", default="HIGHS-WARM", choices=LP_SOLVERS,
                    help="HIGHS-WARM: warm-started highspy (default); HIGHS, CLARABEL: the cvxpy model")
     b.add_argument("--k", type=int, default=8, help="nearest neighbours in the initial LP edge set")
+    b.add_argument("--comb-rounds", type=int, default=COMB_ROUNDS, metavar="N",
+                   help=f"rounds of comb separation after the subtour LP (default {COMB_ROUNDS}; 0: none)")
     b.add_argument("--time-limit", type=_positive_float, metavar="S", help="stop separating/pricing after S seconds")
     b.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
     return parser
@@ -136,11 +140,14 @@ def _cmd_bound(args: argparse.Namespace) -> int:
     from ..bounds import subtour_bound
 
     instance = _load(args)
-    b = subtour_bound(instance, k=args.k, solver=args.lp_solver, time_limit=args.time_limit)
+    if args.comb_rounds < 0:
+        raise InputError(f"--comb-rounds must be >= 0, got {args.comb_rounds}")
+    b = subtour_bound(instance, k=args.k, solver=args.lp_solver, time_limit=args.time_limit,
+                      comb_rounds=args.comb_rounds)
     print(f"instance     {instance.label()} (n={instance.n})")
     print(f"lower bound  {b.value:.9f}")
     print(f"LP value     {b.lp_value:.9f} ({b.solver}, {b.rounds} LP solves, {b.stats['cuts']} cuts, "
-          f"{b.priced} pairs priced in, {b.stats['edges']} pairs in the LP)")
+          f"{b.priced} pairs priced in, {b.stats['edges']} pairs in the LP, {b.stats['combs']} combs)")
     print(f"seconds      {b.seconds:.3f}")
     return 0
 
@@ -186,7 +193,8 @@ def _cmd_batch(args: argparse.Namespace) -> int:
 #: Which method takes which is decided by :func:`jra_jax.options.options_for`, not here.
 OPTION_FLAGS = {"radius": "radius", "n_in": "n_in", "step": "step", "polish_rounds": "polish_rounds",
                 "k": "k", "backend": "backend", "threads": "threads", "lp_ppr": "lp_ppr",
-                "workers": "workers", "route": "route", "alpha": "alpha", "lp_solver": "lp_solver"}
+                "workers": "workers", "route": "route", "alpha": "alpha", "lp_solver": "lp_solver",
+                "comb_rounds": "comb_rounds"}
 
 
 def solve_options(args: argparse.Namespace) -> dict:

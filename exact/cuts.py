@@ -96,7 +96,7 @@ def violated_cuts(n_nodes: int, edges: np.ndarray, weight: np.ndarray, links: np
     :func:`valid_for` it (a minimum cut between two mandatory nodes always is).
     """
     from scipy.sparse import csr_matrix
-    from scipy.sparse.csgraph import breadth_first_order, connected_components, maximum_flow
+    from scipy.sparse.csgraph import connected_components
 
     on = weight > 1e-12
     a = np.concatenate([edges[on, 0], links[:, 0]]).astype(np.int64)
@@ -114,12 +114,37 @@ def violated_cuts(n_nodes: int, edges: np.ndarray, weight: np.ndarray, links: np
     ca, cb, cap = ca[keep], cb[keep], cap[keep]
     graph = csr_matrix((np.concatenate([cap, cap]), (np.concatenate([ca, cb]), np.concatenate([cb, ca]))),
                        shape=(k, k))
+    limit = (2 - eps) * scale
+    found: dict[bytes, np.ndarray] = {}
+    for value, side in gusfield(graph):
+        if value < limit:
+            S = side[comp]
+            if S.sum() * 2 > n_nodes:
+                S = ~S
+            if valid_for(np.flatnonzero(S), mandatory):
+                found.setdefault(S.tobytes(), np.flatnonzero(S))
+    return list(found.values())
+
+
+def gusfield(graph, terminals: np.ndarray | None = None):
+    """Gusfield's Gomory-Hu tree of a symmetric integer-capacity CSR graph: yields, for each
+    terminal i after the first, the value of a minimum cut between i and its tree parent
+    and i's side of that cut ((k,) bool).
+
+    One maximum flow per terminal (scipy's Dinic); every node is a terminal
+    by default. The tree holds a minimum cut of every pair of terminals.
+    """
+    from scipy.sparse.csgraph import breadth_first_order, maximum_flow
+
+    graph = graph.tocsr()
     graph.sum_duplicates()
     graph = graph.astype(np.int32)
-    limit = (2 - eps) * scale
-    parent = np.zeros(k, np.int64)
-    found: dict[bytes, np.ndarray] = {}
-    for i in range(1, k):
+    k = graph.shape[0]
+    order = np.arange(k) if terminals is None else np.asarray(terminals, np.int64)
+    parent = np.full(k, order[0] if len(order) else 0, np.int64)
+    rank = np.full(k, -1, np.int64)
+    rank[order] = np.arange(len(order))
+    for i in order[1:]:
         t = int(parent[i])
         res = maximum_flow(graph, i, t, method="dinic")
         residual = graph - res.flow
@@ -127,15 +152,9 @@ def violated_cuts(n_nodes: int, edges: np.ndarray, weight: np.ndarray, links: np
         residual.eliminate_zeros()
         side = np.zeros(k, bool)
         side[breadth_first_order(residual, i, directed=True, return_predecessors=False)] = True
-        later = np.arange(k) > i
+        later = rank > rank[i]
         parent[later & side & (parent == t)] = i
-        if res.flow_value < limit:
-            S = side[comp]
-            if S.sum() * 2 > n_nodes:
-                S = ~S
-            if valid_for(np.flatnonzero(S), mandatory):
-                found.setdefault(S.tobytes(), np.flatnonzero(S))
-    return list(found.values())
+        yield res.flow_value, side
 
 
 def cut_coefficients(S: np.ndarray, n_nodes: int, edges: np.ndarray,

@@ -67,7 +67,10 @@ from .errors import InputError, SolverError
 from .exact.cuts import component_cuts, incidence, slack_block, violated_cuts
 from .instance import Instance
 from .kernels import nearest_pairs
-from .options import LP_SOLVERS
+from .options import COMB_ROUNDS, LP_SOLVERS
+
+#: Comb rounds stop when one raises the LP by less than this share of what the earlier ones did.
+COMB_MIN_GAIN = 0.1
 from .quiet import quiet_fds
 from .status import slack
 from .tour import Tour
@@ -106,6 +109,9 @@ class LowerBound:
         Degree duals, one row per kind.
     cuts : (s, m + mp) bool array
         Subtour cut sets S in node numbering; ``w`` (s,) their duals.
+    combs : tuple or None
+        The comb rows (:mod:`jra_jax.combs`): ``(sets (q, N) bool, row (q,)
+        int, rhs (R,), λ (R,))``, each row's handle and teeth as node sets.
     candidates : (K, m, mp) bool array
         The final LP column set L_c, per kind.
     rounds, priced : int
@@ -131,11 +137,13 @@ class LowerBound:
     logic_duals: np.ndarray = field(default_factory=lambda: np.zeros(0))
     spare_value: np.ndarray | None = None
     blossoms: tuple | None = None
+    combs: tuple | None = None
 
     def reduced_costs(self, instance: Instance) -> np.ndarray:
         """(K, m, mp) reduced costs of every (kind, item, placeholder) under this bound's duals."""
         rc = _priced(instance.arc_costs, self.y_item, self.y_place, self.cuts, self.w)
-        return _with_blossoms(_with_logic(rc, self.logic_pairs, self.logic_duals), self.blossoms)
+        return _with_combs(_with_blossoms(_with_logic(rc, self.logic_pairs, self.logic_duals), self.blossoms),
+                           self.combs)
 
     def surviving_edges(self, instance: Instance, upper: float, tol: float = 1e-9) -> np.ndarray:
         """(K, m, m) bool: pairs that can lie on a tour of cost ≤ ``upper`` (reduced-cost fixing)."""
@@ -194,9 +202,20 @@ def _with_blossoms(rc: np.ndarray, blossoms: tuple | None) -> np.ndarray:
     return rc
 
 
+def _with_combs(rc: np.ndarray, combs: tuple | None) -> np.ndarray:
+    """rc − λ_r · (how many of comb r's sets hold both ends), every kind (λ ≤ 0)."""
+    if combs is None or len(combs[3]) == 0:
+        return rc
+    sets, row, _, lam = combs
+    both = _both_ends(sets, lam[row], rc.shape[1], rc.shape[2])
+    rc = rc.copy()
+    rc[:, both.row, both.col] -= both.data
+    return rc
+
+
 def _lagrangian(rc: np.ndarray, y_item, y_place, w, fixed: tuple[int, int, int], mu: float = 0.0,
                 spare: np.ndarray | None = None, unused: int = 0, logic: tuple | None = None,
-                blossoms: tuple | None = None) -> float:
+                blossoms: tuple | None = None, combs: tuple | None = None) -> float:
     """L(y, w, μ, λ); ``spare`` are the placeholder columns with a slack, ``unused`` = p − n,
     ``logic`` the (pairs, λ) of the rows x_e + s_v ≤ 1 (``rc`` already holds their −λ_e)."""
     K = rc.shape[0]
@@ -204,6 +223,8 @@ def _lagrangian(rc: np.ndarray, y_item, y_place, w, fixed: tuple[int, int, int],
     neg = np.where(finite, np.minimum(rc, 0.0), 0.0)
     k, i, p = fixed
     value = (2.0 / K) * (y_item.sum() + y_place.sum()) + 2 * w.sum() + neg.sum() - neg[k, i, p] + rc[k, i, p]
+    if combs is not None and len(combs[3]):
+        value += float(combs[3] @ combs[2])
     if spare is not None and len(spare):
         rc_s = -(2.0 / K) * y_place[:, spare].sum(0) - mu
         if logic is not None and len(logic[0]):
@@ -221,6 +242,8 @@ def _lagrangian(rc: np.ndarray, y_item, y_place, w, fixed: tuple[int, int, int],
     # exact value on the optimum, so without a margin float noise (1e-15)
     # can lift it just above. 1e-12 of the terms' magnitude covers it.
     scale = 2 * (np.abs(y_item).sum() + np.abs(y_place).sum() + w.sum()) + np.abs(neg).sum() + abs(rc[k, i, p])
+    if combs is not None and len(combs[3]):
+        scale += float(np.abs(combs[3]) @ combs[2])
     return float(value - 1e-12 * scale)
 
 
@@ -369,6 +392,9 @@ class _WarmLP:
         self.blossom_F: list[np.ndarray] = []  # (|F|, 3) its teeth pairs
         self.blossom_rhs: list[float] = []
         self.blossom_duals = np.zeros(0)
+        self.comb_rows: list[int] = []
+        self.comb_list: list = []  # jra_jax.combs.Comb of each comb row
+        self.comb_duals = np.zeros(0)
         self.slack_of = -np.ones(self.mp, np.int64)
         spare = _spare_columns(instance)
         self.slack_of[spare] = np.arange(len(spare))
@@ -396,8 +422,15 @@ class _WarmLP:
             j, e = np.nonzero(H[:, pairs[:, 1]] & H[:, pairs[:, 2] + m])
             rows.append(np.asarray(self.blossom_rows, np.int64)[j])
             cols.append(e)
+        vals = [np.ones(sum(len(r) for r in rows))]
+        for r, comb in zip(self.comb_rows, self.comb_list):  # a new pair joins each comb set holding both ends
+            coef = comb.inside(pairs[:, 1], pairs[:, 2] + m)
+            e = np.flatnonzero(coef)
+            rows.append(np.full(len(e), r))
+            cols.append(e)
+            vals.append(coef[e].astype(float))
         rows, cols = np.concatenate(rows), np.concatenate(cols)
-        A = csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(self.n_rows, E)).tocsc()
+        A = csr_matrix((np.concatenate(vals), (rows, cols)), shape=(self.n_rows, E)).tocsc()
         A.sort_indices()
         lower = ((pairs[:, 0] == 0) & (pairs[:, 1] == m - 1) & (pairs[:, 2] == m - 1)).astype(float)  # fixed pair
         cost = self.instance.arc_costs[pairs[:, 0], pairs[:, 1], pairs[:, 2]]
@@ -449,6 +482,36 @@ class _WarmLP:
             self.blossom_F.append(self.cand[F])
             self.blossom_rhs.append(rhs)
             self.n_rows += 1
+
+    def add_combs(self, combs: list) -> None:
+        """Rows x(E(H)) + Σ_j x(E(T_j)) <= |H| + Σ_j (|T_j| − 1) − (t + 1)/2 (:class:`jra_jax.combs.Comb`)."""
+        m = self.m
+        for comb in combs:
+            coef = comb.inside(self.cand[:, 1], self.cand[:, 2] + m).astype(float)
+            idx = np.flatnonzero(coef)
+            self.h.addRows(1, np.array([-self._inf]), np.array([comb.rhs]), len(idx), np.zeros(1, np.int32),
+                           (self.n_slack + idx).astype(np.int32), coef[idx])
+            self.comb_rows.append(self.n_rows)
+            self.comb_list.append(comb)
+            self.n_rows += 1
+
+    def violated_combs(self, x: np.ndarray, seen: set, limit: int = 50) -> list:
+        """Violated combs of the LP point (:func:`jra_jax.combs.separate`); none with spare placeholders."""
+        from .combs import separate
+
+        if self.count:
+            return []
+        on = x > 1e-9
+        return separate(self.N, self.cand[on, 1], self.cand[on, 2] + self.m, x[on], self.cuts, seen=seen,
+                        max_combs=limit)
+
+    def combs(self) -> tuple | None:
+        """(sets (q, N), row of each set (q,), rhs (R,), λ (R,)) of the comb rows at the last solve."""
+        if not self.comb_list:
+            return None
+        sets = [c.sets() for c in self.comb_list]
+        row = np.repeat(np.arange(len(sets)), [len(S) for S in sets])
+        return (np.concatenate(sets), row, np.array([c.rhs for c in self.comb_list]), self.comb_duals)
 
     def violated_blossoms(self, x: np.ndarray, s: np.ndarray, eps: float = 1e-6) -> list[tuple[np.ndarray, np.ndarray]]:
         """Blossoms with slot use (see the module docstring): handles are the components of the fractional
@@ -512,6 +575,7 @@ class _WarmLP:
         # A <= row's dual is <= 0 and a >= row's >= 0 in any valid bound: clip round-off.
         self.logic_duals = np.minimum(y[np.asarray(self.logic_rows, np.int64)], 0.0)
         self.blossom_duals = np.minimum(y[np.asarray(self.blossom_rows, np.int64)], 0.0)
+        self.comb_duals = np.minimum(y[np.asarray(self.comb_rows, np.int64)], 0.0)
         return (col[self.n_slack:], deg[:, :m], deg[:, m:], np.maximum(y[np.asarray(self.cut_rows, np.int64)], 0.0),
                 float(self.h.getInfo().objective_function_value), mu)
 
@@ -538,7 +602,7 @@ def initial_columns(instance: Instance, tour: Tour | None, k: int) -> np.ndarray
 
 def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, solver: str = "HIGHS-WARM",
                   max_rounds: int = 200, time_limit: float | None = None, max_cuts_per_round: int = 100,
-                  tol: float = 1e-9) -> LowerBound:
+                  tol: float = 1e-9, comb_rounds: int = COMB_ROUNDS) -> LowerBound:
     """Lower bound from the subtour LP with cut separation and pricing.
 
     Parameters
@@ -558,6 +622,11 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
     time_limit : float, optional
         Stop separating/pricing after this many seconds; the bound returned
         is still valid, just weaker.
+    comb_rounds : int
+        Once subtours and pricing have converged, up to this many rounds of
+        comb inequalities (:mod:`jra_jax.combs`; warm LP only, none with spare
+        placeholders); 0 for the subtour LP alone. They stop early once a
+        round gains less than :data:`COMB_MIN_GAIN` of the rounds before it.
     """
     if solver not in LP_SOLVERS:
         raise InputError(f"unknown LP solver {solver!r}; choose one of {', '.join(LP_SOLVERS)}")
@@ -570,7 +639,10 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
     warm = solver == "HIGHS-WARM"
     lp = _WarmLP(instance) if warm else _CvxpyLP(instance, solver)
     lp.add_pairs(np.argwhere(cand_mask))
+    max_comb_rounds, comb_rounds = comb_rounds, 0
     rounds = priced = 0
+    comb_seen: set = set()
+    comb_start = comb_settled = -np.inf
     best = -np.inf
     best_duals = None
     lp_value = np.nan
@@ -581,10 +653,12 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
         S = np.stack(lp.cuts) if lp.cuts else np.zeros((0, N), bool)
         logic = lp.logic() if warm else (np.zeros((0, 3), np.int64), np.zeros(0))
         blossoms = lp.blossoms() if warm else None
-        rc = _with_blossoms(_with_logic(_priced(costs, yi, yp, S, w), *logic), blossoms)
-        value = _lagrangian(rc, yi, yp, w, (0, m - 1, m - 1), mu, spare, instance.spares, logic, blossoms)
+        comb_rows = lp.combs() if warm else None
+        rc = _with_combs(_with_blossoms(_with_logic(_priced(costs, yi, yp, S, w), *logic), blossoms), comb_rows)
+        value = _lagrangian(rc, yi, yp, w, (0, m - 1, m - 1), mu, spare, instance.spares, logic, blossoms,
+                            comb_rows)
         if value > best:
-            best, best_duals = value, (yi, yp, S, w, mu, logic, blossoms)
+            best, best_duals = value, (yi, yp, S, w, mu, logic, blossoms, comb_rows)
             spare_value = lp.slack_value if warm else None
         if time_limit is not None and time.perf_counter() - t0 > time_limit:
             break
@@ -596,8 +670,23 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
         # once subtours and x_e ≤ y_v are in: they are cut on the settled support.
         tight = lp.violated_logic(x, lp.slack_value) if warm else []
         odd = lp.violated_blossoms(x, lp.slack_value) if warm and not new and not len(tight) else []
-        if not neg.any() and not new and not len(tight) and not odd:
+        settled = not neg.any() and not new and not len(tight) and not odd
+        # Combs last, on the settled LP: their separation costs more than an LP
+        # round. Stop when a round gains less than COMB_MIN_GAIN of what the
+        # combs gained before it: later rounds gain less and less (n=1000:
+        # 0.0022, 0.0015, 0.0003, then 1e-5-1e-4 per round).
+        if settled and comb_rounds >= 2 and lp_value - comb_settled < COMB_MIN_GAIN * (comb_settled - comb_start):
             break
+        found = lp.violated_combs(x, comb_seen) if warm and settled and comb_rounds < max_comb_rounds \
+            else []
+        if settled and not found:
+            break
+        if settled:
+            comb_start = lp_value if not comb_rounds else comb_start
+            comb_settled = lp_value
+        if found:
+            comb_rounds += 1
+            lp.add_combs(found)
         if warm:
             lp.add_logic(tight)
             lp.add_blossoms(odd)
@@ -606,13 +695,14 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
         # Cuts first: the new columns then get their entries in the new rows too.
         lp.add_cuts(new[:max_cuts_per_round])
         lp.add_pairs(np.argwhere(neg))
-    yi, yp, S, w, mu, logic, blossoms = best_duals
+    yi, yp, S, w, mu, logic, blossoms, comb_rows = best_duals
     return LowerBound(value=best, lp_value=lp_value, y_item=yi, y_place=yp, cuts=S, w=w,
                       candidates=cand_mask, rounds=rounds, priced=priced,
                       seconds=time.perf_counter() - t0, solver=solver,
-                      stats={"cuts": len(lp.cuts), "edges": int(cand_mask.sum()), "logic_rows": len(logic[0])},
+                      stats={"cuts": len(lp.cuts), "edges": int(cand_mask.sum()), "logic_rows": len(logic[0]),
+                             "combs": len(lp.comb_list) if warm else 0, "comb_rounds": comb_rounds},
                       mu=mu, logic_pairs=logic[0], logic_duals=logic[1],
-                      spare_value=spare_value if instance.spares else None, blossoms=blossoms)
+                      spare_value=spare_value if instance.spares else None, blossoms=blossoms, combs=comb_rows)
 
 
 def _separate(m: int, cand: np.ndarray, x: np.ndarray, eps: float = 1e-6, mp: int | None = None,

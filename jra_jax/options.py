@@ -54,6 +54,10 @@ AUTO_MERGE_NEAR_K = 16
 TWO_OPT_NEAR_ABOVE_PAIRS = 500
 TWO_OPT_NEAR_K = 16
 
+#: Rounds of comb separation in the bound, after the subtour LP has converged
+#: (:mod:`jra_jax.combs`).
+COMB_ROUNDS = 20
+
 BACKENDS = ("mip", "mip-highs", "cpsat")
 LP_SOLVERS = ("HIGHS-WARM", "HIGHS", "CLARABEL")
 CANDIDATES = ("lp", "knn")
@@ -176,6 +180,8 @@ class PaperOptions(ExactOptions):
         Later passes skip circles nothing has touched since.
     lp_solver : str
         LP of the bound: ``"HIGHS-WARM"``, ``"HIGHS"`` or ``"CLARABEL"``.
+    comb_rounds : int
+        Rounds of comb separation in the bound (0: the subtour LP alone).
     """
 
     jar_merge: bool = True
@@ -190,6 +196,7 @@ class PaperOptions(ExactOptions):
     circle_time_limit: float | None = 10.0
     skip_unchanged: bool = True
     lp_solver: str = "HIGHS-WARM"
+    comb_rounds: int = COMB_ROUNDS
     #: Whether ``jar_merge=None`` (decide by size) is allowed; ``auto`` allows it.
     _jar_merge_by_size: ClassVar[bool] = False
 
@@ -211,6 +218,8 @@ class PaperOptions(ExactOptions):
         _check(self.circle_time_limit is None or self.circle_time_limit > 0,
                f"circle_time_limit must be positive or None, got {self.circle_time_limit!r}")
         _check(self.lp_solver in LP_SOLVERS, f"lp_solver: {self.lp_solver!r} is not one of {', '.join(LP_SOLVERS)}")
+        _check(_is_int(self.comb_rounds) and self.comb_rounds >= 0,
+               f"comb_rounds must be a whole number >= 0, got {self.comb_rounds!r}")
 
 
 @dataclass(frozen=True)

@@ -203,7 +203,8 @@ def _bound_stage(instance: Instance, tour: Tour, ctx: SolveContext):
     from .bounds import subtour_bound
 
     t0 = time.perf_counter()
-    bound = subtour_bound(instance, tour, solver=ctx.options.lp_solver, time_limit=ctx.stop.time_limit())
+    bound = subtour_bound(instance, tour, solver=ctx.options.lp_solver, time_limit=ctx.stop.time_limit(),
+                          comb_rounds=ctx.options.comb_rounds)
     upper = tour.cost(instance)
     ctx.raise_bound(bound.value, tour, instance)
     survivors = bound.surviving_edges(instance, upper)
@@ -249,7 +250,7 @@ def _certify_stage(instance: Instance, ctx: SolveContext, tour: Tour, survivors,
     opt: AutoOptions = ctx.options  # type: ignore[assignment]
     t0 = time.perf_counter()
     res = ppr(instance, tour, np.arange(instance.m + instance.mp), candidates=survivors, cuts=bound.cuts,
-              blossoms=bound.blossoms,
+              blossoms=bound.blossoms, combs=bound.combs,
               time_limit=ctx.stop.time_limit(), backend=opt.backend, threads=opt.threads)
     tour = res.tour
     ctx.stats["certify_status"] = res.status

@@ -45,10 +45,13 @@ def test_warm_lp_equals_cvxpy_lp():
     for seed in range(3):
         inst = generate(40, 200 + seed)
         tour = solve(inst, "merge").tour
-        warm = subtour_bound(inst, tour, solver="HIGHS-WARM")
+        warm = subtour_bound(inst, tour, solver="HIGHS-WARM", comb_rounds=0)
         cold = subtour_bound(inst, tour, solver="HIGHS")
         assert warm.value == pytest.approx(cold.value, rel=1e-8)
         assert warm.lp_value == pytest.approx(warm.value, rel=1e-8)
+        # Combs only add rows: never a weaker bound, never above the optimum.
+        with_combs = subtour_bound(inst, tour)
+        assert with_combs.value >= warm.value - 1e-9
 
 
 def test_bound_time_limit_still_valid():
