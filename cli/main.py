@@ -17,7 +17,7 @@ import traceback
 
 from ..errors import InputError, JRAError
 from ..instance import METRICS
-from ..options import BACKENDS, COMB_ROUNDS, LP_SOLVERS, ROUTES
+from ..options import BACKENDS, COMB_ROUNDS, COMBS_FROM_ITEMS, LP_SOLVERS, ROUTES
 from ..status import ERROR, INFEASIBLE, OPTIMAL
 
 
@@ -82,7 +82,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="auto method: 'size' (default: exact below 150 items, else certify), 'exact' or 'certify'")
     p.add_argument("--lp-solver", choices=LP_SOLVERS, help="LP of the bound (default HIGHS-WARM)")
     p.add_argument("--comb-rounds", type=int, metavar="N",
-                   help=f"rounds of comb separation in the bound (default {COMB_ROUNDS}; 0: the subtour LP alone)")
+                   help=f"rounds of comb separation in the bound (default {COMB_ROUNDS} from {COMBS_FROM_ITEMS} "
+                        "items on, else 0; 0: the subtour LP alone)")
     g.add_argument("--k", type=int, help="candidate neighbours per node for Large-α (default 10)")
     p.add_argument("--lp-ppr", metavar="K@CELL,...",
                    help="auto method: LP-PPR passes, e.g. 4@250,6@600 (default 4@50,4@100,6@150,4@300 below 500 items, "

@@ -89,8 +89,7 @@ class ReconnectionProblem:
         The full instance's number of placeholder columns ``mp`` (None: m).
     packings : tuple of (columns, rhs)
         Extra rows Σ_{c ∈ columns} x_c ≤ rhs over all columns (edges, then
-        slacks), e.g. the bound's blossoms with slot use and its combs; valid
-        for every tour. A column listed twice has coefficient 2.
+        slacks), e.g. the bound's blossoms with slot use; valid for every tour.
     """
 
     n_items: int

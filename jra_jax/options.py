@@ -55,8 +55,13 @@ TWO_OPT_NEAR_ABOVE_PAIRS = 500
 TWO_OPT_NEAR_K = 16
 
 #: Rounds of comb separation in the bound, after the subtour LP has converged
-#: (:mod:`jra_jax.combs`).
+#: (:mod:`jra_jax.combs`) ...
 COMB_ROUNDS = 20
+#: ...from this many items on (``comb_rounds=None``, the default). They close
+#: 15-30 % of the subtour LP's gap, which pays where certification dominates:
+#: n=1000 seed 1, 71.0 s -> 67.5 s (certification 19.3 s -> 13.2 s). At n=300
+#: they did not (1000-1009 in one run: total 81.7 s without, 86.9 s with).
+COMBS_FROM_ITEMS = 500
 
 BACKENDS = ("mip", "mip-highs", "cpsat")
 LP_SOLVERS = ("HIGHS-WARM", "HIGHS", "CLARABEL")
@@ -180,8 +185,9 @@ class PaperOptions(ExactOptions):
         Later passes skip circles nothing has touched since.
     lp_solver : str
         LP of the bound: ``"HIGHS-WARM"``, ``"HIGHS"`` or ``"CLARABEL"``.
-    comb_rounds : int
-        Rounds of comb separation in the bound (0: the subtour LP alone).
+    comb_rounds : int or None
+        Rounds of comb separation in the bound (0: the subtour LP alone);
+        None: :data:`COMB_ROUNDS` from :data:`COMBS_FROM_ITEMS` items on, else 0.
     """
 
     jar_merge: bool = True
@@ -196,7 +202,7 @@ class PaperOptions(ExactOptions):
     circle_time_limit: float | None = 10.0
     skip_unchanged: bool = True
     lp_solver: str = "HIGHS-WARM"
-    comb_rounds: int = COMB_ROUNDS
+    comb_rounds: int | None = None
     #: Whether ``jar_merge=None`` (decide by size) is allowed; ``auto`` allows it.
     _jar_merge_by_size: ClassVar[bool] = False
 
@@ -218,8 +224,8 @@ class PaperOptions(ExactOptions):
         _check(self.circle_time_limit is None or self.circle_time_limit > 0,
                f"circle_time_limit must be positive or None, got {self.circle_time_limit!r}")
         _check(self.lp_solver in LP_SOLVERS, f"lp_solver: {self.lp_solver!r} is not one of {', '.join(LP_SOLVERS)}")
-        _check(_is_int(self.comb_rounds) and self.comb_rounds >= 0,
-               f"comb_rounds must be a whole number >= 0, got {self.comb_rounds!r}")
+        _check(self.comb_rounds is None or (_is_int(self.comb_rounds) and self.comb_rounds >= 0),
+               f"comb_rounds must be None or a whole number >= 0, got {self.comb_rounds!r}")
 
 
 @dataclass(frozen=True)

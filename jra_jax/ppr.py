@@ -55,7 +55,7 @@ class PPRResult:
 def ppr(instance: Instance, tour: Tour, free: np.ndarray, *, time_limit: float | None = None,
         alpha: float | None = None, candidates: np.ndarray | None = None,
         backend: str = "mip", threads: int = 1, tol: float = 1e-9,
-        cuts: np.ndarray | None = None, blossoms: tuple | None = None, combs: tuple | None = None) -> PPRResult:
+        cuts: np.ndarray | None = None, blossoms: tuple | None = None) -> PPRResult:
     """Reconnect ``tour`` around the node set ``free`` (V_S) optimally.
 
     Parameters
@@ -78,16 +78,16 @@ def ppr(instance: Instance, tour: Tour, free: np.ndarray, *, time_limit: float |
     cuts : (s, 2m) bool array, optional
         Subtour sets S known to be useful (e.g. :attr:`jra_jax.bounds.LowerBound.cuts`);
         restricted to the reduced problem's nodes they seed its LP (MIP backends).
-    blossoms, combs : tuple, optional
-        The bound's blossom and comb rows (:attr:`jra_jax.bounds.LowerBound.blossoms`,
-        ``.combs``): rows of the problem when it holds every node.
+    blossoms : tuple, optional
+        The bound's blossom rows (:attr:`jra_jax.bounds.LowerBound.blossoms`):
+        rows of the problem when it holds every node.
     """
     t0 = time.perf_counter()
     free = np.asarray(free, dtype=np.int64)
     if free.size == 0:
         return PPRResult(tour, False, OPTIMAL, None, 0.0)
     problem, seed_cuts = prepare(instance, tour, free, alpha=alpha, candidates=candidates, cuts=cuts,
-                                 blossoms=blossoms, combs=combs)
+                                 blossoms=blossoms)
     if time_limit is not None:  # building the reduced problem used part of the budget
         time_limit = max(0.0, time_limit - (time.perf_counter() - t0))
     res = solve_problem(problem, time_limit=time_limit, backend=backend, threads=threads, cuts=seed_cuts)
@@ -97,24 +97,19 @@ def ppr(instance: Instance, tour: Tour, free: np.ndarray, *, time_limit: float |
 def prepare(instance: Instance, tour: Tour, free: np.ndarray, *, alpha: float | None = None,
             candidates: np.ndarray | None = None,
             cuts: np.ndarray | None = None,
-            blossoms: tuple | None = None, combs: tuple | None = None) -> tuple[ReconnectionProblem, list[np.ndarray] | None]:
+            blossoms: tuple | None = None) -> tuple[ReconnectionProblem, list[np.ndarray] | None]:
     """The first half of :func:`ppr`: G_PPR(tour, V_S) and the bound's cuts restricted to it.
 
-    ``blossoms`` and ``combs`` (:attr:`jra_jax.bounds.LowerBound.blossoms`,
-    ``.combs``) become packing rows of the problem when it holds every node
-    (certification).
+    ``blossoms`` (:attr:`jra_jax.bounds.LowerBound.blossoms`) become packing
+    rows of the problem when it holds every node (certification). The bound's
+    combs do not: as rows they slowed SCIP down (n=1000 seed 1: certification
+    19 s without combs, 35 s with their rows, 13 s with them in the reduced
+    costs only).
     """
     problem = reconnection_problem(instance, tour, np.asarray(free, dtype=np.int64), alpha=alpha,
                                    candidates=candidates)
-    whole = problem.n_nodes == instance.m + instance.mp
-    if whole:
-        rows = ()
-        if blossoms is not None and len(blossoms[3]):
-            rows += _packings(instance, problem, blossoms)
-        if combs is not None and len(combs[3]):
-            rows += _comb_packings(instance, problem, combs)
-        if rows:
-            problem = replace(problem, packings=rows)
+    if blossoms is not None and len(blossoms[3]) and problem.n_nodes == instance.m + instance.mp:
+        problem = replace(problem, packings=_packings(instance, problem, blossoms))
     seed_cuts = None
     if cuts is not None and len(cuts):
         sub = np.asarray(cuts, bool)[:, problem.node_ids]
@@ -193,27 +188,6 @@ def reconnect_regions(instance: Instance, tour: Tour, regions: Iterable[np.ndarr
 def jar_merge(instance: Instance, merged: MergeResult, **kwargs) -> PPRResult:
     """JAR-merge (paper 2.4): PPR on the merged tour with V_S = N_clc."""
     return ppr(instance, merged.tour, merged.n_clc, **kwargs)
-
-
-def _comb_packings(instance: Instance, problem: ReconnectionProblem, combs: tuple) -> tuple:
-    """The bound's comb rows x(E(H)) + Σ_j x(E(T_j)) ≤ rhs over the problem's columns.
-
-    A column appears once per set holding both its ends (its coefficient);
-    kept edges (the fixed pair) move to the right side the same way.
-    """
-    sets_all, row, rhs_all, _ = combs
-    m = instance.m
-    ids = problem.node_ids
-    a, b = problem.edges[:, 0], problem.edges[:, 1]
-    kept = problem.kept_edges
-    out = []
-    for r, rhs in enumerate(rhs_all):
-        sets = sets_all[row == r]
-        local = sets[:, ids]
-        coef = (local[:, a] & local[:, b]).sum(0)
-        const = int((sets[:, kept[:, 0]] & sets[:, kept[:, 1] + m]).sum()) if len(kept) else 0
-        out.append((np.repeat(np.arange(len(coef)), coef).astype(np.int64), float(rhs) - const))
-    return tuple(out)
 
 
 def _packings(instance: Instance, problem: ReconnectionProblem, blossoms: tuple) -> tuple:

@@ -23,8 +23,8 @@ from .instance import Instance
 from .local_search import local_search
 from .merge import MergeResult, initial_tour
 from .moves import two_opt_tour
-from .options import (AUTO_MERGE_NEAR_K, EXACT_ALWAYS_BELOW_ITEMS, EXACT_BELOW_ITEMS, EXACT_SECONDS_PER_ITEM2,
-                      LARGE_FROM_ITEMS, MERGE_NEAR_ABOVE_PAIRS, TWO_OPT_NEAR_ABOVE_PAIRS, AutoOptions,
+from .options import (AUTO_MERGE_NEAR_K, COMB_ROUNDS, COMBS_FROM_ITEMS, EXACT_ALWAYS_BELOW_ITEMS, EXACT_BELOW_ITEMS,
+                      EXACT_SECONDS_PER_ITEM2, LARGE_FROM_ITEMS, MERGE_NEAR_ABOVE_PAIRS, TWO_OPT_NEAR_ABOVE_PAIRS, AutoOptions,
                       ExactOptions, MergeOptions, PaperOptions, options_for)
 from .result import Result, Stage
 from .status import FEASIBLE, INFEASIBLE, NO_SOLUTION, OPTIMAL, meets, slack
@@ -203,8 +203,11 @@ def _bound_stage(instance: Instance, tour: Tour, ctx: SolveContext):
     from .bounds import subtour_bound
 
     t0 = time.perf_counter()
+    rounds = ctx.options.comb_rounds
+    if rounds is None:
+        rounds = COMB_ROUNDS if instance.n >= COMBS_FROM_ITEMS else 0
     bound = subtour_bound(instance, tour, solver=ctx.options.lp_solver, time_limit=ctx.stop.time_limit(),
-                          comb_rounds=ctx.options.comb_rounds)
+                          comb_rounds=rounds)
     upper = tour.cost(instance)
     ctx.raise_bound(bound.value, tour, instance)
     survivors = bound.surviving_edges(instance, upper)
@@ -250,7 +253,7 @@ def _certify_stage(instance: Instance, ctx: SolveContext, tour: Tour, survivors,
     opt: AutoOptions = ctx.options  # type: ignore[assignment]
     t0 = time.perf_counter()
     res = ppr(instance, tour, np.arange(instance.m + instance.mp), candidates=survivors, cuts=bound.cuts,
-              blossoms=bound.blossoms, combs=bound.combs,
+              blossoms=bound.blossoms,
               time_limit=ctx.stop.time_limit(), backend=opt.backend, threads=opt.threads)
     tour = res.tour
     ctx.stats["certify_status"] = res.status

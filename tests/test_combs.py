@@ -99,6 +99,6 @@ def test_auto_with_combs_proves_the_known_optima(data_dir):
     data = read_dataset(data_dir / "n100_data.csv")
     optima = read_optimal(data_dir / "n100_optimal.csv")
     for e, known in optima.items():
-        res = solve(data[e], route="certify")
+        res = solve(data[e], route="certify", comb_rounds=20)
         assert res.status == "optimal"
         assert res.cost == pytest.approx(known.cost, rel=1e-4)
