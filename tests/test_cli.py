@@ -125,3 +125,15 @@ def test_cli_three_opt_and_ils_flags(capsys):
     assert "3-opt + kicks" in capsys.readouterr().out
     assert main(["solve", "--method", "merge", "--ils"]) == 2
     assert "time limit" in capsys.readouterr().err
+
+
+def test_bound_comb_rounds_flag(capsys):
+    assert main(["bound", "--comb-rounds", "0"]) == 0
+    plain = capsys.readouterr().out
+    assert ", 0 combs)" in plain
+    assert main(["bound"]) == 0
+    combed = capsys.readouterr().out
+    value = lambda text: float(text.split("lower bound")[1].split()[0])  # noqa: E731
+    assert value(combed) >= value(plain) - 1e-9
+    assert main(["bound", "--comb-rounds", "-1"]) == 2
+    assert "--comb-rounds" in capsys.readouterr().err
