@@ -71,6 +71,13 @@ from .errors import InputError
 METRICS = ("euclidean", "manhattan", "chebyshev")
 
 
+def column_placeholders(n: int, p: int) -> np.ndarray:
+    """(p + 1,) the user's placeholder index of each local column of an n-item, p-placeholder
+    instance: columns below n are placeholders 0..n-1, column n is the start (index ``p``),
+    the columns after it the placeholders n..p-1 (see the module docstring)."""
+    return np.concatenate([np.arange(n), [p], np.arange(n, p)]).astype(np.int64)
+
+
 @dataclass(frozen=True, eq=False)
 class Instance:
     """One JRA instance.
@@ -227,8 +234,7 @@ class Instance:
         Local columns put the start at n (see the module docstring); with
         p = n this is the identity.
         """
-        n, p = self.n, self.p
-        out = np.concatenate([np.arange(n), [p], np.arange(n, p)]).astype(np.int64)
+        out = column_placeholders(self.n, self.p)
         out.setflags(write=False)
         return out
 

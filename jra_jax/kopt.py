@@ -409,6 +409,9 @@ KICKS_PER_CALL = 16
 STEPS_PER_CALL = 64
 
 
+#: Compiled kernels kept per process (a batch over many sizes would otherwise
+#: keep every size's executables); the oldest finished ones go first.
+MAX_COMPILED = 24
 _COMPILED: dict = {}
 _COMPILER = None
 _LOCK = threading.Lock()
@@ -430,6 +433,8 @@ def _compiled(name: str, fn, args: tuple, static: dict):
                 _COMPILER = ThreadPoolExecutor(max_workers=1, thread_name_prefix="jra-kopt-compile")
             fut = _COMPILER.submit(lambda: fn.lower(*args, **static).compile())
             _COMPILED[key] = fut
+            for old in [k for k, f in _COMPILED.items() if f.done()][:max(0, len(_COMPILED) - MAX_COMPILED)]:
+                del _COMPILED[old]  # dicts keep insertion order: these are the oldest
     return fut
 
 

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import TourError
-from .instance import Instance
+from .instance import Instance, column_placeholders
 
 
 @dataclass(frozen=True, eq=False)
@@ -106,10 +106,7 @@ class Tour:
                                np.stack([nxt_I, self.q_P], 1)])
 
     def _nodes(self, columns: np.ndarray, p: int | None) -> np.ndarray:
-        n = self.n
-        p = n if p is None else p
-        columns = np.asarray(columns, np.int64)
-        return self.m + np.where(columns < n, columns, np.where(columns == n, p, columns - 1))
+        return self.m + column_placeholders(self.n, self.n if p is None else p)[np.asarray(columns, np.int64)]
 
     def global_edges(self, p: int | None = None) -> np.ndarray:
         """(2m, 2) ``[item, placeholder]`` pairs in the dataset's node numbering.
