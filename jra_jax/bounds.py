@@ -69,8 +69,10 @@ from .instance import Instance
 from .kernels import nearest_pairs
 from .options import COMB_ROUNDS, LP_SOLVERS
 
-#: Comb rounds stop when one raises the LP by less than this share of what the earlier ones did.
+#: Comb rounds stop when one raises the LP by less than this share of what the earlier ones did,
+#: or once they have run as long as the subtour LP before them (at least COMB_MIN_SECONDS).
 COMB_MIN_GAIN = 0.1
+COMB_MIN_SECONDS = 1.0
 from .quiet import quiet_fds
 from .status import slack
 from .tour import Tour
@@ -626,7 +628,8 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
         Once subtours and pricing have converged, up to this many rounds of
         comb inequalities (:mod:`jra_jax.combs`; warm LP only, none with spare
         placeholders); 0 for the subtour LP alone. They stop early once a
-        round gains less than :data:`COMB_MIN_GAIN` of the rounds before it.
+        round gains less than :data:`COMB_MIN_GAIN` of the rounds before it,
+        or once they have taken as long as the subtour LP before them.
     """
     if solver not in LP_SOLVERS:
         raise InputError(f"unknown LP solver {solver!r}; choose one of {', '.join(LP_SOLVERS)}")
@@ -643,6 +646,7 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
     rounds = priced = 0
     comb_seen: set = set()
     comb_start = comb_settled = -np.inf
+    comb_t0 = t0
     best = -np.inf
     best_duals = None
     lp_value = np.nan
@@ -677,12 +681,17 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
         # 0.0022, 0.0015, 0.0003, then 1e-5-1e-4 per round).
         if settled and comb_rounds >= 2 and lp_value - comb_settled < COMB_MIN_GAIN * (comb_settled - comb_start):
             break
+        # ...and when they have taken as long as the subtour LP did before them
+        # (n=5000: 77 s of subtour LP, then 169 s for six comb rounds).
+        if settled and comb_rounds and time.perf_counter() - comb_t0 > max(COMB_MIN_SECONDS, comb_t0 - t0):
+            break
         found = lp.violated_combs(x, comb_seen) if warm and settled and comb_rounds < max_comb_rounds \
             else []
         if settled and not found:
             break
         if settled:
-            comb_start = lp_value if not comb_rounds else comb_start
+            if not comb_rounds:
+                comb_start, comb_t0 = lp_value, time.perf_counter()
             comb_settled = lp_value
         if found:
             comb_rounds += 1
