@@ -497,7 +497,7 @@ class _WarmLP:
             self.comb_list.append(comb)
             self.n_rows += 1
 
-    def violated_combs(self, x: np.ndarray, seen: set, limit: int = 50) -> list:
+    def violated_combs(self, x: np.ndarray, seen: set, limit: int = 50, deadline: float | None = None) -> list:
         """Violated combs of the LP point (:func:`jra_jax.combs.separate`); none with spare placeholders."""
         from .combs import separate
 
@@ -505,7 +505,7 @@ class _WarmLP:
             return []
         on = x > 1e-9
         return separate(self.N, self.cand[on, 1], self.cand[on, 2] + self.m, x[on], self.cuts, seen=seen,
-                        max_combs=limit)
+                        max_combs=limit, deadline=deadline)
 
     def combs(self) -> tuple | None:
         """(sets (q, N), row of each set (q,), rhs (R,), λ (R,)) of the comb rows at the last solve."""
@@ -685,8 +685,8 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
         # (n=5000: 77 s of subtour LP, then 169 s for six comb rounds).
         if settled and comb_rounds and time.perf_counter() - comb_t0 > max(COMB_MIN_SECONDS, comb_t0 - t0):
             break
-        found = lp.violated_combs(x, comb_seen) if warm and settled and comb_rounds < max_comb_rounds \
-            else []
+        found = lp.violated_combs(x, comb_seen, deadline=None if time_limit is None else t0 + time_limit) \
+            if warm and settled and comb_rounds < max_comb_rounds else []
         if settled and not found:
             break
         if settled:

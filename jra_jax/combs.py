@@ -41,6 +41,7 @@ leave a tooth on one side), and none are separated there.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -89,13 +90,17 @@ class Comb:
 
 
 def separate(n_nodes: int, a: np.ndarray, b: np.ndarray, z: np.ndarray, tight_sets=(),
-             eps: float = 1e-6, max_combs: int = 50, seen: set | None = None) -> list[Comb]:
+             eps: float = 1e-6, max_combs: int = 50, seen: set | None = None,
+             deadline: float | None = None) -> list[Comb]:
     """Violated combs of the point ``z`` on undirected edges (a, b), most violated first.
 
     ``tight_sets`` are candidate node sets to shrink (e.g. the LP's cut
     rows); only those tight at ``z`` are used. ``seen`` holds the
-    :meth:`Comb.key` of combs already in the LP, and is extended.
+    :meth:`Comb.key` of combs already in the LP, and is extended. At
+    ``deadline`` (a ``time.perf_counter()`` value) the search stops and
+    returns what it has found.
     """
+    late = (lambda: False) if deadline is None else (lambda: time.perf_counter() > deadline)  # noqa: E731
     a, b, z = _simple(n_nodes, np.asarray(a), np.asarray(b), np.asarray(z, float), eps)
     seen = set() if seen is None else seen
     found: list[tuple[float, Comb]] = []
@@ -103,7 +108,9 @@ def separate(n_nodes: int, a: np.ndarray, b: np.ndarray, z: np.ndarray, tight_se
     for label in _shrinkings(n_nodes, a, b, z, tight_sets, eps):
         labellings.setdefault(label.tobytes(), label)
     for label in labellings.values():
-        for comb in _lifted_blossoms(label, a, b, z, eps):
+        if late():
+            break
+        for comb in _lifted_blossoms(label, a, b, z, eps, late):
             key = comb.key()
             if key in seen:
                 continue
@@ -165,7 +172,7 @@ def _shrinkings(n: int, a, b, z, tight_sets, eps):
         yield label
 
 
-def _lifted_blossoms(label: np.ndarray, a, b, z, eps):
+def _lifted_blossoms(label: np.ndarray, a, b, z, eps, late=lambda: False):
     """Blossoms of the shrunk graph (minimum T-odd cuts of a Gomory–Hu tree), lifted to combs."""
     A, B, W = _contract(label, a, b, z)
     k = int(label.max()) + 1
@@ -180,6 +187,8 @@ def _lifted_blossoms(label: np.ndarray, a, b, z, eps):
     graph = csr_matrix((np.concatenate([cap, cap]), (np.concatenate([A, B]), np.concatenate([B, A]))), shape=(k, k))
     # A minimum T-odd cut separates two odd nodes: a cut tree on them alone holds it (Padberg–Rao).
     for value, side in gusfield(graph, np.flatnonzero(odd)):
+        if late():
+            return
         if value >= (1 - eps) * SCALE or odd[side].sum() % 2 == 0:
             continue
         F = np.flatnonzero(tooth & (side[A] != side[B]))

@@ -102,3 +102,24 @@ def test_auto_with_combs_proves_the_known_optima(data_dir):
         res = solve(data[e], route="certify", comb_rounds=20)
         assert res.status == "optimal"
         assert res.cost == pytest.approx(known.cost, rel=1e-4)
+
+
+def test_separation_stops_at_its_deadline():
+    import time
+
+    a = np.array([0, 1, 2, 3, 4, 5, 0, 1, 2])
+    b = np.array([1, 2, 0, 4, 5, 3, 3, 4, 5])
+    z = np.array([.5, .5, .5, .5, .5, .5, 1., 1., 1.])
+    assert separate(6, a, b, z, deadline=time.perf_counter() - 1.0) == []
+    assert separate(6, a, b, z, deadline=time.perf_counter() + 60.0)
+
+
+def test_bound_with_combs_keeps_its_time_limit():
+    import time
+
+    inst = generate(400, 3)
+    tour = solve(inst, "merge").tour
+    t = time.perf_counter()
+    b = subtour_bound(inst, tour, time_limit=0.5, comb_rounds=20)
+    assert time.perf_counter() - t < 0.5 + 0.5  # one LP solve may finish after the limit
+    assert b.value <= tour.cost(inst)
