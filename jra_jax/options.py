@@ -62,6 +62,12 @@ COMB_ROUNDS = 20
 #: n=1000 seed 1, 71.0 s -> 67.5 s (certification 19.3 s -> 13.2 s). At n=300
 #: they did not (1000-1009 in one run: total 81.7 s without, 86.9 s with).
 COMBS_FROM_ITEMS = 500
+#: ...and only without a time limit or with at least this many seconds per
+#: item left when the bound starts: combs pay in certification, and a short
+#: budget is better spent on the tour (n=1000 seeds 1-3 at 10 s: mean
+#: +0.337 % without them, +0.485 % with them). n=5000 at 600 s has about
+#: 400 s left there and keeps them (0.0283 % -> 0.0267 % proven).
+COMBS_SECONDS_PER_ITEM = 0.06
 
 BACKENDS = ("mip", "mip-highs", "cpsat")
 LP_SOLVERS = ("HIGHS-WARM", "HIGHS", "CLARABEL")
@@ -187,7 +193,8 @@ class PaperOptions(ExactOptions):
         LP of the bound: ``"HIGHS-WARM"``, ``"HIGHS"`` or ``"CLARABEL"``.
     comb_rounds : int or None
         Rounds of comb separation in the bound (0: the subtour LP alone);
-        None: :data:`COMB_ROUNDS` from :data:`COMBS_FROM_ITEMS` items on, else 0.
+        None: :data:`COMB_ROUNDS` from :data:`COMBS_FROM_ITEMS` items on when
+        the time limit allows (:data:`COMBS_SECONDS_PER_ITEM`), else 0.
     """
 
     jar_merge: bool = True

@@ -23,9 +23,10 @@ from .instance import Instance
 from .local_search import local_search
 from .merge import MergeResult, initial_tour
 from .moves import two_opt_tour
-from .options import (AUTO_MERGE_NEAR_K, COMB_ROUNDS, COMBS_FROM_ITEMS, EXACT_ALWAYS_BELOW_ITEMS, EXACT_BELOW_ITEMS,
-                      EXACT_SECONDS_PER_ITEM2, LARGE_FROM_ITEMS, MERGE_NEAR_ABOVE_PAIRS, TWO_OPT_NEAR_ABOVE_PAIRS, AutoOptions,
-                      ExactOptions, MergeOptions, PaperOptions, options_for)
+from .options import (AUTO_MERGE_NEAR_K, COMB_ROUNDS, COMBS_FROM_ITEMS, COMBS_SECONDS_PER_ITEM,
+                      EXACT_ALWAYS_BELOW_ITEMS, EXACT_BELOW_ITEMS, EXACT_SECONDS_PER_ITEM2, LARGE_FROM_ITEMS,
+                      MERGE_NEAR_ABOVE_PAIRS, TWO_OPT_NEAR_ABOVE_PAIRS, AutoOptions, ExactOptions, MergeOptions,
+                      PaperOptions, options_for)
 from .result import Result, Stage
 from .status import FEASIBLE, INFEASIBLE, NO_SOLUTION, OPTIMAL, meets, slack
 from .stop import NoLimit, StoppingCriterion
@@ -205,7 +206,9 @@ def _bound_stage(instance: Instance, tour: Tour, ctx: SolveContext):
     t0 = time.perf_counter()
     rounds = ctx.options.comb_rounds
     if rounds is None:
-        rounds = COMB_ROUNDS if instance.n >= COMBS_FROM_ITEMS else 0
+        left = ctx.stop.time_limit()
+        long_enough = left is None or left >= COMBS_SECONDS_PER_ITEM * instance.n
+        rounds = COMB_ROUNDS if instance.n >= COMBS_FROM_ITEMS and long_enough else 0
     bound = subtour_bound(instance, tour, solver=ctx.options.lp_solver, time_limit=ctx.stop.time_limit(),
                           comb_rounds=rounds)
     upper = tour.cost(instance)
