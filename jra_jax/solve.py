@@ -216,7 +216,8 @@ def _bound_stage(instance: Instance, tour: Tour, ctx: SolveContext):
     survivors = bound.surviving_edges(instance, upper)
     ctx.stages.append(Stage("bound", upper, time.perf_counter() - t0, bound=ctx.lower_bound))
     ctx.stats.update(bound=bound.value, bound_rounds=bound.rounds, bound_priced=bound.priced,
-                     bound_cuts=bound.stats["cuts"], surviving_edges=int(survivors.sum()))
+                     bound_cuts=bound.stats["cuts"], surviving_edges=int(survivors.sum()),
+                     comb_rounds=rounds, bound_combs=bound.stats.get("combs", 0))
     return survivors, bound
 
 

@@ -123,3 +123,16 @@ def test_bound_with_combs_keeps_its_time_limit():
     b = subtour_bound(inst, tour, time_limit=0.5, comb_rounds=20)
     assert time.perf_counter() - t < 0.5 + 0.5  # one LP solve may finish after the limit
     assert b.value <= tour.cost(inst)
+
+
+def test_auto_skips_combs_when_the_time_left_is_short(monkeypatch):
+    import jra_jax.solve as S
+    from jra_jax.stop import MaxRuntime
+
+    monkeypatch.setattr(S, "COMBS_FROM_ITEMS", 50)
+    inst = generate(60, 11)
+    unlimited = solve(inst, route="certify")
+    assert unlimited.stats["comb_rounds"] == S.COMB_ROUNDS
+    short = solve(inst, route="certify", stop=MaxRuntime(0.06 * 60 / 2))
+    assert short.stats["comb_rounds"] == 0 and short.stats["bound_combs"] == 0
+    assert solve(inst, route="certify", comb_rounds=3).stats["comb_rounds"] == 3
