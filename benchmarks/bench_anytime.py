@@ -12,8 +12,8 @@ mean deviation against the budget. Example::
 With ``--seeds`` the instances are generated (``jra_jax.generate(n, seed)``)
 and the reference is jra-jax's own certified optimum, solved once without a
 limit and cached under ``--cache``; a reference that could not be certified
-within ``--reference-limit`` is the best tour known (every run of this
-benchmark included), and the table says so::
+within ``--reference-limit`` is that solve's tour, printed as "not proven",
+and a cheaper tour found later shows as a negative deviation::
 
     python benchmarks/bench_anytime.py --n 1000 --seeds 1,2,3 --budgets 10,60 --plot docs/img/anytime_n1000.png
 """

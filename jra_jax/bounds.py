@@ -68,14 +68,14 @@ from .exact.cuts import component_cuts, incidence, slack_block, violated_cuts
 from .instance import Instance
 from .kernels import nearest_pairs
 from .options import COMB_ROUNDS, LP_SOLVERS
+from .quiet import quiet_fds
+from .status import slack
+from .tour import Tour
 
 #: Comb rounds stop when one raises the LP by less than this share of what the earlier ones did,
 #: or once they have run as long as the subtour LP before them (at least COMB_MIN_SECONDS).
 COMB_MIN_GAIN = 0.1
 COMB_MIN_SECONDS = 1.0
-from .quiet import quiet_fds
-from .status import slack
-from .tour import Tour
 
 # One thread: the machine has two cores and batch runs use both.
 _SOLVER_OPTIONS = {"HIGHS": {"threads": 1, "output_flag": False}, "CLARABEL": {"max_threads": 1}}
@@ -642,7 +642,7 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
     warm = solver == "HIGHS-WARM"
     lp = _WarmLP(instance) if warm else _CvxpyLP(instance, solver)
     lp.add_pairs(np.argwhere(cand_mask))
-    max_comb_rounds, comb_rounds = comb_rounds, 0
+    combs_done = 0
     rounds = priced = 0
     comb_seen: set = set()
     comb_start = comb_settled = -np.inf
@@ -679,22 +679,22 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
         # round. Stop when a round gains less than COMB_MIN_GAIN of what the
         # combs gained before it: later rounds gain less and less (n=1000:
         # 0.0022, 0.0015, 0.0003, then 1e-5-1e-4 per round).
-        if settled and comb_rounds >= 2 and lp_value - comb_settled < COMB_MIN_GAIN * (comb_settled - comb_start):
+        if settled and combs_done >= 2 and lp_value - comb_settled < COMB_MIN_GAIN * (comb_settled - comb_start):
             break
         # ...and when they have taken as long as the subtour LP did before them
         # (n=5000: 77 s of subtour LP, then 169 s for six comb rounds).
-        if settled and comb_rounds and time.perf_counter() - comb_t0 > max(COMB_MIN_SECONDS, comb_t0 - t0):
+        if settled and combs_done and time.perf_counter() - comb_t0 > max(COMB_MIN_SECONDS, comb_t0 - t0):
             break
         found = lp.violated_combs(x, comb_seen, deadline=None if time_limit is None else t0 + time_limit) \
-            if warm and settled and comb_rounds < max_comb_rounds else []
+            if warm and settled and combs_done < comb_rounds else []
         if settled and not found:
             break
         if settled:
-            if not comb_rounds:
+            if not combs_done:
                 comb_start, comb_t0 = lp_value, time.perf_counter()
             comb_settled = lp_value
         if found:
-            comb_rounds += 1
+            combs_done += 1
             lp.add_combs(found)
         if warm:
             lp.add_logic(tight)
@@ -709,7 +709,7 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
                       candidates=cand_mask, rounds=rounds, priced=priced,
                       seconds=time.perf_counter() - t0, solver=solver,
                       stats={"cuts": len(lp.cuts), "edges": int(cand_mask.sum()), "logic_rows": len(logic[0]),
-                             "combs": len(lp.comb_list) if warm else 0, "comb_rounds": comb_rounds},
+                             "combs": len(lp.comb_list) if warm else 0, "comb_rounds": combs_done},
                       mu=mu, logic_pairs=logic[0], logic_duals=logic[1],
                       spare_value=spare_value if instance.spares else None, blossoms=blossoms, combs=comb_rows)
 

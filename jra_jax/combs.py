@@ -125,9 +125,7 @@ def separate(n_nodes: int, a: np.ndarray, b: np.ndarray, z: np.ndarray, tight_se
 def _simple(n: int, a, b, z, eps):
     """Parallel edges summed, zero edges dropped, each edge once with a < b."""
     on = z > eps
-    lo, hi = np.minimum(a[on], b[on]), np.maximum(a[on], b[on])
-    code, inv = np.unique(lo.astype(np.int64) * n + hi, return_inverse=True)
-    return code // n, code % n, np.bincount(inv, weights=z[on])
+    return _contract(np.arange(n), a[on].astype(np.int64), b[on].astype(np.int64), z[on])
 
 
 def _contract(label: np.ndarray, a, b, w):

@@ -204,13 +204,12 @@ def _bound_stage(instance: Instance, tour: Tour, ctx: SolveContext):
     from .bounds import subtour_bound
 
     t0 = time.perf_counter()
+    left = ctx.stop.time_limit()
     rounds = ctx.options.comb_rounds
     if rounds is None:
-        left = ctx.stop.time_limit()
         long_enough = left is None or left >= COMBS_SECONDS_PER_ITEM * instance.n
         rounds = COMB_ROUNDS if instance.n >= COMBS_FROM_ITEMS and long_enough else 0
-    bound = subtour_bound(instance, tour, solver=ctx.options.lp_solver, time_limit=ctx.stop.time_limit(),
-                          comb_rounds=rounds)
+    bound = subtour_bound(instance, tour, solver=ctx.options.lp_solver, time_limit=left, comb_rounds=rounds)
     upper = tour.cost(instance)
     ctx.raise_bound(bound.value, tour, instance)
     survivors = bound.surviving_edges(instance, upper)
