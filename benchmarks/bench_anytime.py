@@ -16,6 +16,9 @@ within ``--reference-limit`` is that solve's tour, printed as "not proven",
 and a cheaper tour found later shows as a negative deviation::
 
     python benchmarks/bench_anytime.py --n 1000 --seeds 1,2,3 --budgets 10,60 --plot docs/img/anytime_n1000.png
+
+``-o KEY=VALUE`` passes an ``auto`` option to the timed solves (``-o workers=2``:
+LP-PPR cells in two processes).
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from bench_methods import add_dataset_args, dev  # noqa: E402
+from bench_methods import add_dataset_args, dev, parse_option  # noqa: E402
 from jra_jax import generate  # noqa: E402
 from jra_jax.io import read_dataset, read_optimal  # noqa: E402
 from jra_jax.solve import solve  # noqa: E402
@@ -69,7 +72,10 @@ def main() -> None:
     ap.add_argument("--reference-limit", type=float, default=900.0,
                     help="time limit of the certifying solve that gives a generated instance's reference")
     ap.add_argument("--cache", type=Path, default=Path("/tmp/jra-bench/anytime"))
+    ap.add_argument("-o", "--option", action="append", default=[], metavar="KEY=VALUE",
+                    help="an auto option for the timed solves (not the reference's), e.g. workers=2")
     args = ap.parse_args()
+    options = dict(parse_option(o, ap) for o in args.option)
     from peers import lkh
 
     budgets = [float(b) for b in args.budgets.split(",")]
@@ -93,7 +99,7 @@ def main() -> None:
         for e in exps:
             inst, opt = data[e], optima[e].cost
             t = time.perf_counter()
-            res = solve(inst, stop=MaxRuntime(T))
+            res = solve(inst, stop=MaxRuntime(T), **options)
             jra_wall = time.perf_counter() - t
             validate(res.tour, inst)
             row = {"jra": dev(res.cost, opt), "jra_s": jra_wall}
