@@ -39,6 +39,12 @@ EXACT_ALWAYS_BELOW_ITEMS = 40
 #: From this many *items* on, ``auto`` runs JAR-merge on 10 nearest pairs and the
 #: large-cell LP-PPR schedule (n=2000: one pass does in 15 s what SLPPR does in 60 s).
 LARGE_FROM_ITEMS = 500
+#: Under a time limit, ``auto``'s JAR-merge gets at most this share of the time left:
+#: one reconnection of all of N_clc grows fast with n, and LP-PPR after the bound
+#: gains far more per second (n=5000: JAR-merge 0.4365 -> 0.4017 % in 173 s, then
+#: LP-PPR's first pass 0.4017 -> 0.0644 % in 44 s; n=10000 at 1200 s: JAR-merge
+#: took 955 s, the bound got the last 87 s, and the proven gap was 0.86 %).
+JAR_MERGE_SHARE = 0.1
 #: Above this many *pairs* (m = n + 1) the symmetric greedy merge looks at each edge's
 #: MERGE_NEAR_K nearest edges instead of all (E, E) pairs (n=1000: 19 s for the dense one).
 MERGE_NEAR_ABOVE_PAIRS = 500

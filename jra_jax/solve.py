@@ -24,9 +24,9 @@ from .local_search import local_search
 from .merge import MergeResult, initial_tour
 from .moves import two_opt_tour
 from .options import (AUTO_MERGE_NEAR_K, COMB_ROUNDS, COMBS_FROM_ITEMS, COMBS_SECONDS_PER_ITEM,
-                      EXACT_ALWAYS_BELOW_ITEMS, EXACT_BELOW_ITEMS, EXACT_SECONDS_PER_ITEM2, LARGE_FROM_ITEMS,
-                      MERGE_NEAR_ABOVE_PAIRS, TWO_OPT_NEAR_ABOVE_PAIRS, AutoOptions, ExactOptions, MergeOptions,
-                      PaperOptions, options_for)
+                      EXACT_ALWAYS_BELOW_ITEMS, EXACT_BELOW_ITEMS, EXACT_SECONDS_PER_ITEM2, JAR_MERGE_SHARE,
+                      LARGE_FROM_ITEMS, MERGE_NEAR_ABOVE_PAIRS, TWO_OPT_NEAR_ABOVE_PAIRS, AutoOptions, ExactOptions,
+                      MergeOptions, PaperOptions, options_for)
 from .result import Result, Stage
 from .status import FEASIBLE, INFEASIBLE, NO_SOLUTION, OPTIMAL, meets, slack
 from .stop import NoLimit, StoppingCriterion
@@ -133,7 +133,10 @@ def _jar_merge_stage(instance: Instance, ctx: SolveContext, merged: MergeResult,
     # nearest it takes 2 s and 8 s, and later stages recover the difference.
     jar_k = opt.jar_k if opt.jar_k is not None else (10 if instance.m > TWO_OPT_NEAR_ABOVE_PAIRS else None)
     cand = candidate_edges(instance, int(jar_k)) if jar_k else None
-    res = ppr(instance, tour, merged.n_clc, time_limit=ctx.stop.time_limit(), backend=opt.backend,
+    left = ctx.stop.time_limit()
+    if left is not None and isinstance(opt, AutoOptions):
+        left *= JAR_MERGE_SHARE  # auto's later stages use the time better (see JAR_MERGE_SHARE)
+    res = ppr(instance, tour, merged.n_clc, time_limit=left, backend=opt.backend,
               threads=opt.threads, candidates=cand)
     ctx.stage("JAR-merge", instance, res.tour, t0)
     ctx.stats["jar_merge_status"] = res.status

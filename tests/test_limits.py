@@ -161,3 +161,25 @@ def test_short_time_limits_take_the_certify_route_below_the_exact_threshold():
     validate(res.tour, inst)
     assert res.stats["route"] == "certify"
     assert res.lower_bound is None or res.lower_bound <= res.cost * (1 + 1e-9)
+
+
+def test_auto_gives_jar_merge_a_share_of_the_time_left_and_paper_all_of_it(monkeypatch):
+    import jra_jax.ppr as ppr_module
+    from jra_jax.options import JAR_MERGE_SHARE
+
+    limits = []
+    real = ppr_module.ppr
+
+    def recording(instance, tour, nodes, **kwargs):
+        limits.append(kwargs.get("time_limit"))
+        return real(instance, tour, nodes, **kwargs)
+
+    monkeypatch.setattr(ppr_module, "ppr", recording)
+    inst = generate(60, 3)
+    for method, share in (("auto", JAR_MERGE_SHARE), ("paper", 1.0)):
+        limits.clear()
+        res = solve(inst, method, stop=MaxRuntime(20.0), jar_merge=True, polish_rounds=0,
+                    **({"route": "certify"} if method == "auto" else {}))
+        validate(res.tour, inst)
+        assert "JAR-merge" in [s.name for s in res.stages]
+        assert limits and 0 < limits[0] <= share * 20.0 and limits[0] > 0.5 * share * 20.0
