@@ -249,6 +249,79 @@ def _lagrangian(rc: np.ndarray, y_item, y_place, w, fixed: tuple[int, int, int],
     return float(value - 1e-12 * scale)
 
 
+#: Pricing walks the (K, m, mp) pairs in blocks of about this many entries, so
+#: that each block's passes stay in cache and no dense reduced-cost array is
+#: built (n=10000: 800 MB per array, and ten passes over them per round).
+PRICE_BLOCK = 1 << 20
+
+
+def _price_blocks(costs: np.ndarray, yi: np.ndarray, yp: np.ndarray, S: np.ndarray, w: np.ndarray,
+                  combs: tuple | None, cand_mask: np.ndarray, threshold: float,
+                  fixed: tuple[int, int, int]) -> tuple[float, np.ndarray]:
+    """:func:`_lagrangian` of :func:`_priced` (with combs) and the pairs below ``threshold`` outside
+    ``cand_mask``, block by block over the items.
+
+    Without spare placeholders the reduced cost is a dense part (costs minus
+    node terms) plus sparse corrections on the pairs with both ends in one
+    cut (+2 w_S) or comb set (−λ): both are applied per block, so the
+    result equals the dense path's (a test checks it). Returns
+    (L(y, w, λ), (q, 3) new pairs).
+    """
+    K, m, mp = costs.shape
+    pos = w > 0
+    Sp, wp = S[pos], w[pos]
+    held = wp @ Sp if len(wp) else np.zeros(m + mp)
+    a = yi + held[:m]
+    b = (yp + held[m:])[:, None, :]
+    parts = []
+    if len(wp):
+        both = _both_ends(Sp, wp, m, mp)
+        parts.append((both.row, both.col, 2.0 * both.data))
+    lam_rhs = lam_abs = 0.0
+    if combs is not None and len(combs[3]):
+        sets, row, rhs, lam = combs
+        both = _both_ends(sets, lam[row], m, mp)
+        parts.append((both.row, both.col, -both.data))
+        lam_rhs, lam_abs = float(lam @ rhs), float(np.abs(lam) @ rhs)
+    if parts:
+        r = np.concatenate([p[0] for p in parts]).astype(np.int64)
+        c = np.concatenate([p[1] for p in parts]).astype(np.int64)
+        d = np.concatenate([p[2] for p in parts])
+        order = np.argsort(r, kind="stable")
+        r, c, d = r[order], c[order], d[order]
+    else:
+        r = c = np.zeros(0, np.int64)
+        d = np.zeros(0)
+    step = max(1, PRICE_BLOCK // max(1, K * mp))
+    neg_sum = 0.0
+    new = []
+    k, fi, fp = fixed
+    rc_fixed = np.nan
+    for r0 in range(0, m, step):
+        r1 = min(m, r0 + step)
+        blk = costs[:, r0:r1, :] - a[:, r0:r1, None]
+        blk -= b
+        lo, hi = np.searchsorted(r, [r0, r1])
+        if hi > lo:
+            np.add.at(blk, (slice(None), r[lo:hi] - r0, c[lo:hi]), d[lo:hi])
+        # costs are >= 0 or +inf and the duals finite: min(rc, 0) is 0 on forbidden arcs.
+        neg_sum += float(np.minimum(blk, 0.0).sum())
+        if r0 <= fi < r1:
+            rc_fixed = float(blk[k, fi - r0, fp])
+        hit = blk < threshold
+        hit &= ~cand_mask[:, r0:r1, :]
+        if hit.any():
+            q = np.argwhere(hit)
+            q[:, 1] += r0
+            new.append(q)
+    value = (2.0 / K) * (yi.sum() + yp.sum()) + 2 * w.sum() + neg_sum - min(rc_fixed, 0.0) + rc_fixed + lam_rhs
+    scale = 2 * (np.abs(yi).sum() + np.abs(yp).sum() + w.sum()) - neg_sum + abs(rc_fixed) + lam_abs
+    pairs = np.concatenate(new) if new else np.zeros((0, 3), np.int64)
+    if K > 1 and len(pairs):  # kind-major, as np.argwhere over the whole array
+        pairs = pairs[np.argsort((pairs[:, 0] * m + pairs[:, 1]) * mp + pairs[:, 2], kind="stable")]
+    return float(value - 1e-12 * scale), pairs
+
+
 _BANNER_DONE = False
 
 
@@ -650,6 +723,8 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
     best = -np.inf
     best_duals = None
     lp_value = np.nan
+    fast = warm and not instance.spares  # no slot rows: the blockwise pricing applies
+    fixed = (0, m - 1, m - 1)
     while rounds < max_rounds:
         left = None if time_limit is None else max(0.0, time_limit - (time.perf_counter() - t0))
         x, yi, yp, w, lp_value, mu = lp.solve(left)
@@ -658,9 +733,13 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
         logic = lp.logic() if warm else (np.zeros((0, 3), np.int64), np.zeros(0))
         blossoms = lp.blossoms() if warm else None
         comb_rows = lp.combs() if warm else None
-        rc = _with_combs(_with_blossoms(_with_logic(_priced(costs, yi, yp, S, w), *logic), blossoms), comb_rows)
-        value = _lagrangian(rc, yi, yp, w, (0, m - 1, m - 1), mu, spare, instance.spares, logic, blossoms,
-                            comb_rows)
+        threshold = -slack(lp_value, tol)
+        if fast:
+            value, neg = _price_blocks(costs, yi, yp, S, w, comb_rows, cand_mask, threshold, fixed)
+        else:
+            rc = _with_combs(_with_blossoms(_with_logic(_priced(costs, yi, yp, S, w), *logic), blossoms), comb_rows)
+            value = _lagrangian(rc, yi, yp, w, fixed, mu, spare, instance.spares, logic, blossoms, comb_rows)
+            neg = np.argwhere((rc < threshold) & ~cand_mask)
         if value > best:
             best, best_duals = value, (yi, yp, S, w, mu, logic, blossoms, comb_rows)
             spare_value = lp.slack_value if warm else None
@@ -668,13 +747,13 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
             break
         # Price and separate in the same round: a cut found on an incomplete
         # edge set is still a valid row, and one LP solve serves both.
-        neg = (rc < -slack(lp_value, tol)) & ~cand_mask
         new = _separate(m, lp.cand, x, mp=instance.mp, spares=bool(instance.spares))
         # The slot rows (x_e ≤ y_v, blossoms) live in the warm LP only; blossoms
         # once subtours and x_e ≤ y_v are in: they are cut on the settled support.
         tight = lp.violated_logic(x, lp.slack_value) if warm else []
         odd = lp.violated_blossoms(x, lp.slack_value) if warm and not new and not len(tight) else []
-        settled = not neg.any() and not new and not len(tight) and not odd
+        separated = bool(new) or bool(len(tight)) or bool(odd)
+        settled = not len(neg) and not separated
         # Combs last, on the settled LP: their separation costs more than an LP
         # round. Stop when a round gains less than COMB_MIN_GAIN of what the
         # combs gained before it: later rounds gain less and less (n=1000:
@@ -699,11 +778,11 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
         if warm:
             lp.add_logic(tight)
             lp.add_blossoms(odd)
-        priced += int(neg.sum())
-        cand_mask |= neg
+        priced += len(neg)
+        cand_mask[neg[:, 0], neg[:, 1], neg[:, 2]] = True
         # Cuts first: the new columns then get their entries in the new rows too.
         lp.add_cuts(new[:max_cuts_per_round])
-        lp.add_pairs(np.argwhere(neg))
+        lp.add_pairs(neg)
     yi, yp, S, w, mu, logic, blossoms, comb_rows = best_duals
     return LowerBound(value=best, lp_value=lp_value, y_item=yi, y_place=yp, cuts=S, w=w,
                       candidates=cand_mask, rounds=rounds, priced=priced,

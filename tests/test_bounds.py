@@ -91,6 +91,38 @@ def test_sparse_pricing_equals_the_dense_kernel():
         assert np.allclose(_priced(c[None], yi[None], yp[None], S, w)[0], ref, atol=1e-12)
 
 
+@pytest.mark.parametrize("kinds", [1, 2])
+def test_blockwise_pricing_equals_the_dense_path(monkeypatch, kinds):
+    # _price_blocks must give _lagrangian's value and the same new pairs as
+    # the dense reduced costs, with cuts, combs, forbidden arcs and blocks
+    # that split the items.
+    from jra_jax import bounds
+    from jra_jax.combs import Comb
+
+    monkeypatch.setattr(bounds, "PRICE_BLOCK", 7 * kinds * 31)
+    rng = np.random.default_rng(3 + kinds)
+    m = mp = 31
+    N = m + mp
+    c = rng.random((kinds, m, mp))
+    c[rng.random(c.shape) < 0.1] = np.inf
+    yi, yp = rng.normal(size=(kinds, m)) * 0.3, rng.normal(size=(kinds, mp)) * 0.3
+    S = rng.random((6, N)) < rng.random((6, 1))
+    w = np.where(rng.random(6) < 0.3, 0.0, rng.random(6))
+    combs = [Comb(rng.random(N) < 0.3, tuple(rng.random(N) < 0.1 for _ in range(3))) for _ in range(2)]
+    sets = np.concatenate([cb.sets() for cb in combs])
+    row = np.repeat(np.arange(2), [len(cb.sets()) for cb in combs])
+    comb_rows = (sets, row, np.array([cb.rhs for cb in combs]), -rng.random(2))
+    cand = rng.random(c.shape) < 0.2
+    cand[0, m - 1, mp - 1] = True
+    fixed = (0, m - 1, mp - 1)
+    for rows in (None, comb_rows):
+        rc = bounds._with_combs(bounds._priced(c, yi, yp, S, w), rows)
+        want = bounds._lagrangian(rc, yi, yp, w, fixed, combs=rows)
+        got, pairs = bounds._price_blocks(c, yi, yp, S, w, rows, cand, -0.05, fixed)
+        assert got == pytest.approx(want, rel=1e-12, abs=1e-12)
+        assert np.array_equal(pairs, np.argwhere((rc < -0.05) & ~cand))
+
+
 def test_bound_is_valid_for_arbitrary_duals():
     # L(y, w) bounds every tour for any y and w >= 0: check on a tiny instance.
     from jra_jax.bounds import _lagrangian
