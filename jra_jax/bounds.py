@@ -20,7 +20,9 @@ feasible for the LP over all edges and x_e ≤ 1. So the bound stays valid
 whatever the solver's tolerance, and before pricing has finished; pricing
 (adding the negative rc_e and re-solving) only makes it tighter. Reduced-cost
 fixing follows from the same inequality: a tour of cost ≤ U contains no edge
-with rc_e > U − L.
+with rc_e > U − L. Each LP round prices block by block over the items
+(:func:`_price_blocks`): L and the new pairs come out of cache-sized pieces,
+and no dense rc array is built until the final duals are asked for.
 
 Spare placeholders (p > n) give every placeholder v a slack column s_v ∈ [0, 1]
 (``1 - y_v`` in the spare-placeholder model: v stays empty), with
