@@ -54,7 +54,7 @@ import numpy as np
 
 from .errors import InputError
 from .instance import Instance
-from .kernels import neighbour_lists  # (importing kernels switches JAX to 64-bit floats first)
+from .kernels import nearest_lists  # (importing kernels switches JAX to 64-bit floats first)
 from .moves import interleave
 from .tour import Tour
 
@@ -79,14 +79,14 @@ def arc_matrices(instance: Instance) -> tuple[np.ndarray, np.ndarray]:
 
 
 def candidate_lists(load: np.ndarray, empty: np.ndarray, k: int, rank: np.ndarray | None = None) -> jax.Array:
-    """(2m, k) node ids: every node's k best nodes of the other side (:func:`~jra_jax.kernels.neighbour_lists`).
+    """(2m, k) node ids: every node's k best nodes of the other side (:func:`~jra_jax.kernels.nearest_lists`).
 
     ``rank`` (m, m) orders the pairs (item, column), lowest first (default:
     the cheaper of the two arcs between them; LP reduced costs are better).
     """
     if rank is None:
         rank = np.minimum(load, empty.T)
-    return neighbour_lists(jnp.asarray(np.where(np.isfinite(rank), rank, np.inf)), k)
+    return jnp.asarray(nearest_lists(np.where(np.isfinite(rank), rank, np.inf), k))
 
 
 def interleaved(tour: Tour) -> np.ndarray:

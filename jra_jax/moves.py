@@ -12,7 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .instance import Instance
-from .kernels import neighbour_lists, two_opt, two_opt_near
+from .kernels import nearest_lists, two_opt, two_opt_near
 from .options import TWO_OPT_NEAR_ABOVE_PAIRS, TWO_OPT_NEAR_K
 from .tour import Tour
 
@@ -42,7 +42,7 @@ def two_opt_tour(instance: Instance, tour: Tour, max_moves: int = 100_000,
     if near is None and instance.m > TWO_OPT_NEAR_ABOVE_PAIRS:
         near = TWO_OPT_NEAR_K
     costs = instance.costs
-    nbr = neighbour_lists(jnp.asarray(costs), int(near)) if near else None
+    nbr = jnp.asarray(nearest_lists(costs, int(near))) if near else None
 
     def descend(seq, cap):
         if nbr is not None:

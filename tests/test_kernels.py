@@ -28,3 +28,35 @@ def test_metric_matrices_equal_loops():
     assert np.allclose(np.asarray(metric_matrix(A, B, "manhattan")), man, rtol=0, atol=1e-14)
     assert np.allclose(np.asarray(metric_matrix(A, B, "chebyshev")), che, rtol=0, atol=1e-14)
     assert np.allclose(generate(9, 2, metric="chebyshev").costs, che, rtol=0, atol=1e-14)
+
+
+def test_numpy_nearest_sets_equal_the_jitted_kernels():
+    # nearest_pairs and nearest_lists (argpartition, in blocks) replace
+    # lax.top_k outside jit; without ties they must pick the same pairs,
+    # and forbidden (inf) pairs never.
+    import jax.numpy as jnp
+
+    from jra_jax import kernels
+    from jra_jax.kernels import nearest_candidates, nearest_lists, nearest_pairs, neighbour_lists
+
+    rng = np.random.default_rng(7)
+    for m, k in ((1, 1), (5, 3), (40, 8), (40, 40)):
+        c = rng.random((m, m))
+        assert np.array_equal(nearest_pairs(c, k)[0], np.asarray(nearest_candidates(jnp.asarray(c), k)))
+        assert np.array_equal(nearest_lists(c, k), np.asarray(neighbour_lists(jnp.asarray(c), k)))
+    kernels._BLOCK, old = 37, kernels._BLOCK  # several row blocks
+    try:
+        c = rng.random((2, 30, 34))
+        c[rng.random(c.shape) < 0.3] = np.inf
+        got = nearest_pairs(c, 4)
+        assert not got[~np.isfinite(c)].any()
+        for kind in range(2):
+            for i in range(30):
+                row = np.argsort(c[kind, i])[:4]
+                assert got[kind, i, row[np.isfinite(c[kind, i, row])]].all()
+            for j in range(34):
+                col = np.argsort(c[kind, :, j])[:4]
+                assert got[kind, col[np.isfinite(c[kind, col, j])], j].all()
+            assert got[kind].sum() <= 4 * (30 + 34)
+    finally:
+        kernels._BLOCK = old
