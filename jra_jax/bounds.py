@@ -678,7 +678,7 @@ def initial_columns(instance: Instance, tour: Tour | None, k: int) -> np.ndarray
 
 
 def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, solver: str = "HIGHS-WARM",
-                  max_rounds: int = 200, time_limit: float | None = None, max_cuts_per_round: int = 100,
+                  max_rounds: int = 200, time_limit: float | None = None, max_cuts_per_round: int = 1600,
                   tol: float = 1e-9, comb_rounds: int = COMB_ROUNDS) -> LowerBound:
     """Lower bound from the subtour LP with cut separation and pricing.
 
@@ -699,6 +699,10 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
     time_limit : float, optional
         Stop separating/pricing after this many seconds; the bound returned
         is still valid, just weaker.
+    max_cuts_per_round : int
+        Subtour rows added per round, most violated first. Rounds below
+        n=2000 rarely find more than 100; at n=5000 a cap of 100 took 43
+        rounds and 51.9 s, 1600 took 30 rounds and 42.1 s (same bound).
     comb_rounds : int
         Once subtours and pricing have converged, up to this many rounds of
         comb inequalities (:mod:`jra_jax.combs`; warm LP only, none with spare
