@@ -700,7 +700,7 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
         Stop separating/pricing after this many seconds; the bound returned
         is still valid, just weaker.
     max_cuts_per_round : int
-        Subtour rows added per round, most violated first. Rounds below
+        Subtour rows added per round, in the order they are found. Rounds below
         n=2000 rarely find more than 100; at n=5000 a cap of 100 took 43
         rounds and 51.9 s, 1600 took 30 rounds and 42.1 s (same bound).
     comb_rounds : int
