@@ -369,7 +369,8 @@ class Instance:
         n = self.n
         user = self.user_columns
         if self.load_costs is None:
-            out = np.array(self._metric_costs)
+            # A read-only view where nothing changes: a copy is 800 MB at n=10000.
+            out = self._metric_costs.view() if self.closed else np.array(self._metric_costs)
         else:
             L, E = self._local_matrices
             out = np.array(E.T, float)  # edges at the rest positions are empty moves
