@@ -380,12 +380,13 @@ _BLOCK = 1 << 22
 
 
 def k_smallest(a, k: int, ordered: bool = True):
-    """(r, k) int64: the column indices of the k smallest entries of each row of ``a`` (r, c),
+    """(r, min(k, c)) int64: the column indices of the k smallest entries of each row of ``a`` (r, c),
     cheapest first when ``ordered``; ``inf`` entries come last. Row blocks bound the scratch memory.
     """
     import numpy as np
 
     r, c = a.shape
+    k = min(int(k), c)
     out = np.empty((r, k), np.int64)
     step = max(1, _BLOCK // max(1, c))
     for r0 in range(0, r, step):
