@@ -166,14 +166,23 @@ def _priced(costs: np.ndarray, yi: np.ndarray, yp: np.ndarray, S: np.ndarray, w:
     of the bound's time at n=5000. The cut term is the same for every kind.
     """
     m, mp = costs.shape[1], costs.shape[2]
-    pos = w > 0
-    Sp, wp = S[pos], w[pos]
-    held = wp @ Sp if len(wp) else np.zeros(m + mp)
-    rc = costs - (yi + held[:m])[:, :, None] - (yp + held[m:])[:, None, :]
-    if len(wp):
-        both = _both_ends(Sp, wp, m, mp)
+    a, b, both = _node_terms(yi, yp, S, w, m, mp)
+    rc = costs - a[:, :, None] - b[:, None, :]
+    if both is not None:
         rc[:, both.row, both.col] += 2.0 * both.data
     return rc
+
+
+def _node_terms(yi: np.ndarray, yp: np.ndarray, S: np.ndarray, w: np.ndarray, m: int, mp: int):
+    """The cut term of :func:`_priced` split as there: (K, m) item and (K, mp) column weights
+    (degree duals plus the duals of the cuts holding the node), and the sparse both-ends
+    sum Σ w_S [i, j ∈ S] (COO, or None without a cut of w_S > 0)."""
+    pos = w > 0
+    Sp, wp = S[pos], w[pos]
+    if not len(wp):
+        return yi, yp, None
+    held = wp @ Sp
+    return yi + held[:m], yp + held[m:], _both_ends(Sp, wp, m, mp)
 
 
 def _both_ends(sets: np.ndarray, weight: np.ndarray, m: int, mp: int):
@@ -225,10 +234,7 @@ def _lagrangian(rc: np.ndarray, y_item, y_place, w, fixed: tuple[int, int, int],
     K = rc.shape[0]
     finite = np.isfinite(rc)
     neg = np.where(finite, np.minimum(rc, 0.0), 0.0)
-    k, i, p = fixed
-    value = (2.0 / K) * (y_item.sum() + y_place.sum()) + 2 * w.sum() + neg.sum() - neg[k, i, p] + rc[k, i, p]
-    if combs is not None and len(combs[3]):
-        value += float(combs[3] @ combs[2])
+    value, scale = _closed_form(K, y_item, y_place, w, float(neg.sum()), float(rc[fixed]), combs)
     if spare is not None and len(spare):
         rc_s = -(2.0 / K) * y_place[:, spare].sum(0) - mu
         if logic is not None and len(logic[0]):
@@ -242,13 +248,21 @@ def _lagrangian(rc: np.ndarray, y_item, y_place, w, fixed: tuple[int, int, int],
             rc_s = rc_s - lam @ H[:, m + spare]
             value += float(lam @ rhs)
         value += unused * mu + np.minimum(0.0, rc_s).sum()
+    return float(value - 1e-12 * scale)
+
+
+def _closed_form(K: int, y_item, y_place, w, neg_sum: float, rc_fixed: float, combs: tuple | None):
+    """L(y, w, λ) without the spare slacks' part, from Σ_e min(0, rc_e) over all pairs and the fixed
+    pair's rc, and the magnitude its round-off margin is taken of: (value, scale)."""
+    value = (2.0 / K) * (y_item.sum() + y_place.sum()) + 2 * w.sum() + neg_sum - min(rc_fixed, 0.0) + rc_fixed
     # Round-off: the sum runs over ~m² terms, and an integral LP puts the
     # exact value on the optimum, so without a margin float noise (1e-15)
     # can lift it just above. 1e-12 of the terms' magnitude covers it.
-    scale = 2 * (np.abs(y_item).sum() + np.abs(y_place).sum() + w.sum()) + np.abs(neg).sum() + abs(rc[k, i, p])
+    scale = 2 * (np.abs(y_item).sum() + np.abs(y_place).sum() + w.sum()) - neg_sum + abs(rc_fixed)
     if combs is not None and len(combs[3]):
+        value += float(combs[3] @ combs[2])
         scale += float(np.abs(combs[3]) @ combs[2])
-    return float(value - 1e-12 * scale)
+    return value, scale
 
 
 #: Pricing walks the (K, m, mp) pairs in blocks of about this many entries, so
@@ -270,21 +284,13 @@ def _price_blocks(costs: np.ndarray, yi: np.ndarray, yp: np.ndarray, S: np.ndarr
     (L(y, w, λ), (q, 3) new pairs).
     """
     K, m, mp = costs.shape
-    pos = w > 0
-    Sp, wp = S[pos], w[pos]
-    held = wp @ Sp if len(wp) else np.zeros(m + mp)
-    a = yi + held[:m]
-    b = (yp + held[m:])[:, None, :]
-    parts = []
-    if len(wp):
-        both = _both_ends(Sp, wp, m, mp)
-        parts.append((both.row, both.col, 2.0 * both.data))
-    lam_rhs = lam_abs = 0.0
+    a, b, both = _node_terms(yi, yp, S, w, m, mp)
+    b = b[:, None, :]
+    parts = [] if both is None else [(both.row, both.col, 2.0 * both.data)]
     if combs is not None and len(combs[3]):
-        sets, row, rhs, lam = combs
+        sets, row, _, lam = combs
         both = _both_ends(sets, lam[row], m, mp)
         parts.append((both.row, both.col, -both.data))
-        lam_rhs, lam_abs = float(lam @ rhs), float(np.abs(lam) @ rhs)
     if parts:
         r = np.concatenate([p[0] for p in parts]).astype(np.int64)
         c = np.concatenate([p[1] for p in parts]).astype(np.int64)
@@ -316,8 +322,7 @@ def _price_blocks(costs: np.ndarray, yi: np.ndarray, yp: np.ndarray, S: np.ndarr
             q = np.argwhere(hit)
             q[:, 1] += r0
             new.append(q)
-    value = (2.0 / K) * (yi.sum() + yp.sum()) + 2 * w.sum() + neg_sum - min(rc_fixed, 0.0) + rc_fixed + lam_rhs
-    scale = 2 * (np.abs(yi).sum() + np.abs(yp).sum() + w.sum()) - neg_sum + abs(rc_fixed) + lam_abs
+    value, scale = _closed_form(K, yi, yp, w, neg_sum, rc_fixed, combs)
     pairs = np.concatenate(new) if new else np.zeros((0, 3), np.int64)
     if K > 1 and len(pairs):  # kind-major, as np.argwhere over the whole array
         pairs = pairs[np.argsort((pairs[:, 0] * m + pairs[:, 1]) * mp + pairs[:, 2], kind="stable")]
