@@ -324,8 +324,10 @@ batch_circle_members = jax.jit(jax.vmap(circle_members))
 def nearest_candidates(costs: jax.Array, k: int) -> jax.Array:
     """(m, m) bool: pair (i, j) is among the k cheapest of item i's row or of placeholder j's column.
 
-    The candidate edge set of Large-α and of the sparse LP: k nearest of the
-    other side, seen from both sides.
+    The k-nearest candidate rule, jitted (``vmap``-able over a batch of
+    same-size instances). The solver itself takes :func:`nearest_pairs`,
+    the same sets by numpy's argpartition, which is faster on CPU; this
+    kernel is its reference in the tests.
     """
     m = costs.shape[0]
     nbr = neighbour_lists(costs, k)

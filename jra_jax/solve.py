@@ -121,8 +121,9 @@ def _exact_stage(instance: Instance, ctx: SolveContext, tour: Tour) -> Tour:
     return tour
 
 
-def _jar_merge_stage(instance: Instance, ctx: SolveContext, merged: MergeResult, tour: Tour) -> Tour:
-    """PPR on N_clc, the nodes the merge touched (paper 2.4)."""
+def _jar_merge_stage(instance: Instance, ctx: SolveContext, merged: MergeResult, tour: Tour,
+                     share: float = 1.0) -> Tour:
+    """PPR on N_clc, the nodes the merge touched (paper 2.4), within ``share`` of the time left."""
     from .large_alpha import candidate_edges
     from .ppr import ppr
 
@@ -134,9 +135,7 @@ def _jar_merge_stage(instance: Instance, ctx: SolveContext, merged: MergeResult,
     jar_k = opt.jar_k if opt.jar_k is not None else (10 if instance.m > TWO_OPT_NEAR_ABOVE_PAIRS else None)
     cand = candidate_edges(instance, int(jar_k)) if jar_k else None
     left = ctx.stop.time_limit()
-    if left is not None and isinstance(opt, AutoOptions):
-        left *= JAR_MERGE_SHARE  # auto's later stages use the time better (see JAR_MERGE_SHARE)
-    res = ppr(instance, tour, merged.n_clc, time_limit=left, backend=opt.backend,
+    res = ppr(instance, tour, merged.n_clc, time_limit=None if left is None else share * left, backend=opt.backend,
               threads=opt.threads, candidates=cand)
     ctx.stage("JAR-merge", instance, res.tour, t0)
     ctx.stats["jar_merge_status"] = res.status
@@ -189,15 +188,16 @@ def _large_alpha_stages(instance: Instance, ctx: SolveContext, tour: Tour) -> To
     return tour
 
 
-def _paper_method(instance: Instance, ctx: SolveContext, near: int | None = None) -> Tour:
-    """Merge → JAR-merge → SLPPR passes → Large-α, each stage recorded (``near``: the merge's, default by size)."""
+def _paper_method(instance: Instance, ctx: SolveContext, near: int | None = None, jar_share: float = 1.0) -> Tour:
+    """Merge → JAR-merge → SLPPR passes → Large-α, each stage recorded (``near``: the merge's, default by
+    size; ``jar_share``: JAR-merge's share of the time left)."""
     opt: PaperOptions = ctx.options  # type: ignore[assignment]
     # Beyond the paper: the local search after the merge (2-opt takes it from
     # about +1.2 % to +0.8 % in well under a second; two_opt=False is the paper).
     merged, tour = _merge_stages(instance, ctx, near=near)
     jar = opt.jar_merge if opt.jar_merge is not None else instance.n >= LARGE_FROM_ITEMS
     if jar and not ctx.stop():
-        tour = _jar_merge_stage(instance, ctx, merged, tour)
+        tour = _jar_merge_stage(instance, ctx, merged, tour, jar_share)
     tour = _polish_stages(instance, ctx, tour)
     return _large_alpha_stages(instance, ctx, tour)
 
@@ -287,7 +287,9 @@ def _auto_method(instance: Instance, ctx: SolveContext) -> Tour:
     ctx.stats["route"] = route
     if route == "exact":
         return _exact_method(instance, ctx)
-    tour = _paper_method(instance, ctx, near=AUTO_MERGE_NEAR_K if instance.m <= MERGE_NEAR_ABOVE_PAIRS else None)
+    # JAR-merge gets a share of the time only: the later stages use it better (see JAR_MERGE_SHARE).
+    tour = _paper_method(instance, ctx, near=AUTO_MERGE_NEAR_K if instance.m <= MERGE_NEAR_ABOVE_PAIRS else None,
+                         jar_share=JAR_MERGE_SHARE)
     if ctx.stop():
         return tour
     survivors, bound = _bound_stage(instance, tour, ctx)
