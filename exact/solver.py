@@ -89,6 +89,9 @@ class _Model:
         cross, k = cut_coefficients(S, self.p.n_nodes, self.p.edges, self.p.links)
         self._add_row(cross, 2 - k, np.inf)
 
+    def nonzeros(self) -> int:
+        return sum(r.nnz for r in self.rows)
+
     def solve(self, backend: str, seconds: float, threads: int, integer: bool = False,
               gap: float | None = None) -> _Solution:
         """Solve; returns status, x, objective, bound and (LPs) reduced costs.
@@ -167,6 +170,18 @@ def _lazy_phase(p: ReconnectionProblem, keep: np.ndarray, cuts: list[np.ndarray]
 
 
 MIP_BACKENDS = ("scip", "highs")
+#: Seconds per column and per row nonzero to build the MIP in MathOpt's
+#: Python API; n=5000 certification, 1.07 M columns and 9.4 M nonzeros:
+#: 118 s of building against 24 s in SCIP.
+MIP_BUILD_SECONDS_PER_PAIR = 2e-5
+MIP_BUILD_SECONDS_PER_NONZERO = 1e-5
+
+
+def mip_build_seconds(pairs: int, nonzeros: float) -> float:
+    """Expected seconds to build a MIP of ``pairs`` columns and ``nonzeros`` row entries."""
+    return MIP_BUILD_SECONDS_PER_PAIR * pairs + MIP_BUILD_SECONDS_PER_NONZERO * nonzeros
+
+
 #: Above this many nodes the SCIP phase keeps SCIP's general-purpose cuts on.
 SCIP_CUTS_ABOVE = 1000
 
@@ -179,6 +194,7 @@ class _LPPhase:
     rc: np.ndarray | None = None
     rounds: int = 0
     infeasible: bool = False
+    nonzeros: int = 0
 
 
 def _lp_phase(p: ReconnectionProblem, cuts: list[np.ndarray], left, threads: int, lp_backend: str,
@@ -204,6 +220,7 @@ def _lp_phase(p: ReconnectionProblem, cuts: list[np.ndarray], left, threads: int
         E = len(p.edges)
         x, out.bound, out.rc = sol.x[:E], sol.bound, None if sol.rc is None else sol.rc[:E]
         new = _subtours(p, x) or violated_cuts(p.n_nodes, p.edges, x, p.links, mandatory=p.mandatory)
+        out.nonzeros = lp.nonzeros()
         if not new:
             return out
         for S in new[:max_cuts_per_round]:
@@ -298,9 +315,9 @@ def solve_reconnection(problem: ReconnectionProblem, time_limit: float | None = 
     if hint_obj is not None and lp.rc is not None:
         keep = (lp.rc <= hint_obj - lp.bound + slack(hint_obj, 1e-7)) | p.hint | p.fixed
         p = p.restrict(keep)
-    # Building the MIP is Python work of roughly 10 µs per pair that no solver
-    # time limit can interrupt: without time for it, stop with the hint.
-    if left() <= 1e-5 * len(p.edges):
+    # Building the MIP is Python work that no solver time limit can
+    # interrupt: without time for it, stop with the hint.
+    if left() <= mip_build_seconds(len(p.edges), lp.nonzeros * len(p.edges) / max(1, len(keep))):
         if p.hint is None:
             return _done(NO_SOLUTION, None, None, lp.bound, t0, *counts)
         status = OPTIMAL if meets(hint_obj, lp.bound) else FEASIBLE

@@ -46,6 +46,11 @@ SCHEDULE: tuple[tuple[int, int], ...] = ((4, 250), (6, 600), (8, 1000))
 #: one SLPPR pass, measured on a busier machine).
 SCHEDULE_MID: tuple[tuple[int, int], ...] = ((4, 50), (4, 100), (6, 150), (4, 300))
 
+#: Grid offsets of the passes ``auto`` adds after its schedule, with the
+#: schedule's last (k, items per cell), while certification would not fit
+#: in the time left: each pair moves every cell border the earlier passes had.
+EXTRA_SHIFTS: tuple[tuple[float, float], ...] = ((0.25, 0.75), (0.125, 0.625), (0.375, 0.875))
+
 
 def priced_neighbours(rc: np.ndarray, k: int) -> np.ndarray:
     """(K, m, m) bool: pair (i, j) of kind κ is among the k lowest reduced costs of item i's or placeholder j's kind-κ pairs.

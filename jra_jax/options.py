@@ -75,6 +75,14 @@ COMBS_FROM_ITEMS = 500
 #: 400 s left there and keeps them (0.0283 % -> 0.0267 % proven).
 COMBS_SECONDS_PER_ITEM = 0.06
 
+#: ``auto`` certifies only when the pairs that survive reduced-cost fixing, at
+#: this many seconds each, fit in the time left: certification is an LP over
+#: them from scratch, then a MIP built pair by pair, and it improves nothing
+#: until it ends (n=5000 at 600 s: 1.07 M pairs, LP 180 s, MIP building 118 s
+#: with 219 s left). Otherwise the time goes to more LP-PPR passes
+#: (:data:`jra_jax.lp_ppr.EXTRA_SHIFTS`), which shrink the survivors.
+CERTIFY_SECONDS_PER_PAIR = 4e-4
+
 BACKENDS = ("mip", "mip-highs", "cpsat")
 LP_SOLVERS = ("HIGHS-WARM", "HIGHS", "CLARABEL")
 CANDIDATES = ("lp", "knn")

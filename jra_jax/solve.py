@@ -23,7 +23,7 @@ from .instance import Instance
 from .local_search import local_search
 from .merge import MergeResult, initial_tour
 from .moves import two_opt_tour
-from .options import (AUTO_MERGE_NEAR_K, COMB_ROUNDS, COMBS_FROM_ITEMS, COMBS_SECONDS_PER_ITEM,
+from .options import (AUTO_MERGE_NEAR_K, CERTIFY_SECONDS_PER_PAIR, COMB_ROUNDS, COMBS_FROM_ITEMS, COMBS_SECONDS_PER_ITEM,
                       EXACT_ALWAYS_BELOW_ITEMS, EXACT_BELOW_ITEMS, EXACT_SECONDS_PER_ITEM2, JAR_MERGE_SHARE,
                       LARGE_FROM_ITEMS, MERGE_NEAR_ABOVE_PAIRS, TWO_OPT_NEAR_ABOVE_PAIRS, AutoOptions, ExactOptions,
                       MergeOptions, PaperOptions, options_for)
@@ -223,33 +223,49 @@ def _bound_stage(instance: Instance, tour: Tour, ctx: SolveContext):
     return survivors, bound
 
 
-def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, proven) -> Tour:
-    """LP-PPR passes on the bound's reduced costs (:mod:`jra_jax.lp_ppr`)."""
-    from .lp_ppr import SCHEDULE, SCHEDULE_MID, cell_pool, lp_ppr_pass
+def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, proven,
+                   passes: list[tuple[int, int, tuple[float, ...]]] | None = None, first: int = 1) -> Tour:
+    """LP-PPR passes on the bound's reduced costs (:mod:`jra_jax.lp_ppr`).
+
+    ``passes`` are (k, items per cell, grid shifts); by default ``auto``'s
+    schedule with the two usual shifts. Stages are named from ``first``.
+    """
+    from .lp_ppr import cell_pool, lp_ppr_pass
 
     opt: AutoOptions = ctx.options  # type: ignore[assignment]
-    schedule = opt.lp_ppr if opt.lp_ppr is not None else (SCHEDULE if instance.n >= LARGE_FROM_ITEMS else SCHEDULE_MID)
-    if not schedule:
+    if passes is None:
+        passes = [(k, per_cell, (0.0, 0.5)) for k, per_cell in _schedule(instance, opt)]
+    if not passes:
         return tour
     rc = bound.reduced_costs(instance)
     # Cells of one grid share no nodes: with workers > 1 they are solved
     # side by side (jra_jax.lp_ppr._parallel_grid).
     pool = cell_pool(opt.workers) if opt.workers > 1 else None
     try:
-        for r, (k, per_cell) in enumerate(schedule):
+        for r, (k, per_cell, shifts) in enumerate(passes, first):
             if ctx.stop() or proven(tour):
                 break
             t0 = time.perf_counter()
             tour, info = lp_ppr_pass(instance, tour, rc, k, per_cell, cuts=bound.cuts, stop=ctx.stop,
-                                     backend=opt.backend, threads=opt.threads, pool=pool)
-            ctx.stage(f"LP-PPR {r + 1}", instance, tour, t0)
-            ctx.stats[f"lp_ppr_{r + 1}"] = {"k": k, "per_cell": per_cell, "cells": info.regions,
-                                           "improved": info.improved, "not_proven": info.not_proven,
-                                           "redone": info.redone, "failed": info.failed}
+                                     backend=opt.backend, threads=opt.threads, pool=pool, shifts=shifts)
+            ctx.stage(f"LP-PPR {r}", instance, tour, t0)
+            ctx.stats[f"lp_ppr_{r}"] = {"k": k, "per_cell": per_cell, "shifts": list(shifts),
+                                        "cells": info.regions, "improved": info.improved,
+                                        "not_proven": info.not_proven, "redone": info.redone,
+                                        "failed": info.failed}
     finally:
         if pool is not None:
             pool.close()
     return tour
+
+
+def _schedule(instance: Instance, opt: AutoOptions) -> tuple[tuple[int, int], ...]:
+    """``auto``'s LP-PPR schedule: the option, else the one for the instance's size."""
+    from .lp_ppr import SCHEDULE, SCHEDULE_MID
+
+    if opt.lp_ppr is not None:
+        return tuple(opt.lp_ppr)
+    return SCHEDULE if instance.n >= LARGE_FROM_ITEMS else SCHEDULE_MID
 
 
 def _certify_stage(instance: Instance, ctx: SolveContext, tour: Tour, survivors, bound) -> Tour:
@@ -328,7 +344,45 @@ def _prove(instance: Instance, ctx: SolveContext, tour: Tour, bound, survivors=N
         return tour
     if not certify or ctx.stop():
         return tour
-    return _certify_stage(instance, ctx, tour, survivors if survivors is not None else surviving(tour), bound)
+    survivors = survivors if survivors is not None else surviving(tour)
+    if lp_ppr:
+        tour, survivors = _until_certifiable(instance, ctx, tour, bound, survivors, proven, surviving)
+        if proven(tour):
+            ctx.status = OPTIMAL
+            return tour
+    if ctx.stop() or not _certifiable(ctx, survivors):
+        return tour
+    return _certify_stage(instance, ctx, tour, survivors, bound)
+
+
+def _certifiable(ctx: SolveContext, survivors: np.ndarray) -> bool:
+    """Whether certification on ``survivors`` can end in the time left (:data:`~jra_jax.options.CERTIFY_SECONDS_PER_PAIR`)."""
+    left = ctx.stop.time_limit()
+    return left is None or CERTIFY_SECONDS_PER_PAIR * float(survivors.sum()) <= left
+
+
+def _until_certifiable(instance: Instance, ctx: SolveContext, tour: Tour, bound, survivors, proven, surviving):
+    """More LP-PPR passes, grid borders moved each time, while too many pairs survive to certify in the time left.
+
+    Stops when certification fits, when a pass improves nothing, or at the
+    end of :data:`~jra_jax.lp_ppr.EXTRA_SHIFTS`.
+    """
+    from .lp_ppr import EXTRA_SHIFTS
+
+    schedule = _schedule(instance, ctx.options)  # type: ignore[arg-type]
+    if not schedule:
+        return tour, survivors
+    k, per_cell = schedule[-1]
+    for extra, shifts in enumerate(EXTRA_SHIFTS):
+        if ctx.stop() or proven(tour) or _certifiable(ctx, survivors):
+            break
+        before = tour.cost(instance)
+        tour = _lp_ppr_stages(instance, ctx, tour, bound, proven, [(k, per_cell, shifts)],
+                              first=len(schedule) + 1 + extra)
+        survivors = surviving(tour)
+        if tour.cost(instance) >= before:
+            break
+    return tour, survivors
 
 
 def _from_scratch(instance: Instance, ctx: SolveContext) -> Tour | None:

@@ -183,3 +183,42 @@ def test_auto_gives_jar_merge_a_share_of_the_time_left_and_paper_all_of_it(monke
         validate(res.tour, inst)
         assert "JAR-merge" in [s.name for s in res.stages]
         assert limits and 0 < limits[0] <= share * 20.0 and limits[0] > 0.5 * share * 20.0
+
+
+def test_auto_skips_a_certification_that_cannot_end_in_time_and_runs_more_lp_ppr_passes(monkeypatch):
+    import jra_jax.solve as solve_module
+    from jra_jax.lp_ppr import EXTRA_SHIFTS
+
+    # Every pair "costs" an hour to certify: under a limit, certification never fits.
+    monkeypatch.setattr(solve_module, "CERTIFY_SECONDS_PER_PAIR", 3600.0)
+    inst = generate(200, 5)
+    res = solve(inst, "auto", stop=MaxRuntime(60.0), lp_ppr=((4, 50),))
+    validate(res.tour, inst)
+    names = [s.name for s in res.stages]
+    assert "certify" not in names
+    extra = [n for n in names if n.startswith("LP-PPR ") and n != "LP-PPR 1"]
+    if res.status != "optimal":  # LP-PPR proved nothing: the extra passes ran, each with new grid offsets
+        assert extra and len(extra) <= len(EXTRA_SHIFTS)
+        shifts = [res.stats[f"lp_ppr_{n.split()[1]}"]["shifts"] for n in extra]
+        assert shifts == [list(s) for s in EXTRA_SHIFTS[:len(extra)]]
+    costs = [s.cost for s in res.stages]
+    assert all(b <= a + 1e-12 for a, b in zip(costs, costs[1:]))
+    # Without a limit certification always runs (or LP-PPR proved the tour).
+    monkeypatch.setattr(solve_module, "CERTIFY_SECONDS_PER_PAIR", 3600.0)
+    res = solve(inst, "auto", lp_ppr=((4, 50),))
+    assert res.status == "optimal"
+
+
+def test_the_exact_layer_returns_the_hint_when_the_mip_cannot_be_built_in_time(monkeypatch):
+    import jra_jax.exact.solver as solver_module
+    from jra_jax.ppr import ppr
+
+    inst = generate(60, 2)
+    tour = solve(inst, "merge").tour
+    monkeypatch.setattr(solver_module, "MIP_BUILD_SECONDS_PER_PAIR", 3600.0)
+    res = ppr(inst, tour, np.arange(inst.m + inst.mp), time_limit=30.0)
+    validate(res.tour, inst)
+    assert res.seconds < 30.0
+    assert res.tour.cost(inst) <= tour.cost(inst) + 1e-12
+    if res.status != "optimal":  # the LP bound did not already prove the merge tour
+        assert res.tour is tour and res.status == "feasible"
