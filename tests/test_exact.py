@@ -130,6 +130,45 @@ def test_gomory_hu_separation_finds_the_global_min_cut():
     assert checked > 10
 
 
+def test_gomory_hu_tree_holds_the_minimum_cut_of_every_pair_of_terminals():
+    from itertools import combinations
+
+    from scipy.sparse import csr_matrix
+
+    from jra_jax.exact.cuts import gusfield
+
+    rng = np.random.default_rng(5)
+    k = 7
+    for trial in range(30):
+        pairs = np.array(list(combinations(range(k - 1), 2)))  # node k-1 has no edge
+        pick = rng.random(len(pairs)) < 0.5
+        a, b = pairs[pick, 0], pairs[pick, 1]
+        w = rng.integers(1, 20, pick.sum())
+        graph = csr_matrix((np.r_[w, w], (np.r_[a, b], np.r_[b, a])), shape=(k, k))
+        dense = graph.toarray()
+
+        def cut(S):
+            return dense[S][:, ~S].sum()
+
+        def min_cut(s, t):  # brute force over every set holding s and not t
+            best = np.inf
+            for mask in range(2 ** k):
+                S = np.array([(mask >> v) & 1 for v in range(k)], bool)
+                if S[s] and not S[t]:
+                    best = min(best, cut(S))
+            return best
+
+        terminals = np.arange(k) if trial % 2 == 0 else np.sort(rng.choice(k, 4, replace=False))
+        tree = []
+        for i, (value, side) in zip(terminals[1:], gusfield(graph, terminals)):
+            assert side[i] and cut(side) == value  # a cut of the value it claims, on i's side
+            tree.append((value, side))
+        # Gomory-Hu: the minimum s-t cut is the lightest tree cut separating s and t.
+        for s, t in combinations(terminals, 2):
+            separating = [v for v, side in tree if side[s] != side[t]]
+            assert separating and min(separating) == min_cut(s, t)
+
+
 def test_auto_certifies_a_known_n300_optimum(data_dir):
     # The mid-size auto route (LP-PPR, then certification on the surviving
     # pairs) must prove the dataset's optimum of experiment 1001 (n=300).
