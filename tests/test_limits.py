@@ -203,8 +203,7 @@ def test_auto_skips_a_certification_that_cannot_end_in_time_and_runs_more_lp_ppr
         assert shifts == [list(s) for s in EXTRA_SHIFTS[:len(extra)]]
     costs = [s.cost for s in res.stages]
     assert all(b <= a + 1e-12 for a, b in zip(costs, costs[1:]))
-    # Without a limit certification always runs (or LP-PPR proved the tour).
-    monkeypatch.setattr(solve_module, "CERTIFY_SECONDS_PER_PAIR", 3600.0)
+    # Without a limit certification always runs, whatever its expected cost.
     res = solve(inst, "auto", lp_ppr=((4, 50),))
     assert res.status == "optimal"
 
