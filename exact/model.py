@@ -335,35 +335,33 @@ def _candidate_pairs(instance: Instance, tour_edges, kept, items, places, need, 
 
 
 def _kept_path_ends(kept: np.ndarray, m: int, K: int) -> list[tuple[int, int]]:
-    """The two end nodes of each path of kept edges (node numbering).
+    """The two end nodes of each path of kept edges (node numbering), ordered by the smaller end.
 
     With K = 2 each pair is (first, last) in the direction of travel: a path
     leaves its first node by that node's outgoing arc, which is the carry arc
-    of an item or the empty arc of a placeholder.
+    of an item or the empty arc of a placeholder. Paths are components of
+    the kept edges whose ends have degree 1; a walk node by node took 1.6 ms
+    per call at n=300, most of an LP-PPR cell's set-up.
     """
-    adj: dict[int, list[tuple[int, int]]] = {}
-    for k, i, p in kept:
-        adj.setdefault(int(i), []).append((int(p) + m, int(k)))
-        adj.setdefault(int(p) + m, []).append((int(i), int(k)))
-    ends, seen = [], set()
-    for start in sorted(v for v, nb in adj.items() if len(nb) == 1):
-        if start in seen:
-            continue
-        prev, cur = -1, start
-        while True:
-            seen.add(cur)
-            nxt = [v for v, _ in adj[cur] if v != prev]
-            if not nxt:
-                break
-            prev, cur = cur, nxt[0]
-        seen.add(cur)
-        if K == 2:
-            kind = adj[start][0][1]
-            leaves = (kind == 0) == (start < m)  # an item's carry arc, or a placeholder's empty arc, goes out
-            ends.append((start, cur) if leaves else (cur, start))
-        else:
-            ends.append((start, cur))
-    return ends
+    from scipy.sparse.csgraph import connected_components
+
+    kept = np.asarray(kept, np.int64).reshape(-1, 3)
+    if len(kept) == 0:
+        return []
+    k, u, v = kept[:, 0], kept[:, 1], kept[:, 2] + m
+    size = int(max(u.max(), v.max())) + 1
+    degree = np.bincount(np.concatenate([u, v]), minlength=size)
+    _, label = connected_components(csr_matrix((np.ones(len(u)), (u, v)), shape=(size, size)), directed=False)
+    ends = np.flatnonzero(degree == 1)  # ascending; two per path
+    ends = ends[np.argsort(label[ends], kind="stable")].reshape(-1, 2)
+    ends = ends[np.argsort(ends[:, 0])]
+    first, last = ends[:, 0], ends[:, 1]
+    if K == 2:
+        kind_at = np.zeros(size, np.int64)
+        kind_at[u], kind_at[v] = k, k  # an end has one kept edge: its own kind
+        leaves = (kind_at[first] == 0) == (first < m)
+        first, last = np.where(leaves, first, last), np.where(leaves, last, first)
+    return [(int(a), int(b)) for a, b in zip(first, last)]
 
 
 def expand(problem: ReconnectionProblem, chosen: np.ndarray, m: int) -> Tour:

@@ -192,3 +192,40 @@ def test_two_threads_still_prove_optimality_on_every_backend():
         two = solve(inst, "exact", threads=2, backend=backend)
         assert two.status == "optimal" and "error" not in two.stats
         assert two.cost == pytest.approx(one.cost, rel=1e-9)
+
+
+def test_kept_path_ends_pair_the_ends_of_every_path_in_travel_order():
+    from jra_jax.exact.model import _kept_path_ends
+
+    def walk(kept, m, K):  # reference: follow each path from its smaller end
+        adj = {}
+        for k, i, p in kept:
+            adj.setdefault(int(i), []).append((int(p) + m, int(k)))
+            adj.setdefault(int(p) + m, []).append((int(i), int(k)))
+        out, seen = [], set()
+        for start in sorted(v for v, nb in adj.items() if len(nb) == 1):
+            if start in seen:
+                continue
+            prev, cur = -1, start
+            while True:
+                seen.add(cur)
+                nxt = [v for v, _ in adj[cur] if v != prev]
+                if not nxt:
+                    break
+                prev, cur = cur, nxt[0]
+            leaves = K == 1 or (adj[start][0][1] == 0) == (start < m)
+            out.append((start, cur) if leaves else (cur, start))
+        return out
+
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        m = int(rng.integers(3, 30))
+        items, places = rng.permutation(m), rng.permutation(m)
+        # carry item → placeholder (kind 0), then empty placeholder → next item (kind 1)
+        tour = [(0, items[t], places[t]) for t in range(m)] + [(1, items[(t + 1) % m], places[t]) for t in range(m)]
+        tour = np.array(tour)
+        keep = rng.random(len(tour)) < rng.uniform(0.3, 0.95)
+        keep[rng.integers(len(keep))] = False  # at least one edge broken: paths, not the cycle
+        for K in (1, 2):
+            assert _kept_path_ends(tour[keep], m, K) == walk(tour[keep], m, K)
+    assert _kept_path_ends(np.zeros((0, 3), np.int64), 5, 2) == []
