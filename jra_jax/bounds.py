@@ -90,7 +90,8 @@ def reduced_costs(costs: jax.Array, y_item: jax.Array, y_place: jax.Array,
 
     ``cut_items`` (s, m) and ``cut_places`` (s, m) say which nodes each cut
     set holds; [i ∈ S] xor [j ∈ S] = a + b − 2ab, so the cut term is two
-    matrix-vector products and one matrix product.
+    matrix-vector products and one matrix product. The tests' reference:
+    the bound itself prices block by block (:func:`_price_blocks`).
     """
     a = cut_items.astype(costs.dtype)
     b = cut_places.astype(costs.dtype)
