@@ -8,7 +8,7 @@ entered and left at least once. Links (L_t) always count 1.
 from __future__ import annotations
 
 import numpy as np
-from scipy.sparse import coo_matrix
+from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
 
@@ -49,9 +49,14 @@ def components(n_nodes: int, edges: np.ndarray, weight: np.ndarray, links: np.nd
                eps: float = 1e-6) -> tuple[int, np.ndarray]:
     """Connected components of the support graph (edges with weight > eps, plus links)."""
     on = weight > eps
-    a = np.concatenate([edges[on, 0], links[:, 0]])
-    b = np.concatenate([edges[on, 1], links[:, 1]])
-    g = coo_matrix((np.ones(len(a)), (a, b)), shape=(n_nodes, n_nodes))
+    a = np.concatenate([edges[on, 0], links[:, 0]]).astype(np.int64)
+    b = np.concatenate([edges[on, 1], links[:, 1]]).astype(np.int64)
+    # CSR built directly: through coo_matrix the conversion and its checks
+    # doubled the time of this call, made once per LP round and cell.
+    order = np.argsort(a, kind="stable")
+    indptr = np.zeros(n_nodes + 1, np.int32)
+    np.cumsum(np.bincount(a, minlength=n_nodes), out=indptr[1:])
+    g = csr_matrix((np.ones(len(a)), b[order].astype(np.int32), indptr), shape=(n_nodes, n_nodes))
     return connected_components(g, directed=False)
 
 

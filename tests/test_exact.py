@@ -229,3 +229,21 @@ def test_kept_path_ends_pair_the_ends_of_every_path_in_travel_order():
         for K in (1, 2):
             assert _kept_path_ends(tour[keep], m, K) == walk(tour[keep], m, K)
     assert _kept_path_ends(np.zeros((0, 3), np.int64), 5, 2) == []
+
+
+def test_support_components_match_scipy_on_random_graphs_with_links():
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    from jra_jax.exact.cuts import components
+
+    rng = np.random.default_rng(2)
+    for _ in range(200):
+        n, E = int(rng.integers(2, 60)), int(rng.integers(0, 80))
+        edges, w = rng.integers(0, n, (E, 2)), rng.random(E) * (rng.random(E) < 0.7)
+        links = rng.integers(0, n, (int(rng.integers(0, 4)), 2))
+        k, comp = components(n, edges, w, links)
+        on = w > 1e-6
+        a, b = np.r_[edges[on, 0], links[:, 0]], np.r_[edges[on, 1], links[:, 1]]
+        k_ref, comp_ref = connected_components(coo_matrix((np.ones(len(a)), (a, b)), shape=(n, n)), directed=False)
+        assert k == k_ref and np.array_equal(comp, comp_ref)
