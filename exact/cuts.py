@@ -167,12 +167,11 @@ def gusfield(graph, terminals: np.ndarray | None = None):
                 raise RuntimeError(f"maximum flow {i} -> {t} failed")
             value = flows.optimal_flow()
             side[flows.get_source_side_min_cut()] = True
-        else:  # i (or t) has no arc: {i} alone (or everything but t) is a cut of value 0
+        else:  # i or t has no arc: {i} alone, or every node with an arc, is a cut of value 0
             value = 0
             side[i] = True
             if i < known:
                 side[:known] = True
-                side[t] = False
         later = rank > rank[i]
         parent[later & side & (parent == t)] = i
         yield value, side

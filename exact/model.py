@@ -43,7 +43,7 @@ from scipy.sparse import csr_matrix
 from ..errors import InputError, TourError
 from ..instance import Instance
 from ..tour import Tour
-from .cuts import incidence, slack_block
+from .cuts import components, incidence, slack_block
 
 
 @dataclass(frozen=True, eq=False)
@@ -343,15 +343,13 @@ def _kept_path_ends(kept: np.ndarray, m: int, K: int) -> list[tuple[int, int]]:
     the kept edges whose ends have degree 1; a walk node by node took 1.6 ms
     per call at n=300, most of an LP-PPR cell's set-up.
     """
-    from scipy.sparse.csgraph import connected_components
-
     kept = np.asarray(kept, np.int64).reshape(-1, 3)
     if len(kept) == 0:
         return []
     k, u, v = kept[:, 0], kept[:, 1], kept[:, 2] + m
     size = int(max(u.max(), v.max())) + 1
     degree = np.bincount(np.concatenate([u, v]), minlength=size)
-    _, label = connected_components(csr_matrix((np.ones(len(u)), (u, v)), shape=(size, size)), directed=False)
+    _, label = components(size, np.stack([u, v], 1), np.ones(len(u)), np.zeros((0, 2), np.int64))
     ends = np.flatnonzero(degree == 1)  # ascending; two per path
     ends = ends[np.argsort(label[ends], kind="stable")].reshape(-1, 2)
     ends = ends[np.argsort(ends[:, 0])]
