@@ -224,11 +224,13 @@ def _bound_stage(instance: Instance, tour: Tour, ctx: SolveContext):
 
 
 def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, proven,
-                   passes: list[tuple[int, int, tuple[float, ...]]] | None = None, first: int = 1) -> Tour:
+                   passes: list[tuple[int, int, tuple[float, ...]]] | None = None, first: int = 1,
+                   settled: Callable[[Tour, Tour], bool] | None = None) -> Tour:
     """LP-PPR passes on the bound's reduced costs (:mod:`jra_jax.lp_ppr`).
 
     ``passes`` are (k, items per cell, grid shifts); by default ``auto``'s
     schedule with the two usual shifts. Stages are named from ``first``.
+    ``settled(before, after)`` true after a pass ends the passes.
     """
     from .lp_ppr import cell_pool, lp_ppr_pass
 
@@ -245,7 +247,7 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
         for r, (k, per_cell, shifts) in enumerate(passes, first):
             if ctx.stop() or proven(tour):
                 break
-            t0 = time.perf_counter()
+            t0, before = time.perf_counter(), tour
             tour, info = lp_ppr_pass(instance, tour, rc, k, per_cell, cuts=bound.cuts, stop=ctx.stop,
                                      backend=opt.backend, threads=opt.threads, pool=pool, shifts=shifts)
             ctx.stage(f"LP-PPR {r}", instance, tour, t0)
@@ -253,6 +255,8 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
                                         "cells": info.regions, "improved": info.improved,
                                         "not_proven": info.not_proven, "redone": info.redone,
                                         "failed": info.failed}
+            if settled is not None and settled(before, tour):
+                break
     finally:
         if pool is not None:
             pool.close()
@@ -339,18 +343,15 @@ def _prove(instance: Instance, ctx: SolveContext, tour: Tour, bound, survivors=N
     if lp_ppr and not proven(tour) and not ctx.stop():
         tour = _lp_ppr_stages(instance, ctx, tour, bound, proven)
         survivors = surviving(tour)  # a cheaper tour lowers U − L, and fewer pairs survive
+        if certify and not proven(tour) and not ctx.stop():
+            tour, survivors = _until_certifiable(instance, ctx, tour, bound, survivors, proven, surviving)
     if proven(tour):
         ctx.status = OPTIMAL
         return tour
     if not certify or ctx.stop():
         return tour
     survivors = survivors if survivors is not None else surviving(tour)
-    if lp_ppr:
-        tour, survivors = _until_certifiable(instance, ctx, tour, bound, survivors, proven, surviving)
-        if proven(tour):
-            ctx.status = OPTIMAL
-            return tour
-    if ctx.stop() or not _certifiable(ctx, survivors):
+    if not _certifiable(ctx, survivors):
         return tour
     return _certify_stage(instance, ctx, tour, survivors, bound)
 
@@ -365,24 +366,24 @@ def _until_certifiable(instance: Instance, ctx: SolveContext, tour: Tour, bound,
     """More LP-PPR passes, grid borders moved each time, while too many pairs survive to certify in the time left.
 
     Stops when certification fits, when a pass improves nothing, or at the
-    end of :data:`~jra_jax.lp_ppr.EXTRA_SHIFTS`.
+    end of :data:`~jra_jax.lp_ppr.EXTRA_SHIFTS`. Returns the tour and the
+    pairs that survive against it.
     """
     from .lp_ppr import EXTRA_SHIFTS
 
     schedule = _schedule(instance, ctx.options)  # type: ignore[arg-type]
-    if not schedule:
+    if not schedule or _certifiable(ctx, survivors):
         return tour, survivors
     k, per_cell = schedule[-1]
-    for extra, shifts in enumerate(EXTRA_SHIFTS):
-        if ctx.stop() or proven(tour) or _certifiable(ctx, survivors):
-            break
-        before = tour.cost(instance)
-        tour = _lp_ppr_stages(instance, ctx, tour, bound, proven, [(k, per_cell, shifts)],
-                              first=len(schedule) + 1 + extra)
-        survivors = surviving(tour)
-        if tour.cost(instance) >= before:
-            break
-    return tour, survivors
+    latest = [survivors]
+
+    def settled(before: Tour, after: Tour) -> bool:
+        latest[0] = surviving(after)
+        return after.cost(instance) >= before.cost(instance) or _certifiable(ctx, latest[0])
+
+    tour = _lp_ppr_stages(instance, ctx, tour, bound, proven, [(k, per_cell, s) for s in EXTRA_SHIFTS],
+                          first=len(schedule) + 1, settled=settled)
+    return tour, latest[0]
 
 
 def _from_scratch(instance: Instance, ctx: SolveContext) -> Tour | None:
