@@ -17,16 +17,17 @@ import numpy as np
 
 from ..quiet import quiet_fds
 from ..status import FEASIBLE, INFEASIBLE, NO_SOLUTION, OPTIMAL
-from .cuts import component_cuts, cut_coefficients
+from .cuts import component_cuts
 from .model import ReconnectionProblem
 from .result import MIPOutcome
 
 
 def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: float, threads: int = 1,
-               gap: float = 1e-9, scip_cuts: bool = True) -> MIPOutcome:
+               gap: float = 1e-9, scip_cuts: bool = True, light: bool = False) -> MIPOutcome:
     """Solve ``problem`` with ``cuts`` as rows and further subtour rows added lazily.
 
-    ``scip_cuts=False`` turns SCIP's own cutting planes off. ``threads`` is
+    ``scip_cuts=False`` turns SCIP's own cutting planes off; ``light=True``
+    its presolve and primal heuristics (the hint is there already). ``threads`` is
     accepted for symmetry with the other backends and ignored: SCIP runs one
     thread here (see below). Returns a :class:`~jra_jax.exact.result.MIPOutcome`.
     """
@@ -35,34 +36,19 @@ def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: fl
     t0 = time.perf_counter()
     p = problem
     E = len(p.edges)
-    model = mathopt.Model(name="jra-reconnection")
-    # Edge columns, then the slack of each optional node (spare placeholders).
-    x = [model.add_binary_variable() for _ in range(p.n_columns)]
-    for e in np.flatnonzero(p.fixed):
-        x[e].lower_bound = 1.0
-    deg, rhs = p.degree_rows()
-    for r in range(deg.shape[0]):
-        at_r = deg.indices[deg.indptr[r]:deg.indptr[r + 1]]
-        coef = deg.data[deg.indptr[r]:deg.indptr[r + 1]]  # 1, or a slack's degree
-        model.add_linear_constraint(mathopt.fast_sum(float(c) * x[e] for e, c in zip(at_r, coef)) == int(rhs[r]))
-    if p.min_kept > 0:
-        model.add_linear_constraint(mathopt.fast_sum(x[e] for e in np.flatnonzero(p.tour_edge)) >= p.min_kept)
-    for cols, rhs in p.packings:
-        model.add_linear_constraint(mathopt.fast_sum(x[c] for c in cols) <= rhs)
+    model = mathopt.Model.from_model_proto(_model_proto(p, cuts))
+    var = model.get_variable
 
     def subtour_row(S: np.ndarray):
-        cross, k = cut_coefficients(S, p.n_nodes, p.edges, p.links)
-        return mathopt.fast_sum(x[e] for e in cross) >= 2 - k
+        cross, rhs = p.cut_row(S)
+        return mathopt.fast_sum(var(int(e)) for e in cross) >= rhs
 
-    for S in cuts:
-        model.add_linear_constraint(subtour_row(S))
-    model.minimize(mathopt.fast_sum(float(c) * x[e] for e, c in enumerate(p.cost)))
     lazy = [0]
 
     def callback(data: "mathopt.CallbackData") -> "mathopt.CallbackResult":
         result = mathopt.CallbackResult()
         if data.event == mathopt.Event.MIP_SOLUTION and data.solution is not None:
-            value = np.fromiter((data.solution[v] for v in x[:E]), float, E)
+            value = _dense(data.solution, E)
             for S in component_cuts(p.n_nodes, p.edges, value, p.links, p.mandatory):
                 result.add_lazy_constraint(subtour_row(S))
                 lazy[0] += 1
@@ -76,16 +62,22 @@ def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: fl
     # and every exact solve failed. ``threads`` still reaches HiGHS and CP-SAT.
     del threads
     params = mathopt.SolveParameters(threads=1, relative_gap_tolerance=gap, absolute_gap_tolerance=0.0,
-                                     # Building the model took part of the budget (~50 µs per pair).
+                                     # Building the model took part of the budget.
                                      time_limit=datetime.timedelta(
                                          seconds=max(0.01, float(seconds) - (time.perf_counter() - t0))),
-                                     cuts=None if scip_cuts else mathopt.Emphasis.OFF)
-    model_params = None
+                                     cuts=None if scip_cuts else mathopt.Emphasis.OFF,
+                                     presolve=mathopt.Emphasis.OFF if light else None,
+                                     heuristics=mathopt.Emphasis.OFF if light else None)
+    # Only the nonzero values come back, to the callback and at the end: the
+    # solution is a dict keyed by variable objects, and a tour uses one
+    # column in five or fewer (n=300 cells: 1.4 ms per callback with every value).
+    nonzero = mathopt.SparseVectorFilter(skip_zero_values=True)
+    hints = []
     if p.hint is not None:
-        full = p.column_hint()
-        hint = mathopt.SolutionHint(variable_values={v: float(h) for v, h in zip(x, full)})
-        model_params = mathopt.ModelSolveParameters(solution_hints=[hint])
-    registration = mathopt.CallbackRegistration(events={mathopt.Event.MIP_SOLUTION}, add_lazy_constraints=True)
+        hints = [mathopt.SolutionHint(variable_values={var(int(i)): float(h) for i, h in enumerate(p.column_hint())})]
+    model_params = mathopt.ModelSolveParameters(solution_hints=hints, variable_values_filter=nonzero)
+    registration = mathopt.CallbackRegistration(events={mathopt.Event.MIP_SOLUTION}, add_lazy_constraints=True,
+                                                mip_solution_filter=nonzero)
     # SCIP's event handler prints a harmless error line when the solve ends (OR-Tools 9.15).
     with quiet_fds(1, 2):
         res = mathopt.solve(model, mathopt.SolverType.GSCIP, params=params, model_params=model_params,
@@ -95,8 +87,7 @@ def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: fl
     bound = res.termination.objective_bounds.dual_bound
     chosen = objective = None
     if res.has_primal_feasible_solution():
-        values = res.variable_values()
-        chosen = np.array([values[v] > 0.5 for v in x[:E]], bool)
+        chosen = _dense(res.variable_values(), E) > 0.5
         objective = float(p.cost[chosen].sum())
     if reason == T.OPTIMAL:
         status = OPTIMAL
@@ -105,3 +96,48 @@ def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: fl
     else:
         status = FEASIBLE if chosen is not None else NO_SOLUTION
     return MIPOutcome(status, chosen, objective, float(bound) if np.isfinite(bound) else None, lazy[0])
+
+
+def _dense(values: dict, E: int) -> np.ndarray:
+    """The edge columns' values from a (sparse) MathOpt solution dict: variable ids are column numbers."""
+    out = np.zeros(E)
+    for v, val in values.items():
+        if v.id < E:
+            out[v.id] = val
+    return out
+
+
+def _model_proto(p: ReconnectionProblem, cuts: list[np.ndarray]):
+    """The MIP as a MathOpt ``ModelProto`` built from arrays: binary columns, then rows.
+
+    Rows: degree (= rhs), the Large-α row (≥ min_kept), packings (≤ rhs),
+    subtour cuts (≥ 2 − links crossing). Building it through the modelling
+    API took 2e-5 s per column and 1e-5 s per nonzero (n=5000 certification:
+    118 s against SCIP's 24 s); from arrays the rows are one sparse matrix.
+    """
+    from ortools.math_opt import model_pb2
+
+    n = p.n_columns
+    A, lower_rows, upper_rows = p.rows([p.cut_row(S) for S in cuts])
+    A.sum_duplicates()  # also sorts each row's columns, which the proto requires
+    proto = model_pb2.ModelProto(name="jra-reconnection")
+    v = proto.variables
+    v.ids.extend(range(n))
+    lower = np.zeros(n)
+    lower[np.flatnonzero(p.fixed)] = 1.0
+    v.lower_bounds.extend(lower.tolist())
+    v.upper_bounds.extend(np.ones(n).tolist())
+    v.integers.extend([True] * n)
+    cost = np.asarray(p.cost, float)
+    proto.objective.maximize = False
+    proto.objective.linear_coefficients.ids.extend(range(len(cost)))
+    proto.objective.linear_coefficients.values.extend(cost.tolist())
+    c = proto.linear_constraints
+    c.ids.extend(range(A.shape[0]))
+    c.lower_bounds.extend(lower_rows.tolist())
+    c.upper_bounds.extend(upper_rows.tolist())
+    mat = proto.linear_constraint_matrix
+    mat.row_ids.extend(np.repeat(np.arange(A.shape[0]), np.diff(A.indptr)).tolist())
+    mat.column_ids.extend(A.indices.tolist())
+    mat.coefficients.extend(A.data.astype(float).tolist())
+    return proto

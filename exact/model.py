@@ -43,7 +43,7 @@ from scipy.sparse import csr_matrix
 from ..errors import InputError, TourError
 from ..instance import Instance
 from ..tour import Tour
-from .cuts import components, incidence, slack_block
+from .cuts import components, cut_coefficients, incidence, slack_block
 
 
 @dataclass(frozen=True, eq=False)
@@ -172,6 +172,35 @@ class ReconnectionProblem:
         S = slack_block(self.n_nodes, slack, self.degree[slack].T)
         A = vstack([A, csr_matrix((1, len(self.edges)))])  # the count row holds slacks only
         return hstack([A, S]).tocsr(), np.concatenate([b, [float(self.n_unused)]])
+
+    def cut_row(self, S: np.ndarray) -> tuple[np.ndarray, float]:
+        """The subtour row of node set S: the columns crossing it, and its right side 2 − (links crossing)."""
+        cross, k = cut_coefficients(S, self.n_nodes, self.edges, self.links)
+        return cross, float(2 - k)
+
+    def rows(self, cut_rows: list[tuple[np.ndarray, float]] = ()) -> tuple[csr_matrix, np.ndarray, np.ndarray]:
+        """Every row as (A, lower, upper) over all columns: degree (=), Large-α (≥ min_kept), packings (≤), cuts (≥).
+
+        ``cut_rows`` are :meth:`cut_row` results. The rows after the degree
+        rows become one sparse block at once: a csr_matrix per row took
+        0.1 s of every 1 s n=300 solve in scipy's argument checks.
+        """
+        A, b = self.degree_rows()
+        extra = []  # (columns, lower, upper)
+        if self.min_kept > 0:
+            extra.append((np.flatnonzero(self.tour_edge), float(self.min_kept), np.inf))
+        extra += [(np.asarray(cols, np.int64), -np.inf, float(rhs)) for cols, rhs in self.packings]
+        extra += [(cols, rhs, np.inf) for cols, rhs in cut_rows]
+        if not extra:
+            return A.tocsr(), b, b.copy()
+        from scipy.sparse import vstack
+
+        rows = np.repeat(np.arange(len(extra)), [len(c) for c, _, _ in extra])
+        cols = np.concatenate([c for c, _, _ in extra])
+        B = csr_matrix((np.ones(len(cols)), (rows, cols)), shape=(len(extra), self.n_columns))
+        lower = np.concatenate([b, [lo for _, lo, _ in extra]])
+        upper = np.concatenate([b, [hi for _, _, hi in extra]])
+        return vstack([A, B]).tocsr(), lower, upper
 
     def restrict(self, keep: np.ndarray) -> "ReconnectionProblem":
         """The same problem on the candidates ``keep`` (a bool mask), e.g. after reduced-cost fixing."""

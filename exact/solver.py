@@ -25,11 +25,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError, JRAError, SolverError
-from scipy.sparse import csr_matrix, vstack
 
 from ..options import BACKENDS
 from ..status import FEASIBLE, INFEASIBLE, NO_SOLUTION, OPTIMAL, meets, slack  # noqa: F401  (re-exported)
-from .cuts import component_cuts, cut_coefficients, violated_cuts
+from .cuts import component_cuts, violated_cuts
 from .model import ReconnectionProblem
 from .result import ExactResult
 
@@ -69,28 +68,14 @@ class _Model:
 
     def __init__(self, problem: ReconnectionProblem):
         self.p = problem
-        A, b = problem.degree_rows()
-        self.rows = [A]
-        self.lb = [b]
-        self.ub = [b.copy()]
-        if problem.min_kept > 0:
-            on = np.flatnonzero(problem.tour_edge)
-            self._add_row(on, problem.min_kept, np.inf)
-        for cols, rhs in problem.packings:
-            self._add_row(cols, -np.inf, rhs)
-
-    def _add_row(self, cols: np.ndarray, lb: float, ub: float) -> None:
-        row = csr_matrix((np.ones(len(cols)), (np.zeros(len(cols), np.int64), cols)), shape=(1, self.p.n_columns))
-        self.rows.append(row)
-        self.lb.append(np.array([lb], float))
-        self.ub.append(np.array([ub], float))
+        self.cut_rows: list[tuple[np.ndarray, float]] = []
+        self._base_nonzeros = problem.rows()[0].nnz
 
     def add_cut(self, S: np.ndarray) -> None:
-        cross, k = cut_coefficients(S, self.p.n_nodes, self.p.edges, self.p.links)
-        self._add_row(cross, 2 - k, np.inf)
+        self.cut_rows.append(self.p.cut_row(S))
 
     def nonzeros(self) -> int:
-        return sum(r.nnz for r in self.rows)
+        return self._base_nonzeros + sum(len(cols) for cols, _ in self.cut_rows)
 
     def solve(self, backend: str, seconds: float, threads: int, integer: bool = False,
               gap: float | None = None) -> _Solution:
@@ -106,8 +91,8 @@ class _Model:
         E = p.n_columns
         model = mbh.ModelBuilderHelper()
         lo = np.concatenate([p.fixed, np.zeros(E - len(p.edges), bool)]).astype(float)
-        model.fill_model_from_sparse_data(lo, np.ones(E), p.column_cost(), np.concatenate(self.lb),
-                                          np.concatenate(self.ub), vstack(self.rows).tocsr())
+        A, lower, upper = p.rows(self.cut_rows)
+        model.fill_model_from_sparse_data(lo, np.ones(E), p.column_cost(), lower, upper, A)
         if integer:
             for e in range(E):
                 model.set_var_integrality(e, True)
@@ -149,7 +134,8 @@ def _lazy_phase(p: ReconnectionProblem, keep: np.ndarray, cuts: list[np.ndarray]
     # the subtour rows alone keep the LP tight (n=300 certification, ~600
     # nodes: 1.3-1.7x faster without them); on above, where they pay (n=2000
     # LP-PPR cells of ~1,300 nodes: two cells not proven in 30 s without them).
-    out = solve_lazy(p, cuts, seconds, threads, scip_cuts=p.n_nodes > SCIP_CUTS_ABOVE)
+    out = solve_lazy(p, cuts, seconds, threads, scip_cuts=p.n_nodes > SCIP_CUTS_ABOVE,
+                     light=p.n_nodes <= SCIP_LIGHT_UP_TO)
     counts = (lp_rounds, 1, len(cuts) + out.lazy)
     bound = out.bound
     if lp_bound is not None:
@@ -184,6 +170,15 @@ def mip_build_seconds(pairs: int, nonzeros: float) -> float:
 
 #: Above this many nodes the SCIP phase keeps SCIP's general-purpose cuts on.
 SCIP_CUTS_ABOVE = 1000
+#: Up to this many nodes SCIP runs without presolve and primal heuristics
+#: (the problems come with a hint, and their subtour LP is tight): on
+#: LP-PPR's small cells most of SCIP's time was set-up. n=300 experiments
+#: 1000-1009, one run each: at a 1 s limit mean +0.1117 % → +0.0920 %;
+#: certified `auto` median 6.56-7.37 → 5.71-5.94 s over two runs (mean
+#: 7.92 → 7.21 s), with 1009 slower (9.0 → 14.8 s) and 1004 faster (14.8 →
+#: 8.2 s). With the limit at 400 nodes (light cells, default SCIP on the
+#: 602-node whole instance): medians 6.49-6.72 s.
+SCIP_LIGHT_UP_TO = 700
 
 
 @dataclass

@@ -247,3 +247,33 @@ def test_support_components_match_scipy_on_random_graphs_with_links():
         a, b = np.r_[edges[on, 0], links[:, 0]], np.r_[edges[on, 1], links[:, 1]]
         k_ref, comp_ref = connected_components(coo_matrix((np.ones(len(a)), (a, b)), shape=(n, n)), directed=False)
         assert k == k_ref and np.array_equal(comp, comp_ref)
+
+
+@pytest.mark.parametrize("light", [False, True])
+def test_scip_phase_built_from_arrays_equals_constrained_exhaustive(light):
+    """The MIP phase alone (no LP phase to end early), its model built as a proto, with and without
+    SCIP's presolve and heuristics, with Large-α rows, links and seed subtour rows."""
+    from jra_jax.exact.cuts import component_cuts
+    from jra_jax.exact.lazy import solve_lazy
+
+    rng = np.random.default_rng(1)
+    lazy = 0
+    for trial in range(12):
+        inst = generate(int(rng.integers(3, 6)), 300 + trial)
+        m = inst.m
+        start = solve(inst, "merge", two_opt=False).tour
+        free = rng.choice(2 * m, size=int(rng.integers(2, 2 * m - 1)), replace=False)
+        alpha = [None, 0.5][trial % 2]
+        prob = reconnection_problem(inst, start, free, alpha=alpha)
+        # Seed rows on odd trials: the subtours of the start tour's own edges among the candidates.
+        seeds = component_cuts(prob.n_nodes, prob.edges, prob.hint.astype(float) * (trial % 2), prob.links,
+                               prob.mandatory) if prob.hint is not None else []
+        out = solve_lazy(prob, list(seeds), 30.0, light=light)
+        lazy += out.lazy
+        assert out.reason == OPTIMAL
+        tour = expand(prob, out.x, m)
+        validate(tour, inst)
+        ref = constrained_optimum(inst, start, free, alpha)
+        assert prob.base_cost + out.objective == pytest.approx(ref, rel=1e-9, abs=1e-12)
+        assert tour.cost(inst) == pytest.approx(ref, rel=1e-9, abs=1e-12)
+    assert lazy > 0  # the callback's rows (from the sparse solution dict) were exercised
