@@ -156,11 +156,12 @@ def _lazy_phase(p: ReconnectionProblem, keep: np.ndarray, cuts: list[np.ndarray]
 
 
 MIP_BACKENDS = ("scip", "highs")
-#: Seconds per column and per row nonzero to build the MIP in MathOpt's
-#: Python API; n=5000 certification, 1.07 M columns and 9.4 M nonzeros:
-#: 118 s of building against 24 s in SCIP.
-MIP_BUILD_SECONDS_PER_PAIR = 2e-5
-MIP_BUILD_SECONDS_PER_NONZERO = 1e-5
+#: Seconds per column and per row nonzero to build the MIP (a MathOpt proto
+#: from arrays, the hint, the model). n=5000 certification, 1.07 M columns
+#: and about 9.4 M nonzeros: 14.1 s with the other core busy (through the
+#: modelling API it had been 118 s); n=2000, 96 k columns: 0.59 s.
+MIP_BUILD_SECONDS_PER_PAIR = 5e-6
+MIP_BUILD_SECONDS_PER_NONZERO = 1e-6
 
 
 def mip_build_seconds(pairs: int, nonzeros: float) -> float:
