@@ -86,7 +86,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "items on, else 0; 0: the subtour LP alone)")
     g.add_argument("--k", type=int, help="candidate neighbours per node for Large-α (default 10)")
     p.add_argument("--lp-ppr", metavar="K@CELL,...",
-                   help="auto method: LP-PPR passes, e.g. 4@250,6@600 (default 4@50,4@100,6@150,4@300 below 500 items, "
+                   help="auto method: LP-PPR passes, e.g. 4@250,6@600 (default 4@50,4@100,4@300 below 500 items, "
                         "4@250,6@600,8@1000 from 500; 'none' skips)")
     p.add_argument("--workers", type=int,
                    help="auto method: processes for the LP-PPR cells (default 1; 2 on this kind of 2-core machine "

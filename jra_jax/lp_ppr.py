@@ -40,11 +40,12 @@ SCHEDULE: tuple[tuple[int, int], ...] = ((4, 250), (6, 600), (8, 1000))
 
 #: The passes ``auto`` runs from 150 to 499 items, in place of JAR-merge and
 #: SLPPR: small cells first, then one cell of up to 300 items (the whole
-#: instance at n=300), which catches the moves no cell border allows. n=300,
-#: experiments 1000-1009: the tour reaches +0.0013 % of the optimum in 4.4 s
-#: on average, and certification then takes 3.7 s (7.5 s after JAR-merge and
-#: one SLPPR pass, measured on a busier machine).
-SCHEDULE_MID: tuple[tuple[int, int], ...] = ((4, 50), (4, 100), (6, 150), (4, 300))
+#: instance at n=300), which catches the moves no cell border allows. A pass
+#: of 150-item cells at k=6 between them used to come third; without it,
+#: n=300 experiments 1000-1009 at 3 s went from +0.0407-0.0415 % to +0.0151 %
+#: (two runs), and the certified median stayed where it was (5.15 / 5.50 s,
+#: means 6.57 / 6.24 s; n=200 0.99 / 0.96 s; typed n=300 2.97 / 2.46 s).
+SCHEDULE_MID: tuple[tuple[int, int], ...] = ((4, 50), (4, 100), (4, 300))
 
 #: Grid offsets of the passes ``auto`` adds after its schedule, with the
 #: schedule's last (k, items per cell), while certification would not fit
