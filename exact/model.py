@@ -178,29 +178,25 @@ class ReconnectionProblem:
         cross, k = cut_coefficients(S, self.n_nodes, self.edges, self.links)
         return cross, float(2 - k)
 
-    def rows(self, cut_rows: list[tuple[np.ndarray, float]] = ()) -> tuple[csr_matrix, np.ndarray, np.ndarray]:
-        """Every row as (A, lower, upper) over all columns: degree (=), Large-α (≥ min_kept), packings (≤), cuts (≥).
-
-        ``cut_rows`` are :meth:`cut_row` results. The rows after the degree
-        rows become one sparse block at once: a csr_matrix per row took
-        0.1 s of every 1 s n=300 solve in scipy's argument checks.
-        """
+    def base_rows(self) -> tuple[csr_matrix, np.ndarray, np.ndarray]:
+        """The rows every solve has, as (A, lower, upper): degree (=), Large-α (≥ min_kept), packings (≤)."""
         A, b = self.degree_rows()
-        extra = []  # (columns, lower, upper)
+        extra = []
         if self.min_kept > 0:
             extra.append((np.flatnonzero(self.tour_edge), float(self.min_kept), np.inf))
         extra += [(np.asarray(cols, np.int64), -np.inf, float(rhs)) for cols, rhs in self.packings]
-        extra += [(cols, rhs, np.inf) for cols, rhs in cut_rows]
-        if not extra:
-            return A.tocsr(), b, b.copy()
-        from scipy.sparse import vstack
+        return _stack((A.tocsr(), b, b.copy()), extra, self.n_columns)
 
-        rows = np.repeat(np.arange(len(extra)), [len(c) for c, _, _ in extra])
-        cols = np.concatenate([c for c, _, _ in extra])
-        B = csr_matrix((np.ones(len(cols)), (rows, cols)), shape=(len(extra), self.n_columns))
-        lower = np.concatenate([b, [lo for _, lo, _ in extra]])
-        upper = np.concatenate([b, [hi for _, _, hi in extra]])
-        return vstack([A, B]).tocsr(), lower, upper
+    def rows(self, cut_rows: list[tuple[np.ndarray, float]] = (),
+             base: tuple[csr_matrix, np.ndarray, np.ndarray] | None = None) -> tuple[csr_matrix, np.ndarray, np.ndarray]:
+        """:meth:`base_rows` (or ``base``, computed once by the caller) followed by subtour rows (≥).
+
+        ``cut_rows`` are :meth:`cut_row` results. They become one sparse
+        block at once: a csr_matrix per row took 0.1 s of every 1 s n=300
+        solve in scipy's argument checks.
+        """
+        base = self.base_rows() if base is None else base
+        return _stack(base, [(cols, rhs, np.inf) for cols, rhs in cut_rows], self.n_columns)
 
     def restrict(self, keep: np.ndarray) -> "ReconnectionProblem":
         """The same problem on the candidates ``keep`` (a bool mask), e.g. after reduced-cost fixing."""
@@ -214,6 +210,21 @@ class ReconnectionProblem:
         return replace(self, edges=self.edges[keep], cost=self.cost[keep], fixed=self.fixed[keep],
                        tour_edge=self.tour_edge[keep], kind=self.kind[keep],
                        hint=None if self.hint is None else self.hint[keep], packings=tuple(packings))
+
+
+def _stack(top: tuple[csr_matrix, np.ndarray, np.ndarray], extra: list[tuple[np.ndarray, float, float]],
+           n_columns: int) -> tuple[csr_matrix, np.ndarray, np.ndarray]:
+    """(A, lower, upper) with one row per ``(columns, lower, upper)`` of ``extra`` below ``top``'s rows."""
+    if not extra:
+        return top
+    from scipy.sparse import vstack
+
+    A, lower, upper = top
+    rows = np.repeat(np.arange(len(extra)), [len(c) for c, _, _ in extra])
+    cols = np.concatenate([c for c, _, _ in extra])
+    B = csr_matrix((np.ones(len(cols)), (rows, cols)), shape=(len(extra), n_columns))
+    return (vstack([A, B]).tocsr(), np.concatenate([lower, [lo for _, lo, _ in extra]]),
+            np.concatenate([upper, [hi for _, _, hi in extra]]))
 
 
 def large_alpha_min_kept(m: int, alpha: float) -> int:

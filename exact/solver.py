@@ -69,13 +69,13 @@ class _Model:
     def __init__(self, problem: ReconnectionProblem):
         self.p = problem
         self.cut_rows: list[tuple[np.ndarray, float]] = []
-        self._base_nonzeros = problem.rows()[0].nnz
+        self._base = problem.base_rows()  # the same every round: built once
 
     def add_cut(self, S: np.ndarray) -> None:
         self.cut_rows.append(self.p.cut_row(S))
 
     def nonzeros(self) -> int:
-        return self._base_nonzeros + sum(len(cols) for cols, _ in self.cut_rows)
+        return self._base[0].nnz + sum(len(cols) for cols, _ in self.cut_rows)
 
     def solve(self, backend: str, seconds: float, threads: int, integer: bool = False,
               gap: float | None = None) -> _Solution:
@@ -91,7 +91,7 @@ class _Model:
         E = p.n_columns
         model = mbh.ModelBuilderHelper()
         lo = np.concatenate([p.fixed, np.zeros(E - len(p.edges), bool)]).astype(float)
-        A, lower, upper = p.rows(self.cut_rows)
+        A, lower, upper = p.rows(self.cut_rows, base=self._base)
         model.fill_model_from_sparse_data(lo, np.ones(E), p.column_cost(), lower, upper, A)
         if integer:
             for e in range(E):
@@ -174,11 +174,11 @@ SCIP_CUTS_ABOVE = 1000
 #: Up to this many nodes SCIP runs without presolve and primal heuristics
 #: (the problems come with a hint, and their subtour LP is tight): on
 #: LP-PPR's small cells most of SCIP's time was set-up. n=300 experiments
-#: 1000-1009, one run each: at a 1 s limit mean +0.1117 % → +0.0920 %;
-#: certified `auto` median 6.56-7.37 → 5.71-5.94 s over two runs (mean
-#: 7.92 → 7.21 s), with 1009 slower (9.0 → 14.8 s) and 1004 faster (14.8 →
-#: 8.2 s). With the limit at 400 nodes (light cells, default SCIP on the
-#: 602-node whole instance): medians 6.49-6.72 s.
+#: 1000-1009, one run each: at a 1 s limit mean +0.1117 % → +0.0920 % with
+#: the limit at 400 nodes (light cells, default SCIP on the 602-node whole
+#: instance); certified `auto` medians over two runs: never light
+#: 6.56-7.37 s, 400 nodes 6.49-6.72 s, 700 nodes 5.71-5.94 s (mean 7.92 →
+#: 7.21 s), with 1009 slower (9.0 → 14.8 s) and 1004 faster (14.8 → 8.2 s).
 SCIP_LIGHT_UP_TO = 700
 
 
