@@ -17,7 +17,7 @@ import traceback
 
 from ..errors import InputError, JRAError
 from ..instance import METRICS
-from ..options import BACKENDS, COMB_ROUNDS, COMBS_FROM_ITEMS, LP_SOLVERS, ROUTES
+from ..options import BACKENDS, COMB_ROUNDS, COMBS_FROM_ITEMS, LP_SOLVERS, PARALLEL, ROUTES
 from ..status import ERROR, INFEASIBLE, OPTIMAL
 
 
@@ -89,8 +89,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="auto method: LP-PPR passes, e.g. 4@250,6@600 (default 4@50,4@100,4@300 below 500 items, "
                         "4@250,6@600,8@1000 from 500; 'none' skips)")
     p.add_argument("--workers", type=int,
-                   help="auto method: processes for the LP-PPR cells (default 1; 2 on this kind of 2-core machine "
-                        "halves LP-PPR from ~1000 items on)")
+                   help="auto method: LP-PPR cells solved side by side (default 1; 2 on a 2-core machine: "
+                        "n=1000 at 10 s +0.22 %% -> +0.07 %%)")
+    p.add_argument("--parallel", choices=PARALLEL,
+                   help="auto method, with --workers > 1: cells in threads (default; no start-up) or in spawned "
+                        "processes (about 1.5 s to start; a native crash loses one cell, not the solve)")
     p.add_argument("--backend", choices=BACKENDS, help="exact-layer backend (default mip)")
     p.add_argument("--threads", type=int, help="threads for the exact layer (default 1)")
     p.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
@@ -194,7 +197,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
 #: Which method takes which is decided by :func:`jra_jax.options.options_for`, not here.
 OPTION_FLAGS = {"radius": "radius", "n_in": "n_in", "step": "step", "polish_rounds": "polish_rounds",
                 "k": "k", "backend": "backend", "threads": "threads", "lp_ppr": "lp_ppr",
-                "workers": "workers", "route": "route", "alpha": "alpha", "lp_solver": "lp_solver",
+                "workers": "workers", "parallel": "parallel", "route": "route", "alpha": "alpha", "lp_solver": "lp_solver",
                 "comb_rounds": "comb_rounds"}
 
 

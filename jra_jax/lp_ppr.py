@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 import time
-from concurrent.futures import BrokenExecutor, Executor
+from concurrent.futures import BrokenExecutor, Executor, ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -223,23 +223,44 @@ def solve_cell_job(job: tuple):
         return exc
 
 
-def cell_pool(workers: int) -> ResilientPool:
-    """The worker pool ``auto`` hands to :func:`lp_ppr_pass`: a dead worker costs one cell, not the pass."""
+class CellThreads(ThreadPoolExecutor):
+    """Threads for the cells of one grid: the exact layer's solvers release the GIL while they run.
+
+    ``close()`` (the :class:`~jra_jax.workers.ResilientPool` spelling) waits for the running cells.
+    """
+
+    def close(self) -> None:
+        self.shutdown(wait=True, cancel_futures=True)
+
+
+def cell_pool(workers: int, kind: str = "processes") -> "ResilientPool | CellThreads":
+    """The pool ``auto`` hands to :func:`lp_ppr_pass`.
+
+    ``kind="processes"``: spawned workers, where a dead worker costs one
+    cell, not the pass. ``kind="threads"``: threads in this process, which
+    start at once (a spawned worker takes about 1.5 s to import the solvers).
+    """
+    if kind == "threads":
+        return CellThreads(workers, thread_name_prefix="jra-cell")
+    if kind != "processes":
+        raise InputError(f"cell_pool: kind must be 'threads' or 'processes', got {kind!r}")
     return ResilientPool(workers, solve_cell_job)
 
 
 def _run_cells(pool: "ResilientPool | Executor", jobs: list[tuple], stop: StoppingCriterion) -> list:
-    """Every job's result, in order: an ExactResult, or a WorkerDied / exception for a lost cell."""
+    """Every job's result, in order: an ExactResult, a WorkerDied / exception for a lost cell, None for one never started."""
     if isinstance(pool, ResilientPool):
         return pool.map(jobs)
-    futures = [pool.submit(_solve_cell, *job) for job in jobs]
+    # solve_cell_job hands a cell's exception back as its result: one failed
+    # cell, not a failed pass (as with the ResilientPool).
+    futures = [pool.submit(solve_cell_job, job) for job in jobs]
     out = []
-    for i, fut in enumerate(futures):
+    for fut in futures:
         if stop():
-            for rest in futures[i:]:
-                rest.cancel()
-            out += [None] * (len(futures) - i)
-            break
+            fut.cancel()  # cells not started stay unsolved; running ones end by the shared deadline
+        if fut.cancelled():
+            out.append(None)
+            continue
         try:
             out.append(fut.result())
         except BrokenExecutor as exc:
@@ -272,8 +293,8 @@ def _parallel_grid(instance: Instance, tour: Tour, cells: list[np.ndarray], allo
             for problem, seed_cuts in prepared]
     results = _run_cells(pool, jobs, stop)
     for free, (problem, _), solved in zip(cells, prepared, results):
-        if solved is None or stop():
-            break
+        if solved is None:  # not started before the stop
+            continue
         if isinstance(solved, (WorkerDied, Exception)):
             tally.failed += 1
             continue
@@ -282,7 +303,11 @@ def _parallel_grid(instance: Instance, tour: Tour, cells: list[np.ndarray], allo
         tally.not_proven += res.status != OPTIMAL
         if not res.improved:
             continue
+        # A cell that finished is applied even once the limit has come (a
+        # transplant takes milliseconds); only solving one again waits for time.
         moved = transplant(base, res.tour, tour, instance.kinds, instance.mp)
+        if moved is None and stop():
+            continue
         if moved is None:
             tally.redone += 1
             again = ppr(instance, tour, free, candidates=_with_tour(allowed, tour),

@@ -87,6 +87,7 @@ BACKENDS = ("mip", "mip-highs", "cpsat")
 LP_SOLVERS = ("HIGHS-WARM", "HIGHS", "CLARABEL")
 CANDIDATES = ("lp", "knn")
 ROUTES = ("size", "exact", "certify")
+PARALLEL = ("threads", "processes")
 
 
 def _check(cond: bool, message: str) -> None:
@@ -263,7 +264,17 @@ class AutoOptions(PaperOptions):
     lp_ppr : tuple of (k, items per cell), or None
         LP-PPR passes; None picks the schedule by size (:mod:`jra_jax.lp_ppr`).
     workers : int
-        Processes for the LP-PPR cells.
+        LP-PPR cells solved side by side (1: one after another). Pin it to
+        the cores the solve may use; ``jra batch`` already runs one instance
+        per core.
+    parallel : str
+        How ``workers`` > 1 run: ``"threads"`` (default), or ``"processes"``.
+        SCIP, GLOP and HiGHS release the GIL while they solve, so threads
+        share the cells' solver time with no start-up; spawned processes
+        cost about 1.5 s to start and copy each cell's problem, but a crash
+        in a native library there loses one cell, not the solve. Generated
+        n=1000 seeds 1-3 at 10 s: mean +0.2526 % with one worker, +0.1468 %
+        with two threads, +0.1487 % with two processes (docs/history.md).
     jar_merge : bool or None
         None: from :data:`LARGE_FROM_ITEMS` items on.
     polish_rounds, alpha, n_in
@@ -274,6 +285,7 @@ class AutoOptions(PaperOptions):
     route: str = "size"
     lp_ppr: Any = None
     workers: int = 1
+    parallel: str = "threads"
     jar_merge: bool | None = None
     polish_rounds: int = 0
     alpha: tuple[float, ...] = ()
@@ -286,6 +298,7 @@ class AutoOptions(PaperOptions):
         if self.lp_ppr is not None:
             object.__setattr__(self, "lp_ppr", parse_schedule(self.lp_ppr))
         _check(_is_int(self.workers) and self.workers >= 1, f"workers must be a whole number >= 1, got {self.workers!r}")
+        _check(self.parallel in PARALLEL, f"parallel: {self.parallel!r} is not one of {', '.join(PARALLEL)}")
 
 
 OPTIONS: dict[str, type[MergeOptions]] = {"merge": MergeOptions, "exact": ExactOptions,

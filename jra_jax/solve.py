@@ -242,7 +242,7 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
     rc = bound.reduced_costs(instance)
     # Cells of one grid share no nodes: with workers > 1 they are solved
     # side by side (jra_jax.lp_ppr._parallel_grid).
-    pool = cell_pool(opt.workers) if opt.workers > 1 else None
+    pool = cell_pool(opt.workers, opt.parallel) if opt.workers > 1 else None
     try:
         for r, (k, per_cell, shifts) in enumerate(passes, first):
             if ctx.stop() or proven(tour):

@@ -185,7 +185,8 @@ def test_solve_survives_a_killed_lp_ppr_worker(tmp_path):
     inst = tmp_path / "g.json"
     write_json(inst, generate(600, 4))
     res = tmp_path / "r.json"
-    proc = subprocess.Popen(JRA + ["solve", str(inst), "--workers", "2", "--time-limit", "25", "--json", str(res)],
+    proc = subprocess.Popen(JRA + ["solve", str(inst), "--workers", "2", "--parallel", "processes", "--time-limit", "25",
+                             "--json", str(res)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     killed, deadline = None, time.time() + 25
     while proc.poll() is None and killed is None and time.time() < deadline:
@@ -204,3 +205,28 @@ def test_solve_survives_a_killed_lp_ppr_worker(tmp_path):
     doc = json.loads(res.read_text())
     assert doc["status"] in ("optimal", "feasible") and len(doc["edges"]) == 2 * 601
     assert "Traceback" not in stderr
+
+
+def test_quiet_blocks_in_threads_give_stdout_back():
+    # Cells solved in two threads silence the native solvers at overlapping
+    # times; uncounted, the second block's exit restored the first's /dev/null.
+    import threading
+
+    from jra_jax.quiet import quiet_fds
+
+    before = os.fstat(1)
+    inside_null = []
+
+    def work(delay):
+        for _ in range(30):
+            with quiet_fds(1, 2):
+                inside_null.append(os.path.samestat(os.fstat(1), os.stat(os.devnull)))
+                time.sleep(delay)
+
+    threads = [threading.Thread(target=work, args=(d,)) for d in (0.001, 0.0017)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert all(inside_null) and len(inside_null) == 60
+    assert os.path.samestat(os.fstat(1), before)

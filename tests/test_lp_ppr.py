@@ -123,6 +123,69 @@ def test_parallel_lp_ppr_is_valid_and_never_worse(pool_kind):
 def test_auto_rejects_bad_workers():
     with pytest.raises(InputError, match="workers"):
         solve(generate(160, 1), "auto", workers=0)
+    with pytest.raises(InputError, match="parallel: 'fibres' is not one of threads, processes"):
+        solve(generate(160, 1), "auto", workers=2, parallel="fibres")
+
+
+def test_auto_with_cell_threads_certifies_like_one_worker():
+    inst = generate(160, 7)
+    one = solve(inst, "auto", lp_ppr="3@40,4@160")
+    two = solve(inst, "auto", lp_ppr="3@40,4@160", workers=2)  # threads: the default kind
+    validate(two.tour, inst)
+    assert one.status == two.status == "optimal"
+    assert two.cost == pytest.approx(one.cost, rel=1e-9)
+
+
+def test_thread_cells_lose_a_failing_cell_not_the_pass(monkeypatch):
+    import jra_jax.lp_ppr as lp
+
+    inst = generate(120, 61)
+    tour = initial_tour(inst).tour
+    b = subtour_bound(inst, tour)
+    real, calls = lp._solve_cell, []
+
+    def every_third_fails(*job):
+        calls.append(1)
+        if len(calls) % 3 == 0:
+            raise RuntimeError("a native solver failed")
+        return real(*job)
+
+    monkeypatch.setattr(lp, "_solve_cell", every_third_fails)
+    pool = lp.cell_pool(2, "threads")
+    try:
+        new, info = lp_ppr_pass(inst, tour, b.reduced_costs(inst), k=3, per_cell=15, cuts=b.cuts, pool=pool)
+    finally:
+        pool.close()
+    validate(new, inst)
+    assert info.failed >= 1 and info.regions >= 1
+    assert new.cost(inst) <= tour.cost(inst) + 1e-12
+    with pytest.raises(InputError, match="kind"):
+        lp.cell_pool(2, "fibres")
+
+
+def test_cells_finished_before_the_stop_are_kept():
+    # A limit that has come while the cells ran must not throw away the ones
+    # that finished (a 10 s n=1000 solve lost its whole first pass that way).
+    from concurrent.futures import Executor, Future
+
+    from jra_jax.lp_ppr import _run_cells
+
+    class AtOnce(Executor):
+        def submit(self, fn, *args):
+            fut = Future()
+            fut.set_result(fn(*args))
+            return fut
+
+    import jra_jax.lp_ppr as lp
+
+    jobs = [("job", i) for i in range(3)]
+    real = lp.solve_cell_job
+    try:
+        lp.solve_cell_job = lambda job: job[1] * 10
+        out = _run_cells(AtOnce(), jobs, stop=lambda: True)
+    finally:
+        lp.solve_cell_job = real
+    assert out == [0, 10, 20]
 
 
 @pytest.mark.parametrize("n", [3, 4, 5])
