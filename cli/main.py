@@ -89,8 +89,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="auto method: LP-PPR passes, e.g. 4@250,6@600 (default 4@50,4@100,4@300 below 500 items, "
                         "4@250,6@600,8@1000 from 500; 'none' skips)")
     p.add_argument("--workers", type=int,
-                   help="auto method: LP-PPR cells solved side by side (default 1; 2 on a 2-core machine: "
-                        "n=1000 at 10 s +0.22 %% -> +0.07 %%)")
+                   help="auto method: LP-PPR cells solved side by side (default: the cores this process may use, "
+                        "at most 2; 1 solves them in turn). n=1000 at 10 s: +0.22 %% with 1, +0.07 %% with 2")
     p.add_argument("--parallel", choices=PARALLEL,
                    help="auto method, with --workers > 1: cells in threads (default; no start-up) or in spawned "
                         "processes (about 1.5 s to start; a native crash loses one cell, not the solve)")

@@ -279,7 +279,9 @@ def run_batch(tasks: Iterable[Task], out: str | os.PathLike, method: str = "auto
         Worker processes (1: solve in this process). Each is pinned to one
         thread per library (see :data:`jra_jax.workers.PINNED_ENV`); a worker
         that dies (SIGKILL, out of memory, a native crash) gives its instance
-        an error row naming the signal and is replaced.
+        an error row naming the signal and is replaced. With more than one
+        worker (or dask), ``auto`` solves get ``workers=1`` unless
+        ``options`` says otherwise: the batch already uses a core per instance.
     max_memory : int, optional
         Bytes of address space per worker (``workers > 1``): an instance that
         needs more fails with an error row instead of taking the machine down.
@@ -318,7 +320,8 @@ def run_batch(tasks: Iterable[Task], out: str | os.PathLike, method: str = "auto
         if on_row is not None:
             on_row(row)
 
-    args = (method, time_limit, options or {}, optima)
+    args = (method, time_limit, per_instance_options(method, options, workers > 1 or dask_address is not None),
+            optima)
     try:
         if dask_address is not None:
             _run_dask(tasks, args, dask_address, finish)
@@ -330,6 +333,19 @@ def run_batch(tasks: Iterable[Task], out: str | os.PathLike, method: str = "auto
     finally:
         writer.close()
     return rows
+
+
+def per_instance_options(method: str, options: dict | None, side_by_side: bool) -> dict:
+    """The options each solve of a batch gets: with instances ``side_by_side``, ``auto`` solves its cells in turn.
+
+    The batch already gives each instance a core; ``auto``'s default
+    ``workers`` (one cell per core) would double the busy threads. An
+    explicit ``workers`` option is kept.
+    """
+    out = dict(options or {})
+    if method == "auto" and side_by_side and "workers" not in out:
+        out["workers"] = 1
+    return out
 
 
 def warn(message: str) -> None:

@@ -15,6 +15,7 @@ The CLI's flags are checked against these fields (``tests/test_cli.py``).
 from __future__ import annotations
 
 import dataclasses
+import os
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -83,11 +84,25 @@ COMBS_SECONDS_PER_ITEM = 0.06
 #: (:data:`jra_jax.lp_ppr.EXTRA_SHIFTS`), which shrink the survivors.
 CERTIFY_SECONDS_PER_PAIR = 4e-4
 
+#: ``auto`` solves this many LP-PPR cells side by side unless told otherwise,
+#: fewer when the process may use fewer cores. Measured on 2 cores, in
+#: threads (generated n=1000 seeds 1-3 at 10 s: +0.2158 % with one,
+#: +0.0680 % with two; n=2000 seed 1 at 60 s: +0.0288 % -> +0.0091 %).
+DEFAULT_WORKERS_AT_MOST = 2
 BACKENDS = ("mip", "mip-highs", "cpsat")
 LP_SOLVERS = ("HIGHS-WARM", "HIGHS", "CLARABEL")
 CANDIDATES = ("lp", "knn")
 ROUTES = ("size", "exact", "certify")
 PARALLEL = ("threads", "processes")
+
+
+def default_workers() -> int:
+    """``auto``'s default ``workers``: the cores this process may use, at most :data:`DEFAULT_WORKERS_AT_MOST`."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # not Linux
+        cores = os.cpu_count() or 1
+    return max(1, min(DEFAULT_WORKERS_AT_MOST, cores))
 
 
 def _check(cond: bool, message: str) -> None:
@@ -263,10 +278,11 @@ class AutoOptions(PaperOptions):
         pairs that survive reduced-cost fixing.
     lp_ppr : tuple of (k, items per cell), or None
         LP-PPR passes; None picks the schedule by size (:mod:`jra_jax.lp_ppr`).
-    workers : int
-        LP-PPR cells solved side by side (1: one after another). Pin it to
-        the cores the solve may use; ``jra batch`` already runs one instance
-        per core.
+    workers : int or None
+        LP-PPR cells solved side by side (1: one after another). None
+        (default): :func:`default_workers`, the cores this process may use,
+        at most two. ``jra batch`` with several workers runs one instance
+        per core, and gives each solve one.
     parallel : str
         How ``workers`` > 1 run: ``"threads"`` (default), or ``"processes"``.
         SCIP, GLOP and HiGHS release the GIL while they solve, so threads
@@ -284,7 +300,7 @@ class AutoOptions(PaperOptions):
 
     route: str = "size"
     lp_ppr: Any = None
-    workers: int = 1
+    workers: int | None = None
     parallel: str = "threads"
     jar_merge: bool | None = None
     polish_rounds: int = 0
@@ -297,6 +313,8 @@ class AutoOptions(PaperOptions):
         _check(self.route in ROUTES, f"route: {self.route!r} is not one of {', '.join(ROUTES)}")
         if self.lp_ppr is not None:
             object.__setattr__(self, "lp_ppr", parse_schedule(self.lp_ppr))
+        if self.workers is None:
+            object.__setattr__(self, "workers", default_workers())
         _check(_is_int(self.workers) and self.workers >= 1, f"workers must be a whole number >= 1, got {self.workers!r}")
         _check(self.parallel in PARALLEL, f"parallel: {self.parallel!r} is not one of {', '.join(PARALLEL)}")
 

@@ -79,3 +79,12 @@ def test_batch_input_errors(tmp_path):
         tasks_from(tmp_path)
     with pytest.raises(InputError, match="workers"):
         run_batch([], tmp_path / "o.csv", workers=0)
+
+
+def test_side_by_side_auto_solves_get_one_cell_worker_each():
+    from jra_jax.batch import per_instance_options
+
+    assert per_instance_options("auto", None, side_by_side=True) == {"workers": 1}
+    assert per_instance_options("auto", {"workers": 2}, side_by_side=True) == {"workers": 2}
+    assert per_instance_options("auto", {"route": "exact"}, side_by_side=False) == {"route": "exact"}
+    assert per_instance_options("exact", {}, side_by_side=True) == {}  # no cells, no workers option

@@ -237,3 +237,15 @@ def test_parallel_lp_ppr_on_a_resilient_pool_and_a_lost_cell():
     # A job that raises in its worker comes back as the exception: the cell is lost, not the pass.
     assert isinstance(solve_cell_job(("not a problem",) + (None,) * 5), Exception)
     assert WorkerDied("x").why == "x"
+
+
+def test_default_workers_follow_the_cores(monkeypatch):
+    import os
+
+    from jra_jax.options import AutoOptions, default_workers
+
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0}, raising=False)
+    assert default_workers() == 1 and AutoOptions().workers == 1
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: set(range(8)), raising=False)
+    assert default_workers() == 2 and AutoOptions().workers == 2
+    assert AutoOptions(workers=3).workers == 3
