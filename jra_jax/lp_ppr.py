@@ -52,6 +52,15 @@ SCHEDULE_MID: tuple[tuple[int, int], ...] = ((4, 50), (4, 100), (4, 300))
 #: in the time left: each pair moves every cell border the earlier passes had.
 EXTRA_SHIFTS: tuple[tuple[float, float], ...] = ((0.25, 0.75), (0.125, 0.625), (0.375, 0.875))
 
+#: Under a time limit, each cell of a grid with several cells gets at most
+#: this share of the time left when its grid starts (``auto``): one slow cell
+#: otherwise held up the grid and the passes after it. Generated n=1000
+#: seeds 1-3 at 10 s, two workers, cap on every cell: 30 s (the plain cell
+#: limit) +0.0680 %, 2.5 s +0.0310 %, 1.25 s +0.0119 %, 0.6 s +0.0353 %.
+#: A grid of one cell (the whole instance) is not capped: at 60 s, capping it
+#: at 7.5 s took the mean from +0.0033 % to +0.0120 %.
+CELL_SHARE_OF_LEFT = 1 / 6
+
 
 def priced_neighbours(rc: np.ndarray, k: int) -> np.ndarray:
     """(K, m, m) bool: pair (i, j) of kind κ is among the k lowest reduced costs of item i's or placeholder j's kind-κ pairs.
@@ -143,7 +152,7 @@ def lp_ppr_pass(instance: Instance, tour: Tour, rc: np.ndarray, k: int = 4, per_
                 cuts: np.ndarray | None = None, stop: StoppingCriterion | None = None,
                 cell_time_limit: float | None = 30.0, backend: str = "mip",
                 threads: int = 1, pool: Executor | None = None,
-                shifts: tuple[float, ...] = (0.0, 0.5)) -> tuple[Tour, LPPPRPass]:
+                shifts: tuple[float, ...] = (0.0, 0.5), cell_share: float | None = None) -> tuple[Tour, LPPPRPass]:
     """One pass of PPR over grid cells, new edges restricted to the k lowest-rc pairs per node.
 
     Parameters
@@ -168,6 +177,10 @@ def lp_ppr_pass(instance: Instance, tour: Tour, rc: np.ndarray, k: int = 4, per_
     shifts : tuple of float
         Grid offsets in cells, run in turn: by default the grid, then the
         grid shifted by half a cell.
+    cell_share : float, optional
+        Under a time limit, cap each cell of a grid with more than one cell
+        at this share of the time left when the grid starts
+        (:data:`CELL_SHARE_OF_LEFT` in ``auto``); None: ``cell_time_limit`` only.
     """
     stop = stop if stop is not None else NoLimit()
     t0 = time.perf_counter()
@@ -179,6 +192,10 @@ def lp_ppr_pass(instance: Instance, tour: Tour, rc: np.ndarray, k: int = 4, per_
         cells, where = cells_for(instance, tour, per_cell, shift)
         big = [i for i, free in enumerate(cells) if free.size >= 4]
         cells, where = [cells[i] for i in big], where[big]
+        limit = cell_time_limit
+        left = stop.time_limit()
+        if cell_share is not None and left is not None and len(cells) > 1:
+            limit = min(limit or np.inf, cell_share * left)
         if pool is not None and len(cells) > 1:
             # Cells that share a side share tour edges, and a reconnection of
             # one rarely fits after the other's (n=1000, 2 x 2 grid: 2 of 4
@@ -187,9 +204,9 @@ def lp_ppr_pass(instance: Instance, tour: Tour, rc: np.ndarray, k: int = 4, per_
             colour = where.sum(1) % 2
             for c in (0, 1):
                 group = [free for free, col in zip(cells, colour) if col == c]
-                tour = _parallel_grid(instance, tour, group, allowed, stop, cell_time_limit, pool, opts, tally)
+                tour = _parallel_grid(instance, tour, group, allowed, stop, limit, pool, opts, tally)
             continue
-        tour = reconnect_regions(instance, tour, cells, tally, stop=stop, region_time_limit=cell_time_limit,
+        tour = reconnect_regions(instance, tour, cells, tally, stop=stop, region_time_limit=limit,
                                  candidates=lambda t: _with_tour(allowed, t), **opts)
     return tour, LPPPRPass(tour.cost(instance), time.perf_counter() - t0, tally.regions, tally.improved,
                            tally.not_proven, int(k), float(per_cell), tally.redone, tally.failed)

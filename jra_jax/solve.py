@@ -232,7 +232,7 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
     schedule with the two usual shifts. Stages are named from ``first``.
     ``settled(before, after)`` true after a pass ends the passes.
     """
-    from .lp_ppr import cell_pool, lp_ppr_pass
+    from .lp_ppr import CELL_SHARE_OF_LEFT, cell_pool, lp_ppr_pass
 
     opt: AutoOptions = ctx.options  # type: ignore[assignment]
     if passes is None:
@@ -249,7 +249,8 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
                 break
             t0, before = time.perf_counter(), tour
             tour, info = lp_ppr_pass(instance, tour, rc, k, per_cell, cuts=bound.cuts, stop=ctx.stop,
-                                     backend=opt.backend, threads=opt.threads, pool=pool, shifts=shifts)
+                                     backend=opt.backend, threads=opt.threads, pool=pool, shifts=shifts,
+                                     cell_share=CELL_SHARE_OF_LEFT)
             ctx.stage(f"LP-PPR {r}", instance, tour, t0)
             ctx.stats[f"lp_ppr_{r}"] = {"k": k, "per_cell": per_cell, "shifts": list(shifts),
                                         "cells": info.regions, "improved": info.improved,
