@@ -249,3 +249,26 @@ def test_default_workers_follow_the_cores(monkeypatch):
     monkeypatch.setattr(os, "sched_getaffinity", lambda pid: set(range(8)), raising=False)
     assert default_workers() == 2 and AutoOptions().workers == 2
     assert AutoOptions(workers=3).workers == 3
+
+
+def test_cell_share_caps_cells_of_a_grid_but_not_a_lone_cell(monkeypatch):
+    import jra_jax.lp_ppr as lp
+    from jra_jax.stop import MaxRuntime
+
+    inst = generate(120, 61)
+    tour = initial_tour(inst).tour
+    b = subtour_bound(inst, tour)
+    seen = []
+
+    def record(instance, tour, regions, tally, *, region_time_limit=None, **kw):
+        seen.append((len(regions), region_time_limit))
+        return tour
+
+    monkeypatch.setattr(lp, "reconnect_regions", record)
+    rc = b.reduced_costs(inst)
+    lp_ppr_pass(inst, tour, rc, k=3, per_cell=15, stop=MaxRuntime(60), cell_share=0.1, shifts=(0.0,))
+    lp_ppr_pass(inst, tour, rc, k=3, per_cell=1000, stop=MaxRuntime(60), cell_share=0.1, shifts=(0.0,))
+    lp_ppr_pass(inst, tour, rc, k=3, per_cell=15, cell_share=0.1, shifts=(0.0,))  # no limit: no cap
+    (many, capped), (one, lone), (_, unlimited) = seen
+    assert many > 1 and 5.0 < capped <= 6.0
+    assert one == 1 and lone == 30.0 and unlimited == 30.0
