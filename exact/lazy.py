@@ -22,6 +22,13 @@ from .model import ReconnectionProblem
 from .result import MIPOutcome
 
 
+#: Seconds per column SCIP takes to return once its time limit has come:
+#: limits of 0.05-1 s ran over by 0.02-0.04 s on 1,931-3,410 columns and by
+#: 0.08-0.15 s on 9,733 (a whole-instance cell of a 10 s n=1000 solve, which
+#: ended the solve 0.12-0.22 s late).
+SCIP_END_SECONDS_PER_COLUMN = 1e-5
+
+
 def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: float, threads: int = 1,
                gap: float = 1e-9, scip_cuts: bool = True, light: bool = False) -> MIPOutcome:
     """Solve ``problem`` with ``cuts`` as rows and further subtour rows added lazily.
@@ -61,10 +68,12 @@ def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: fl
     # constraints a callback adds (error -8, "invalid call"; OR-Tools 9.15),
     # and every exact solve failed. ``threads`` still reaches HiGHS and CP-SAT.
     del threads
+    # Building the model took part of the budget, and SCIP returns about
+    # SCIP_END_SECONDS_PER_COLUMN per column after its limit (freeing its
+    # problem, the solution handed back): keep that in hand too.
+    limit = float(seconds) - (time.perf_counter() - t0) - SCIP_END_SECONDS_PER_COLUMN * p.n_columns
     params = mathopt.SolveParameters(threads=1, relative_gap_tolerance=gap, absolute_gap_tolerance=0.0,
-                                     # Building the model took part of the budget.
-                                     time_limit=datetime.timedelta(
-                                         seconds=max(0.01, float(seconds) - (time.perf_counter() - t0))),
+                                     time_limit=datetime.timedelta(seconds=max(0.01, limit)),
                                      cuts=None if scip_cuts else mathopt.Emphasis.OFF,
                                      presolve=mathopt.Emphasis.OFF if light else None,
                                      heuristics=mathopt.Emphasis.OFF if light else None)
