@@ -30,7 +30,7 @@ SCIP_END_SECONDS_PER_COLUMN = 1e-5
 
 
 def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: float, threads: int = 1,
-               gap: float = 1e-9, scip_cuts: bool = True, light: bool = False) -> MIPOutcome:
+               gap: float = 1e-9, scip_cuts: bool = True, light: bool = False, interrupter=None) -> MIPOutcome:
     """Solve ``problem`` with ``cuts`` as rows and further subtour rows added lazily.
 
     ``scip_cuts=False`` turns SCIP's own cutting planes off; ``light=True``
@@ -90,7 +90,7 @@ def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: fl
     # SCIP's event handler prints a harmless error line when the solve ends (OR-Tools 9.15).
     with quiet_fds(1, 2):
         res = mathopt.solve(model, mathopt.SolverType.GSCIP, params=params, model_params=model_params,
-                            callback_reg=registration, cb=callback)
+                            callback_reg=registration, cb=callback, interrupter=interrupter)
     T = mathopt.TerminationReason
     reason = res.termination.reason
     bound = res.termination.objective_bounds.dual_bound

@@ -125,17 +125,65 @@ def _done(status, chosen, obj, bound, t0, *counts) -> ExactResult:
     return ExactResult(status, chosen, obj, bound, time.perf_counter() - t0, *counts)
 
 
+def _race(p: ReconnectionProblem, cuts: list[np.ndarray], seconds: float, threads: int, settings: dict):
+    """SCIP with ``settings`` and with its own cuts flipped, side by side in two threads; the first proof stops the other.
+
+    Both runs solve the same problem, so the better tour and the higher
+    bound of the two hold together. Settings decide SCIP's time on these
+    problems far more than any one of them wins on average: the 15
+    whole-instance MIPs over 0.5 s of four n=300 and two carry-cost n=200
+    certified runs took 124.7 s one after another with ``auto``'s settings
+    and 102.7 s raced against the same with cuts on (two cores).
+    """
+    import threading
+
+    from ortools.util.python import solve_interrupter
+
+    from .lazy import solve_lazy
+    from .result import MIPOutcome
+
+    other = dict(settings, scip_cuts=not settings["scip_cuts"])
+    stops = [solve_interrupter.SolveInterrupter(), solve_interrupter.SolveInterrupter()]
+    outs: list = [None, None]
+
+    def run(i: int, kw: dict) -> None:
+        try:
+            outs[i] = solve_lazy(p, cuts, seconds, threads, interrupter=stops[i], **kw)
+        except Exception as exc:  # noqa: BLE001  (the other run may still answer)
+            outs[i] = exc
+        if isinstance(outs[i], MIPOutcome) and outs[i].reason == OPTIMAL:
+            stops[1 - i].interrupt()
+
+    second = threading.Thread(target=run, args=(1, other), name="jra-scip-race")
+    second.start()
+    run(0, settings)
+    second.join()
+    done = [o for o in outs if isinstance(o, MIPOutcome)]
+    if not done:
+        raise outs[0]
+    best = min((o for o in done if o.x is not None), key=lambda o: o.objective, default=done[0])
+    bounds = [o.bound for o in done if o.bound is not None]
+    reason = OPTIMAL if any(o.reason == OPTIMAL for o in done) else best.reason
+    if any(o.reason == INFEASIBLE for o in done):
+        reason = INFEASIBLE
+    return MIPOutcome(reason, best.x, best.objective, max(bounds) if bounds else None, sum(o.lazy for o in done))
+
+
 def _lazy_phase(p: ReconnectionProblem, keep: np.ndarray, cuts: list[np.ndarray], seconds: float, threads: int,
-                lp_bound: float | None, hint_obj: float | None, t0: float, lp_rounds: int) -> ExactResult:
-    """MIP phase on SCIP with lazy subtour rows (:mod:`jra_jax.exact.lazy`)."""
+                lp_bound: float | None, hint_obj: float | None, t0: float, lp_rounds: int,
+                race: bool = False) -> ExactResult:
+    """MIP phase on SCIP with lazy subtour rows (:mod:`jra_jax.exact.lazy`); ``race``: see :func:`_race`."""
     from .lazy import solve_lazy
 
     # SCIP's own cuts: off on problems up to SCIP_CUTS_ABOVE nodes, where
     # the subtour rows alone keep the LP tight (n=300 certification, ~600
     # nodes: 1.3-1.7x faster without them); on above, where they pay (n=2000
     # LP-PPR cells of ~1,300 nodes: two cells not proven in 30 s without them).
-    out = solve_lazy(p, cuts, seconds, threads, scip_cuts=p.n_nodes > SCIP_CUTS_ABOVE,
-                     light=p.n_nodes <= SCIP_LIGHT_UP_TO)
+    settings = dict(scip_cuts=p.n_nodes > SCIP_CUTS_ABOVE, light=p.n_nodes <= SCIP_LIGHT_UP_TO)
+    if race:
+        out = _race(p, cuts, seconds, threads, settings)
+    else:
+        out = solve_lazy(p, cuts, seconds, threads, **settings)
     counts = (lp_rounds, 1, len(cuts) + out.lazy)
     bound = out.bound
     if lp_bound is not None:
@@ -269,7 +317,8 @@ def _highs_rounds(p: ReconnectionProblem, keep: np.ndarray, cuts: list[np.ndarra
 
 def solve_reconnection(problem: ReconnectionProblem, time_limit: float | None = None,
                        threads: int = 1, mip_backend: str = "scip", lp_backend: str = "glop",
-                       max_cuts_per_round: int = 50, cuts: list[np.ndarray] | None = None) -> ExactResult:
+                       max_cuts_per_round: int = 50, cuts: list[np.ndarray] | None = None,
+                       race: bool = False) -> ExactResult:
     """Solve ``problem`` to proven optimality within ``time_limit`` seconds.
 
     Parameters
@@ -286,6 +335,9 @@ def solve_reconnection(problem: ReconnectionProblem, time_limit: float | None = 
     cuts : list of node sets, optional
         Subtour cuts known already (for example from :mod:`jra_jax.bounds`),
         in the problem's unified node numbering; they start the LP.
+    race : bool
+        SCIP backend: two runs with SCIP's own cuts on and off, side by side
+        in two threads (:func:`_race`); for a lone large problem on two cores.
     """
     if mip_backend not in MIP_BACKENDS:
         raise InputError(f"unknown MIP backend {mip_backend!r}; choose one of {', '.join(MIP_BACKENDS)}")
@@ -319,13 +371,14 @@ def solve_reconnection(problem: ReconnectionProblem, time_limit: float | None = 
         status = OPTIMAL if meets(hint_obj, lp.bound) else FEASIBLE
         return _done(status, _lift(p.hint.copy(), keep), hint_obj, lp.bound, t0, *counts)
     if mip_backend == "scip":
-        return _lazy_phase(p, keep, cuts, left(), threads, lp.bound, hint_obj, t0, lp.rounds)
+        return _lazy_phase(p, keep, cuts, left(), threads, lp.bound, hint_obj, t0, lp.rounds, race=race)
     return _highs_rounds(p, keep, cuts, left, threads, lp.bound, hint_obj, t0, lp.rounds)
 
 
 def solve_problem(problem: ReconnectionProblem, time_limit: float | None = None,
-                  backend: str = "mip", threads: int = 1, cuts: list[np.ndarray] | None = None) -> ExactResult:
-    """Solve ``problem`` on the chosen backend.
+                  backend: str = "mip", threads: int = 1, cuts: list[np.ndarray] | None = None,
+                  race: bool = False) -> ExactResult:
+    """Solve ``problem`` on the chosen backend (``race``: see :func:`solve_reconnection`).
 
     ``"mip"`` is the LP cutting-plane phase then SCIP branch-and-cut with lazy
     subtour rows (the default); ``"mip-highs"`` the same LP phase then HiGHS
@@ -341,7 +394,7 @@ def solve_problem(problem: ReconnectionProblem, time_limit: float | None = None,
 
             return solve_reconnection_cpsat(problem, time_limit=time_limit, workers=threads)
         return solve_reconnection(problem, time_limit=time_limit, threads=threads,
-                                  mip_backend="scip" if backend == "mip" else "highs", cuts=cuts)
+                                  mip_backend="scip" if backend == "mip" else "highs", cuts=cuts, race=race)
     except JRAError:
         raise
     except Exception as exc:  # OR-Tools raises plain RuntimeError/ValueError on solver trouble

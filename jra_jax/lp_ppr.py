@@ -206,8 +206,10 @@ def lp_ppr_pass(instance: Instance, tour: Tour, rc: np.ndarray, k: int = 4, per_
                 group = [free for free, col in zip(cells, colour) if col == c]
                 tour = _parallel_grid(instance, tour, group, allowed, stop, limit, pool, opts, tally)
             continue
+        # A lone cell with workers to spare: two SCIP settings race on it.
+        race = pool is not None and len(cells) == 1
         tour = reconnect_regions(instance, tour, cells, tally, stop=stop, region_time_limit=limit,
-                                 candidates=lambda t: _with_tour(allowed, t), **opts)
+                                 candidates=lambda t: _with_tour(allowed, t), race=race, **opts)
     return tour, LPPPRPass(tour.cost(instance), time.perf_counter() - t0, tally.regions, tally.improved,
                            tally.not_proven, int(k), float(per_cell), tally.redone, tally.failed)
 

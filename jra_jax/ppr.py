@@ -55,7 +55,7 @@ class PPRResult:
 def ppr(instance: Instance, tour: Tour, free: np.ndarray, *, time_limit: float | None = None,
         alpha: float | None = None, candidates: np.ndarray | None = None,
         backend: str = "mip", threads: int = 1, tol: float = 1e-9,
-        cuts: np.ndarray | None = None, blossoms: tuple | None = None) -> PPRResult:
+        cuts: np.ndarray | None = None, blossoms: tuple | None = None, race: bool = False) -> PPRResult:
     """Reconnect ``tour`` around the node set ``free`` (V_S) optimally.
 
     Parameters
@@ -81,6 +81,8 @@ def ppr(instance: Instance, tour: Tour, free: np.ndarray, *, time_limit: float |
     blossoms : tuple, optional
         The bound's blossom rows (:attr:`jra_jax.bounds.LowerBound.blossoms`):
         rows of the problem when it holds every node.
+    race : bool
+        Two SCIP runs side by side (:func:`jra_jax.exact.solver.solve_reconnection`).
     """
     t0 = time.perf_counter()
     free = np.asarray(free, dtype=np.int64)
@@ -90,7 +92,7 @@ def ppr(instance: Instance, tour: Tour, free: np.ndarray, *, time_limit: float |
                                  blossoms=blossoms)
     if time_limit is not None:  # building the reduced problem used part of the budget
         time_limit = max(0.0, time_limit - (time.perf_counter() - t0))
-    res = solve_problem(problem, time_limit=time_limit, backend=backend, threads=threads, cuts=seed_cuts)
+    res = solve_problem(problem, time_limit=time_limit, backend=backend, threads=threads, cuts=seed_cuts, race=race)
     return finish(instance, tour, problem, res, t0, tol)
 
 

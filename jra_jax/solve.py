@@ -281,7 +281,8 @@ def _certify_stage(instance: Instance, ctx: SolveContext, tour: Tour, survivors,
     t0 = time.perf_counter()
     res = ppr(instance, tour, np.arange(instance.m + instance.mp), candidates=survivors, cuts=bound.cuts,
               blossoms=bound.blossoms,
-              time_limit=ctx.stop.time_limit(), backend=opt.backend, threads=opt.threads)
+              time_limit=ctx.stop.time_limit(), backend=opt.backend, threads=opt.threads,
+              race=opt.workers > 1)
     tour = res.tour
     ctx.stats["certify_status"] = res.status
     ctx.raise_bound(res.lower_bound, tour, instance)

@@ -277,3 +277,27 @@ def test_scip_phase_built_from_arrays_equals_constrained_exhaustive(light):
         assert prob.base_cost + out.objective == pytest.approx(ref, rel=1e-9, abs=1e-12)
         assert tour.cost(inst) == pytest.approx(ref, rel=1e-9, abs=1e-12)
     assert lazy > 0  # the callback's rows (from the sparse solution dict) were exercised
+
+
+def test_raced_scip_runs_give_the_same_optimum():
+    # Two SCIP settings side by side, the first proof stopping the other: the
+    # optimum and a bound that holds, as from a single run.
+    from jra_jax import generate
+    from jra_jax.exact.lazy import solve_lazy
+    from jra_jax.exact.model import reconnection_problem
+    from jra_jax.exact.solver import _race
+
+    for seed in (3, 8):
+        p = reconnection_problem(generate(12, seed))  # the whole instance, no hint: SCIP has work
+        one = solve_lazy(p, [], 60, light=True, scip_cuts=False)
+        two = _race(p, [], 60, 1, {"light": True, "scip_cuts": False})
+        assert one.reason == two.reason == "optimal"
+        assert two.objective == pytest.approx(one.objective, abs=1e-9)
+        assert two.bound <= two.objective + 1e-9
+        assert not _subtours_of(p, two.x)
+
+
+def _subtours_of(p, x):
+    from jra_jax.exact.solver import _subtours
+
+    return _subtours(p, x.astype(float))
