@@ -30,7 +30,7 @@ from ..options import BACKENDS
 from ..status import FEASIBLE, INFEASIBLE, NO_SOLUTION, OPTIMAL, meets, slack  # noqa: F401  (re-exported)
 from .cuts import component_cuts, violated_cuts
 from .model import ReconnectionProblem
-from .result import ExactResult
+from .result import ExactResult, MIPOutcome
 
 
 def _lift(chosen: np.ndarray | None, keep: np.ndarray) -> np.ndarray | None:
@@ -140,7 +140,6 @@ def _race(p: ReconnectionProblem, cuts: list[np.ndarray], seconds: float, thread
     from ortools.util.python import solve_interrupter
 
     from .lazy import solve_lazy
-    from .result import MIPOutcome
 
     other = dict(settings, scip_cuts=not settings["scip_cuts"])
     stops = [solve_interrupter.SolveInterrupter(), solve_interrupter.SolveInterrupter()]

@@ -289,8 +289,8 @@ class AutoOptions(PaperOptions):
         share the cells' solver time with no start-up; spawned processes
         cost about 1.5 s to start and copy each cell's problem, but a crash
         in a native library there loses one cell, not the solve. Generated
-        n=1000 seeds 1-3 at 10 s: mean +0.2526 % with one worker, +0.1468 %
-        with two threads, +0.1487 % with two processes (docs/history.md).
+        n=1000 seeds 1-3 at 10 s: mean +0.2158 % with one worker, +0.0680 %
+        with two threads, +0.0695 % with two processes (docs/history.md).
     jar_merge : bool or None
         None: from :data:`LARGE_FROM_ITEMS` items on.
     polish_rounds, alpha, n_in

@@ -163,12 +163,12 @@ def test_thread_cells_lose_a_failing_cell_not_the_pass(monkeypatch):
         lp.cell_pool(2, "fibres")
 
 
-def test_cells_finished_before_the_stop_are_kept():
+def test_cells_finished_before_the_stop_are_kept(monkeypatch):
     # A limit that has come while the cells ran must not throw away the ones
     # that finished (a 10 s n=1000 solve lost its whole first pass that way).
     from concurrent.futures import Executor, Future
 
-    from jra_jax.lp_ppr import _run_cells
+    import jra_jax.lp_ppr as lp
 
     class AtOnce(Executor):
         def submit(self, fn, *args):
@@ -176,15 +176,8 @@ def test_cells_finished_before_the_stop_are_kept():
             fut.set_result(fn(*args))
             return fut
 
-    import jra_jax.lp_ppr as lp
-
-    jobs = [("job", i) for i in range(3)]
-    real = lp.solve_cell_job
-    try:
-        lp.solve_cell_job = lambda job: job[1] * 10
-        out = _run_cells(AtOnce(), jobs, stop=lambda: True)
-    finally:
-        lp.solve_cell_job = real
+    monkeypatch.setattr(lp, "solve_cell_job", lambda job: job[1] * 10)
+    out = lp._run_cells(AtOnce(), [("job", i) for i in range(3)], stop=lambda: True)
     assert out == [0, 10, 20]
 
 
