@@ -1,9 +1,10 @@
 """Deviation from the known optimum against the time budget: jra-jax ``auto`` and LKH-3 side by side.
 
 For each budget T and instance, ``solve(..., stop=MaxRuntime(T))`` (in this
-process, after one warm-up solve so that JIT compilation is not charged to
-the first budget; the persistent compilation cache does the same for a
-one-shot CLI) and LKH-3 with ``TIME_LIMIT = T`` and ``RUNS = 1``. Prints a
+process, after warm-up solves so that JIT compilation and the solvers'
+imports are not charged to the first budget: a merge, then an ``auto`` solve
+of a generated instance of the same size at the shortest budget; the
+persistent compilation cache does the same for a one-shot CLI) and LKH-3 with ``TIME_LIMIT = T`` and ``RUNS = 1``. Prints a
 table of mean and max deviation per budget and, with ``--plot``, draws the
 mean deviation against the budget. Example::
 
@@ -91,6 +92,11 @@ def main() -> None:
         exps = [e for e in range(args.first, args.last + 1) if e in data and e in optima]
         solve(data[exps[0]], "merge")  # warm-up: compile the kernels once
         label = f"n={args.n}, experiments {exps[0]}-{exps[-1]}"
+    # The timed solves are second calls: a solve of another instance of the
+    # size through bound and LP-PPR (the route the budgets take) imports the
+    # solvers and compiles what a merge does not reach (OR-Tools' modules
+    # alone take 0.14 s, three times a 0.05 s budget).
+    solve(generate(args.n, 10_000), stop=MaxRuntime(max(1.0, min(budgets))), **{"route": "certify", **options})
     for e in exps:
         print(f"reference {e}: {optima[e].cost:.6f} ({'certified optimal' if optima[e].proven else 'best known, not proven'})",
               flush=True)

@@ -211,6 +211,19 @@ MIP_BUILD_SECONDS_PER_PAIR = 5e-6
 MIP_BUILD_SECONDS_PER_NONZERO = 1e-6
 
 
+#: Seconds SCIP takes on a small problem whatever its limit: a 65-node cell
+#: took 7-8 ms with limits from 1 ms to 1 s (start, root, wind-down). With
+#: less time left the MIP is not started: a 0.05 s n=50 solve ran over by
+#: 10-20 ms when its last cells started with 0-5 ms.
+MIP_MIN_SECONDS = 0.01
+#: A race (:func:`_race`) only with this many seconds left for the MIP: two
+#: runs on a 102-node problem took 20-24 ms together against 7-8 ms for one
+#: (each builds its model under the GIL), and a 0.05 s n=50 solve that raced
+#: its last cell ended after 0.07 s. With the time, racing pays even there:
+#: n=50 seeds 1-10 at 0.1 s +0.0030 % raced, +0.2215 % with one run.
+RACE_MIN_SECONDS = 0.03
+
+
 def mip_build_seconds(pairs: int, nonzeros: float) -> float:
     """Expected seconds to build a MIP of ``pairs`` columns and ``nonzeros`` row entries."""
     return MIP_BUILD_SECONDS_PER_PAIR * pairs + MIP_BUILD_SECONDS_PER_NONZERO * nonzeros
@@ -364,12 +377,14 @@ def solve_reconnection(problem: ReconnectionProblem, time_limit: float | None = 
         p = p.restrict(keep)
     # Building the MIP is Python work that no solver time limit can
     # interrupt: without time for it, stop with the hint.
-    if left() <= mip_build_seconds(len(p.edges), lp.nonzeros * len(p.edges) / max(1, len(keep))):
+    # SCIP's set-up and wind-down (MIP_MIN_SECONDS) do not shrink with its limit either.
+    if left() <= MIP_MIN_SECONDS + mip_build_seconds(len(p.edges), lp.nonzeros * len(p.edges) / max(1, len(keep))):
         if p.hint is None:
             return _done(NO_SOLUTION, None, None, lp.bound, t0, *counts)
         status = OPTIMAL if meets(hint_obj, lp.bound) else FEASIBLE
         return _done(status, _lift(p.hint.copy(), keep), hint_obj, lp.bound, t0, *counts)
     if mip_backend == "scip":
+        race = race and left() >= RACE_MIN_SECONDS
         return _lazy_phase(p, keep, cuts, left(), threads, lp.bound, hint_obj, t0, lp.rounds, race=race)
     return _highs_rounds(p, keep, cuts, left, threads, lp.bound, hint_obj, t0, lp.rounds)
 

@@ -205,8 +205,10 @@ def _paper_method(instance: Instance, ctx: SolveContext, near: int | None = None
 def _bound_stage(instance: Instance, tour: Tour, ctx: SolveContext):
     """Subtour LP bound; returns the pairs that survive reduced-cost fixing against ``tour`` and the bound."""
     from .bounds import subtour_bound
+    from .exact import preload
 
     t0 = time.perf_counter()
+    preload()  # the solvers' imports count here, before the limits of the bound and the cells are set
     left = ctx.stop.time_limit()
     rounds = ctx.options.comb_rounds
     if rounds is None:

@@ -221,3 +221,39 @@ def test_the_exact_layer_returns_the_hint_when_the_mip_cannot_be_built_in_time(m
     assert res.tour.cost(inst) <= tour.cost(inst) + 1e-12
     if res.status != "optimal":  # the LP bound did not already prove the merge tour
         assert res.tour is tour and res.status == "feasible"
+
+
+def test_the_exact_layer_does_not_start_scip_without_time_for_its_set_up(monkeypatch):
+    # SCIP takes MIP_MIN_SECONDS whatever its limit: with less time left the
+    # hint comes back and SCIP is never called.
+    import jra_jax.exact.lazy as lazy_module
+    import jra_jax.exact.solver as solver_module
+    from jra_jax.ppr import ppr
+
+    def no_scip(*args, **kwargs):
+        raise AssertionError("SCIP started without the time for it")
+
+    inst = generate(60, 2)
+    tour = solve(inst, "merge").tour
+    monkeypatch.setattr(solver_module, "MIP_MIN_SECONDS", 3600.0)
+    monkeypatch.setattr(lazy_module, "solve_lazy", no_scip)
+    res = ppr(inst, tour, np.arange(inst.m + inst.mp), time_limit=30.0)
+    validate(res.tour, inst)
+    assert res.tour.cost(inst) <= tour.cost(inst) + 1e-12
+    if res.status != "optimal":
+        assert res.tour is tour and res.status == "feasible"
+
+
+def test_no_race_without_the_time_for_two_runs(monkeypatch):
+    # Below RACE_MIN_SECONDS two SCIP runs cost more than they save: one runs.
+    import jra_jax.exact.solver as solver_module
+    from jra_jax.exact.model import reconnection_problem
+
+    def no_race(*args, **kwargs):
+        raise AssertionError("raced without the time for it")
+
+    monkeypatch.setattr(solver_module, "_race", no_race)
+    monkeypatch.setattr(solver_module, "RACE_MIN_SECONDS", 3600.0)
+    p = reconnection_problem(generate(12, 3))
+    res = solver_module.solve_reconnection(p, time_limit=60, race=True)
+    assert res.status == "optimal"
