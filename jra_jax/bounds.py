@@ -119,6 +119,8 @@ class LowerBound:
         int, rhs (R,), λ (R,))``, each row's handle and teeth as node sets.
     candidates : (K, m, mp) bool array
         The final LP column set L_c, per kind.
+    support, support_x : (q, 3) int and (q,) float arrays
+        The (kind, item, placeholder) pairs with x > 0 at the last LP solve, and their x.
     rounds, priced : int
         LP solves, and pairs added by pricing.
     seconds : float
@@ -143,6 +145,8 @@ class LowerBound:
     spare_value: np.ndarray | None = None
     blossoms: tuple | None = None
     combs: tuple | None = None
+    support: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), np.int64))
+    support_x: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def reduced_costs(self, instance: Instance) -> np.ndarray:
         """(K, m, mp) reduced costs of every (kind, item, placeholder) under this bound's duals."""
@@ -796,7 +800,8 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
         lp.add_cuts(new[:max_cuts_per_round])
         lp.add_pairs(neg)
     yi, yp, S, w, mu, logic, blossoms, comb_rows = best_duals
-    return LowerBound(value=best, lp_value=lp_value, y_item=yi, y_place=yp, cuts=S, w=w,
+    on = np.flatnonzero(x > 1e-9)  # x is over the columns of its solve: lp.cand may have grown since
+    return LowerBound(support=lp.cand[on], support_x=x[on],value=best, lp_value=lp_value, y_item=yi, y_place=yp, cuts=S, w=w,
                       candidates=cand_mask, rounds=rounds, priced=priced,
                       seconds=time.perf_counter() - t0, solver=solver,
                       stats={"cuts": len(lp.cuts), "edges": int(cand_mask.sum()), "logic_rows": len(logic[0]),

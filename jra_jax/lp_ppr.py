@@ -62,6 +62,16 @@ EXTRA_SHIFTS: tuple[tuple[float, float], ...] = ((0.25, 0.75), (0.125, 0.625), (
 CELL_SHARE_OF_LEFT = 1 / 6
 
 
+#: k of the cells on the LP's unsettled nodes (:func:`unsettled_nodes`) that
+#: ``auto`` runs after its first pass under a time limit, in turn. n=300
+#: experiments 1000-1009, one process, cells before the second pass: k=4
+#: +0.087 % at 1 s, +0.0028-0.0036 % at 3 s; k=3 +0.043 % / +0.0052 %; k=3
+#: then 4 +0.039-0.069 % / +0.0044 % (k=2 then 3 +0.051 / +0.0068 %); none
+#: +0.132 % / +0.0083 %. Without a limit they slowed certification (median
+#: 6.24 → 6.72 s with k=4), so they are not run there.
+SETTLED_KS: tuple[int, ...] = (3, 4)
+
+
 def priced_neighbours(rc: np.ndarray, k: int) -> np.ndarray:
     """(K, m, m) bool: pair (i, j) of kind κ is among the k lowest reduced costs of item i's or placeholder j's kind-κ pairs.
 
@@ -72,6 +82,24 @@ def priced_neighbours(rc: np.ndarray, k: int) -> np.ndarray:
     if k < 1:
         raise InputError(f"k (priced neighbours) must be at least 1, got {k}")
     return nearest_pairs(rc, int(k))
+
+
+def unsettled_nodes(instance: Instance, tour: Tour, support: np.ndarray, support_x: np.ndarray,
+                    tol: float = 1e-3) -> np.ndarray:
+    """The nodes (items ``0..n``, placeholders ``m..``) with fewer than two tour edges at x ≥ 1 − ``tol``.
+
+    ``support``/``support_x`` are :attr:`jra_jax.bounds.LowerBound.support`
+    and its values. An edge that the tour and the LP's point both hold at 1
+    is in most optimal tours; PPR on the other nodes keeps every such edge
+    between two settled nodes and reconnects the rest.
+    """
+    m, mp = tour.m, instance.mp
+    code = lambda e: (e[:, 0] * m + e[:, 1]) * mp + e[:, 2]  # noqa: E731
+    whole = np.asarray(support, np.int64)[np.asarray(support_x) >= 1 - tol]
+    e = tour.kind_edges(instance.kinds)
+    e = e[np.isin(code(e), code(whole))] if len(whole) else e[:0]
+    count = np.concatenate([np.bincount(e[:, 1], minlength=m), np.bincount(e[:, 2], minlength=mp)])
+    return np.flatnonzero(count < 2)
 
 
 def tour_windows(tour: Tour, per_cell: float, shift: float = 0.0) -> tuple[list[np.ndarray], np.ndarray]:
@@ -209,12 +237,12 @@ def lp_ppr_pass(instance: Instance, tour: Tour, rc: np.ndarray, k: int = 4, per_
         # A lone cell with workers to spare: two SCIP settings race on it.
         race = pool is not None and len(cells) == 1
         tour = reconnect_regions(instance, tour, cells, tally, stop=stop, region_time_limit=limit,
-                                 candidates=lambda t: _with_tour(allowed, t), race=race, **opts)
+                                 candidates=lambda t: with_tour(allowed, t), race=race, **opts)
     return tour, LPPPRPass(tour.cost(instance), time.perf_counter() - t0, tally.regions, tally.improved,
                            tally.not_proven, int(k), float(per_cell), tally.redone, tally.failed)
 
 
-def _with_tour(allowed: np.ndarray, tour: Tour) -> np.ndarray:
+def with_tour(allowed: np.ndarray, tour: Tour) -> np.ndarray:
     cand = allowed.copy()
     e = tour.kind_edges(len(cand))
     cand[e[:, 0], e[:, 1], e[:, 2]] = True
@@ -306,7 +334,7 @@ def _parallel_grid(instance: Instance, tour: Tour, cells: list[np.ndarray], allo
     base = tour
     left = stop.time_limit()
     deadline = None if left is None else time.time() + left
-    cand = _with_tour(allowed, base)
+    cand = with_tour(allowed, base)
     prepared = [prepare(instance, base, free, candidates=cand, cuts=opts["cuts"]) for free in cells]
     jobs = [(problem, seed_cuts, deadline, cell_time_limit, opts["backend"], opts["threads"])
             for problem, seed_cuts in prepared]
@@ -329,7 +357,7 @@ def _parallel_grid(instance: Instance, tour: Tour, cells: list[np.ndarray], allo
             continue
         if moved is None:
             tally.redone += 1
-            again = ppr(instance, tour, free, candidates=_with_tour(allowed, tour),
+            again = ppr(instance, tour, free, candidates=with_tour(allowed, tour),
                         time_limit=stop.time_limit(cell_time_limit or None), **opts)
             moved = again.tour if again.improved else None
         if moved is not None and moved.cost(instance) < tour.cost(instance):

@@ -40,7 +40,8 @@ EXACT_ALWAYS_BELOW_ITEMS = 40
 #: From this many *items* on, ``auto`` runs JAR-merge on 10 nearest pairs and the
 #: large-cell LP-PPR schedule (n=2000: one pass does in 15 s what SLPPR does in 60 s).
 LARGE_FROM_ITEMS = 500
-#: Under a time limit, ``auto``'s JAR-merge gets at most this share of the time left:
+#: Under a time limit ``auto`` runs JAR-merge only when asked (``jar_merge=True``), and
+#: gives it at most this share of the time left:
 #: one reconnection of all of N_clc grows fast with n, and LP-PPR after the bound
 #: gains far more per second (n=5000: JAR-merge 0.4365 -> 0.4017 % in 173 s, then
 #: LP-PPR's first pass 0.4017 -> 0.0644 % in 44 s; n=10000 at 1200 s: JAR-merge
@@ -291,8 +292,14 @@ class AutoOptions(PaperOptions):
         in a native library there loses one cell, not the solve. Generated
         n=1000 seeds 1-3 at 10 s: mean +0.2158 % with one worker, +0.0680 %
         with two threads, +0.0695 % with two processes (docs/history.md).
+    settled : bool or None
+        After the first LP-PPR pass, cells of the nodes the bound's LP has not
+        settled (:data:`jra_jax.lp_ppr.SETTLED_KS`). None (default): under a
+        time limit only.
     jar_merge : bool or None
-        None: from :data:`LARGE_FROM_ITEMS` items on.
+        None: from :data:`LARGE_FROM_ITEMS` items on, without a time limit
+        (under one, LP-PPR's first pass gains more in the same time: n=1000
+        at 10 s, JAR-merge took 0.9 s and improved none of six tours).
     polish_rounds, alpha, n_in
         As in :class:`PaperOptions`, with ``auto``'s defaults: no SLPPR pass, no
         Large-α (certification covers it), 38 items per circle when a pass is asked for.
@@ -302,6 +309,7 @@ class AutoOptions(PaperOptions):
     lp_ppr: Any = None
     workers: int | None = None
     parallel: str = "threads"
+    settled: bool | None = None
     jar_merge: bool | None = None
     polish_rounds: int = 0
     alpha: tuple[float, ...] = ()
@@ -317,6 +325,8 @@ class AutoOptions(PaperOptions):
             object.__setattr__(self, "workers", default_workers())
         _check(_is_int(self.workers) and self.workers >= 1, f"workers must be a whole number >= 1, got {self.workers!r}")
         _check(self.parallel in PARALLEL, f"parallel: {self.parallel!r} is not one of {', '.join(PARALLEL)}")
+        _check(self.settled is None or isinstance(self.settled, bool),
+               f"settled must be True, False or None, got {self.settled!r}")
 
 
 OPTIONS: dict[str, type[MergeOptions]] = {"merge": MergeOptions, "exact": ExactOptions,

@@ -195,7 +195,9 @@ def _paper_method(instance: Instance, ctx: SolveContext, near: int | None = None
     # Beyond the paper: the local search after the merge (2-opt takes it from
     # about +1.2 % to +0.8 % in well under a second; two_opt=False is the paper).
     merged, tour = _merge_stages(instance, ctx, near=near)
-    jar = opt.jar_merge if opt.jar_merge is not None else instance.n >= LARGE_FROM_ITEMS
+    jar = opt.jar_merge
+    if jar is None:  # auto: by size, and only without a time limit (see AutoOptions.jar_merge)
+        jar = instance.n >= LARGE_FROM_ITEMS and ctx.stop.time_limit() is None
     if jar and not ctx.stop():
         tour = _jar_merge_stage(instance, ctx, merged, tour, jar_share)
     tour = _polish_stages(instance, ctx, tour)
@@ -227,18 +229,23 @@ def _bound_stage(instance: Instance, tour: Tour, ctx: SolveContext):
 
 def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, proven,
                    passes: list[tuple[int, int, tuple[float, ...]]] | None = None, first: int = 1,
-                   settled: Callable[[Tour, Tour], bool] | None = None) -> Tour:
+                   enough: Callable[[Tour, Tour], bool] | None = None) -> Tour:
     """LP-PPR passes on the bound's reduced costs (:mod:`jra_jax.lp_ppr`).
 
     ``passes`` are (k, items per cell, grid shifts); by default ``auto``'s
     schedule with the two usual shifts. Stages are named from ``first``.
-    ``settled(before, after)`` true after a pass ends the passes.
+    ``enough(before, after)`` true after a pass ends the passes. With the
+    default schedule, :func:`_settled_stages` follow its first pass when
+    the ``settled`` option says so (by default under a time limit).
     """
     from .lp_ppr import CELL_SHARE_OF_LEFT, cell_pool, lp_ppr_pass
 
     opt: AutoOptions = ctx.options  # type: ignore[assignment]
+    settle_after = None
     if passes is None:
         passes = [(k, per_cell, (0.0, 0.5)) for k, per_cell in _schedule(instance, opt)]
+        settle = opt.settled if opt.settled is not None else ctx.stop.time_limit() is not None
+        settle_after = first if settle else None
     if not passes:
         return tour
     rc = bound.reduced_costs(instance)
@@ -258,11 +265,45 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
                                         "cells": info.regions, "improved": info.improved,
                                         "not_proven": info.not_proven, "redone": info.redone,
                                         "failed": info.failed}
-            if settled is not None and settled(before, tour):
+            if enough is not None and enough(before, tour):
                 break
+            if r == settle_after:
+                tour = _settled_stages(instance, ctx, tour, bound, rc, proven)
     finally:
         if pool is not None:
             pool.close()
+    return tour
+
+
+def _settled_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, rc: np.ndarray, proven) -> Tour:
+    """One cell of every node the LP has not settled, at each k of :data:`~jra_jax.lp_ppr.SETTLED_KS` in turn.
+
+    A node is settled when both its tour edges are at 1 in the bound's LP
+    point (:func:`~jra_jax.lp_ppr.unsettled_nodes`): edges between settled
+    nodes stay, and the rest of the instance is one cell, however far apart
+    its pieces lie. The tour's remaining differences from the optimum after
+    the first pass are mostly one piece spanning the instance (n=300, 1 s:
+    158 nodes over 0.99 × 0.97 of the box on experiment 1002), which no
+    grid cell holds; the whole instance is a MIP of 0.6-5 s there, the
+    unsettled part one of 0.2-2.3 s.
+    """
+    from .lp_ppr import SETTLED_KS, priced_neighbours, unsettled_nodes, with_tour
+    from .ppr import ppr
+
+    opt: AutoOptions = ctx.options  # type: ignore[assignment]
+    for k in SETTLED_KS:
+        if ctx.stop() or proven(tour):
+            break
+        t0 = time.perf_counter()
+        free = unsettled_nodes(instance, tour, bound.support, bound.support_x)
+        if len(free) == 0:
+            break
+        res = ppr(instance, tour, free, candidates=with_tour(priced_neighbours(rc, k), tour), cuts=bound.cuts,
+                  time_limit=ctx.stop.time_limit(), backend=opt.backend, threads=opt.threads,
+                  race=opt.workers > 1)
+        tour = res.tour
+        ctx.stage(f"LP-settled k={k}", instance, tour, t0)
+        ctx.stats[f"lp_settled_k{k}"] = {"free": int(len(free)), "status": res.status, "improved": res.improved}
     return tour
 
 
@@ -381,12 +422,12 @@ def _until_certifiable(instance: Instance, ctx: SolveContext, tour: Tour, bound,
     k, per_cell = schedule[-1]
     latest = [survivors]
 
-    def settled(before: Tour, after: Tour) -> bool:
+    def enough(before: Tour, after: Tour) -> bool:
         latest[0] = surviving(after)
         return after.cost(instance) >= before.cost(instance) or _certifiable(ctx, latest[0])
 
     tour = _lp_ppr_stages(instance, ctx, tour, bound, proven, [(k, per_cell, s) for s in EXTRA_SHIFTS],
-                          first=len(schedule) + 1, settled=settled)
+                          first=len(schedule) + 1, enough=enough)
     return tour, latest[0]
 
 

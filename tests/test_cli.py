@@ -99,7 +99,7 @@ def test_cli_flags_match_the_option_definitions():
 
     fields = field_names("auto")
     assert set(OPTION_FLAGS.values()) <= fields
-    api_only = {"jar_merge", "jar_k", "candidates", "circle_time_limit", "skip_unchanged"}
+    api_only = {"jar_merge", "jar_k", "candidates", "circle_time_limit", "skip_unchanged", "settled"}
     switches = {"two_opt", "three_opt", "ils"}  # store_true flags: --no-two-opt, --three-opt, --ils
     assert fields - set(OPTION_FLAGS.values()) - switches == api_only
     solve_parser = build_parser()._subparsers._group_actions[0].choices["solve"]

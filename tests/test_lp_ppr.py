@@ -265,3 +265,51 @@ def test_cell_share_caps_cells_of_a_grid_but_not_a_lone_cell(monkeypatch):
     (many, capped), (one, lone), (_, unlimited) = seen
     assert many > 1 and 5.0 < capped <= 6.0
     assert one == 1 and lone == 30.0 and unlimited == 30.0
+
+
+@pytest.mark.parametrize("carry", [1.0, 1.5])
+def test_the_bounds_lp_point_meets_every_degree_row(carry):
+    # support/support_x is the last LP's point: each node has degree 2 (one
+    # carry and one empty arc per node when the costs are directed).
+    from jra_jax.instance import with_carry_factor
+
+    inst = generate(25, 4)
+    if carry != 1.0:
+        inst = with_carry_factor(inst, carry)
+    b = subtour_bound(inst, solve(inst, "merge").tour, comb_rounds=0)
+    m, K = inst.m, inst.kinds
+    deg = np.zeros((K, 2 * m))
+    np.add.at(deg, (b.support[:, 0], b.support[:, 1]), b.support_x)
+    np.add.at(deg, (b.support[:, 0], b.support[:, 2] + m), b.support_x)
+    np.testing.assert_allclose(deg, 2.0 / K, atol=1e-7)
+    assert (b.support_x > 0).all()
+
+
+def test_unsettled_nodes_are_those_with_fewer_than_two_tour_edges_at_one():
+    from jra_jax.lp_ppr import unsettled_nodes
+
+    inst = generate(15, 2)
+    tour = solve(inst, "merge").tour
+    e = tour.kind_edges(1)
+    assert len(unsettled_nodes(inst, tour, e, np.ones(len(e)))) == 0
+    assert len(unsettled_nodes(inst, tour, e, np.full(len(e), 0.5))) == 2 * inst.m
+    # Drop one edge from the support: its two ends are no longer settled.
+    out = unsettled_nodes(inst, tour, e[1:], np.ones(len(e) - 1))
+    np.testing.assert_array_equal(out, np.sort([e[0, 1], e[0, 2] + inst.m]))
+
+
+def test_settled_cells_follow_the_first_pass_when_asked_and_never_worsen_the_tour():
+    inst = generate(60, 3)
+    on = solve(inst, "auto", route="certify", lp_ppr="4@15,4@60", settled=True)
+    names = [st.name for st in on.stages]
+    validate(on.tour, inst)
+    assert on.status == "optimal"
+    first = names.index("LP-PPR 1")
+    if names[first + 1:first + 2] == ["LP-settled k=3"]:
+        costs = [st.cost for st in on.stages[first:]]
+        assert all(b <= a + 1e-9 for a, b in zip(costs, costs[1:]))
+    else:  # the first pass proved the tour: nothing left to settle
+        assert on.stages[first].cost <= on.lower_bound + 1e-9
+    off = solve(inst, "auto", route="certify", lp_ppr="4@15,4@60")  # no limit: not by default
+    assert not any(st.name.startswith("LP-settled") for st in off.stages)
+    assert off.cost == pytest.approx(on.cost, abs=1e-9)
