@@ -235,17 +235,21 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
     ``passes`` are (k, items per cell, grid shifts); by default ``auto``'s
     schedule with the two usual shifts. Stages are named from ``first``.
     ``enough(before, after)`` true after a pass ends the passes. With the
-    default schedule, :func:`_settled_stages` follow its first pass when
-    the ``settled`` option says so (by default under a time limit).
+    default schedule and the ``settled`` option (by default under a time
+    limit), :func:`_settled_stages` follow its first pass (k of
+    :data:`~jra_jax.lp_ppr.SETTLED_KS`) and precede its last (the last
+    pass's k): generated n=1000 seeds 2-3 at 60 s, +0.0021 / +0.0024 %
+    without the second, +0.0000 / +0.0001 % with it.
     """
-    from .lp_ppr import CELL_SHARE_OF_LEFT, cell_pool, lp_ppr_pass
+    from .lp_ppr import CELL_SHARE_OF_LEFT, SETTLED_KS, cell_pool, lp_ppr_pass
 
     opt: AutoOptions = ctx.options  # type: ignore[assignment]
-    settle_after = None
+    settle = False
     if passes is None:
         passes = [(k, per_cell, (0.0, 0.5)) for k, per_cell in _schedule(instance, opt)]
         settle = opt.settled if opt.settled is not None else ctx.stop.time_limit() is not None
-        settle_after = first if settle else None
+    last = first + len(passes) - 1
+    settled_at: dict[int, float] = {}  # k -> the cost of the tour its settled cell left
     if not passes:
         return tour
     rc = bound.reduced_costs(instance)
@@ -256,6 +260,10 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
         for r, (k, per_cell, shifts) in enumerate(passes, first):
             if ctx.stop() or proven(tour):
                 break
+            if settle and r == last and r > first:
+                tour = _settled_stages(instance, ctx, tour, bound, rc, proven, (k,), settled_at)
+                if ctx.stop() or proven(tour):
+                    break
             t0, before = time.perf_counter(), tour
             tour, info = lp_ppr_pass(instance, tour, rc, k, per_cell, cuts=bound.cuts, stop=ctx.stop,
                                      backend=opt.backend, threads=opt.threads, pool=pool, shifts=shifts,
@@ -267,16 +275,17 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
                                         "failed": info.failed}
             if enough is not None and enough(before, tour):
                 break
-            if r == settle_after:
-                tour = _settled_stages(instance, ctx, tour, bound, rc, proven)
+            if settle and r == first:
+                tour = _settled_stages(instance, ctx, tour, bound, rc, proven, SETTLED_KS, settled_at)
     finally:
         if pool is not None:
             pool.close()
     return tour
 
 
-def _settled_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, rc: np.ndarray, proven) -> Tour:
-    """One cell of every node the LP has not settled, at each k of :data:`~jra_jax.lp_ppr.SETTLED_KS` in turn.
+def _settled_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, rc: np.ndarray, proven,
+                    ks: tuple[int, ...], done: dict[int, float]) -> Tour:
+    """One cell of every node the LP has not settled, at each k of ``ks`` in turn (k priced pairs per node).
 
     A node is settled when both its tour edges are at 1 in the bound's LP
     point (:func:`~jra_jax.lp_ppr.unsettled_nodes`): edges between settled
@@ -286,14 +295,19 @@ def _settled_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, rc
     158 nodes over 0.99 × 0.97 of the box on experiment 1002), which no
     grid cell holds; the whole instance is a MIP of 0.6-5 s there, the
     unsettled part one of 0.2-2.3 s.
+
+    ``done`` maps each k to the cost its cell left; a k whose cell left this
+    very tour is not solved again (and ``done`` is updated).
     """
-    from .lp_ppr import SETTLED_KS, priced_neighbours, unsettled_nodes, with_tour
+    from .lp_ppr import priced_neighbours, unsettled_nodes, with_tour
     from .ppr import ppr
 
     opt: AutoOptions = ctx.options  # type: ignore[assignment]
-    for k in SETTLED_KS:
+    for k in ks:
         if ctx.stop() or proven(tour):
             break
+        if done.get(k) == tour.cost(instance):
+            continue
         t0 = time.perf_counter()
         free = unsettled_nodes(instance, tour, bound.support, bound.support_x)
         if len(free) == 0:
@@ -302,8 +316,10 @@ def _settled_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, rc
                   time_limit=ctx.stop.time_limit(), backend=opt.backend, threads=opt.threads,
                   race=opt.workers > 1)
         tour = res.tour
+        done[k] = tour.cost(instance)
         ctx.stage(f"LP-settled k={k}", instance, tour, t0)
-        ctx.stats[f"lp_settled_k{k}"] = {"free": int(len(free)), "status": res.status, "improved": res.improved}
+        ctx.stats.setdefault("lp_settled", []).append({"k": k, "free": int(len(free)), "status": res.status,
+                                                       "improved": bool(res.improved)})
     return tour
 
 
