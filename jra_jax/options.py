@@ -37,6 +37,12 @@ EXACT_SECONDS_PER_ITEM2 = 1.2e-4
 #: Below this many items the exact route is taken whatever the limit (n=32:
 #: proven in 0.05 s; at a 0.05 s limit certify was +0.09 %).
 EXACT_ALWAYS_BELOW_ITEMS = 40
+#: Under a time limit ``auto`` runs its settled cells (:data:`jra_jax.lp_ppr.SETTLED_KS`)
+#: from this many *items* on (``settled=None``). Mean deviation, shared experiments
+#: 1000-1009, without / with them: n=100 at 0.3 s +0.0068 / +0.0161 %, at 1 s
+#: +0.0016 / +0.0051 % (the whole instance is a cheap cell there already); n=200 at
+#: 0.5 s +0.1512 / +0.0655 %, at 1 s +0.0221 / +0.0080 %.
+SETTLED_FROM_ITEMS = 150
 #: From this many *items* on, ``auto`` runs JAR-merge on 10 nearest pairs and the
 #: large-cell LP-PPR schedule (n=2000: one pass does in 15 s what SLPPR does in 60 s).
 LARGE_FROM_ITEMS = 500
@@ -295,7 +301,7 @@ class AutoOptions(PaperOptions):
     settled : bool or None
         After the first LP-PPR pass, cells of the nodes the bound's LP has not
         settled (:data:`jra_jax.lp_ppr.SETTLED_KS`). None (default): under a
-        time limit only.
+        time limit, from :data:`SETTLED_FROM_ITEMS` items on.
     jar_merge : bool or None
         None: from :data:`LARGE_FROM_ITEMS` items on, without a time limit
         (under one, LP-PPR's first pass gains more in the same time: n=1000

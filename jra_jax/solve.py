@@ -25,8 +25,8 @@ from .merge import MergeResult, initial_tour
 from .moves import two_opt_tour
 from .options import (AUTO_MERGE_NEAR_K, CERTIFY_SECONDS_PER_PAIR, COMB_ROUNDS, COMBS_FROM_ITEMS, COMBS_SECONDS_PER_ITEM,
                       EXACT_ALWAYS_BELOW_ITEMS, EXACT_BELOW_ITEMS, EXACT_SECONDS_PER_ITEM2, JAR_MERGE_SHARE,
-                      LARGE_FROM_ITEMS, MERGE_NEAR_ABOVE_PAIRS, TWO_OPT_NEAR_ABOVE_PAIRS, AutoOptions, ExactOptions,
-                      MergeOptions, PaperOptions, options_for)
+                      LARGE_FROM_ITEMS, MERGE_NEAR_ABOVE_PAIRS, SETTLED_FROM_ITEMS, TWO_OPT_NEAR_ABOVE_PAIRS,
+                      AutoOptions, ExactOptions, MergeOptions, PaperOptions, options_for)
 from .result import Result, Stage
 from .status import FEASIBLE, INFEASIBLE, NO_SOLUTION, OPTIMAL, meets, slack
 from .stop import NoLimit, StoppingCriterion
@@ -247,7 +247,9 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
     settle = False
     if passes is None:
         passes = [(k, per_cell, (0.0, 0.5)) for k, per_cell in _schedule(instance, opt)]
-        settle = opt.settled if opt.settled is not None else ctx.stop.time_limit() is not None
+        settle = opt.settled
+        if settle is None:
+            settle = ctx.stop.time_limit() is not None and instance.n >= SETTLED_FROM_ITEMS
     last = first + len(passes) - 1
     settled_at: dict[int, float] = {}  # k -> the cost of the tour its settled cell left
     if not passes:
