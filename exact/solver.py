@@ -213,8 +213,8 @@ MIP_BUILD_SECONDS_PER_NONZERO = 1e-6
 
 #: Seconds SCIP takes on a small problem whatever its limit: a 65-node cell
 #: took 7-8 ms with limits from 1 ms to 1 s (start, root, wind-down). With
-#: less time left the MIP is not started: a 0.05 s n=50 solve ran over by
-#: 10-20 ms when its last cells started with 0-5 ms.
+#: less time left the MIP is not started: 0.05 s n=50 solves ran over by
+#: 7-28 ms when their last cells started with 0-5 ms.
 MIP_MIN_SECONDS = 0.01
 #: A race (:func:`_race`) only with this many seconds left for the MIP: two
 #: runs on a 102-node problem took 20-24 ms together against 7-8 ms for one

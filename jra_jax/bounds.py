@@ -801,13 +801,14 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
         lp.add_pairs(neg)
     yi, yp, S, w, mu, logic, blossoms, comb_rows = best_duals
     on = np.flatnonzero(x > 1e-9)  # x is over the columns of its solve: lp.cand may have grown since
-    return LowerBound(support=lp.cand[on], support_x=x[on],value=best, lp_value=lp_value, y_item=yi, y_place=yp, cuts=S, w=w,
+    return LowerBound(value=best, lp_value=lp_value, y_item=yi, y_place=yp, cuts=S, w=w,
                       candidates=cand_mask, rounds=rounds, priced=priced,
                       seconds=time.perf_counter() - t0, solver=solver,
                       stats={"cuts": len(lp.cuts), "edges": int(cand_mask.sum()), "logic_rows": len(logic[0]),
                              "combs": len(lp.comb_list) if warm else 0, "comb_rounds": combs_done},
                       mu=mu, logic_pairs=logic[0], logic_duals=logic[1],
-                      spare_value=spare_value if instance.spares else None, blossoms=blossoms, combs=comb_rows)
+                      spare_value=spare_value if instance.spares else None, blossoms=blossoms, combs=comb_rows,
+                      support=lp.cand[on], support_x=x[on])
 
 
 def _separate(m: int, cand: np.ndarray, x: np.ndarray, eps: float = 1e-6, mp: int | None = None,

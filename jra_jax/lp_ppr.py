@@ -63,7 +63,8 @@ CELL_SHARE_OF_LEFT = 1 / 6
 
 
 #: k of the cells on the LP's unsettled nodes (:func:`unsettled_nodes`) that
-#: ``auto`` runs after its first pass under a time limit, in turn. n=300
+#: ``auto`` runs after its first pass under a time limit (from
+#: :data:`~jra_jax.options.SETTLED_FROM_ITEMS` items), in turn. n=300
 #: experiments 1000-1009, one process, cells before the second pass: k=4
 #: +0.087 % at 1 s, +0.0028-0.0036 % at 3 s; k=3 +0.043 % / +0.0052 %; k=3
 #: then 4 +0.039-0.069 % / +0.0044 % (k=2 then 3 +0.051 / +0.0068 %); none
@@ -243,6 +244,7 @@ def lp_ppr_pass(instance: Instance, tour: Tour, rc: np.ndarray, k: int = 4, per_
 
 
 def with_tour(allowed: np.ndarray, tour: Tour) -> np.ndarray:
+    """``allowed`` (K, m, mp) with the tour's own edges added: the current tour stays a solution of the cell."""
     cand = allowed.copy()
     e = tour.kind_edges(len(cand))
     cand[e[:, 0], e[:, 1], e[:, 2]] = True

@@ -236,7 +236,7 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
     schedule with the two usual shifts. Stages are named from ``first``.
     ``enough(before, after)`` true after a pass ends the passes. With the
     default schedule and the ``settled`` option (by default under a time
-    limit), :func:`_settled_stages` follow its first pass (k of
+    limit, from :data:`~jra_jax.options.SETTLED_FROM_ITEMS` items), :func:`_settled_stages` follow its first pass (k of
     :data:`~jra_jax.lp_ppr.SETTLED_KS`) and precede its last (the last
     pass's k): generated n=1000 seeds 2-3 at 60 s, +0.0021 / +0.0024 %
     without the second, +0.0000 / +0.0001 % with it.
