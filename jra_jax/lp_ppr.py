@@ -71,6 +71,13 @@ CELL_SHARE_OF_LEFT = 1 / 6
 #: +0.132 % / +0.0083 %. Without a limit they slowed certification (median
 #: 6.24 → 6.72 s with k=4), so they are not run there.
 SETTLED_KS: tuple[int, ...] = (3, 4)
+#: ...unless more than this share of the nodes is unsettled: the cell is then
+#: the whole instance in all but name, which the last pass already solves.
+#: Euclidean instances leave 24-53 % unsettled after the first pass (n=300)
+#: and 25-40 % (n=1000); the carry-cost ones (load 1.5x, n=200) 85-92 %,
+#: whose LP is half chains at 0.5, and there the cells took the time
+#: certification needed (60 s: 1003 unproven at 0.41 %, 1004 at 0.40 %).
+SETTLED_MAX_SHARE = 0.6
 
 
 def priced_neighbours(rc: np.ndarray, k: int) -> np.ndarray:

@@ -301,7 +301,7 @@ def _settled_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, rc
     ``done`` maps each k to the cost its cell left; a k whose cell left this
     very tour is not solved again (and ``done`` is updated).
     """
-    from .lp_ppr import priced_neighbours, unsettled_nodes, with_tour
+    from .lp_ppr import SETTLED_MAX_SHARE, priced_neighbours, unsettled_nodes, with_tour
     from .ppr import ppr
 
     opt: AutoOptions = ctx.options  # type: ignore[assignment]
@@ -312,7 +312,7 @@ def _settled_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, rc
             continue
         t0 = time.perf_counter()
         free = unsettled_nodes(instance, tour, bound.support, bound.support_x)
-        if len(free) == 0:
+        if len(free) == 0 or len(free) > SETTLED_MAX_SHARE * (instance.m + instance.mp):
             break
         res = ppr(instance, tour, free, candidates=with_tour(priced_neighbours(rc, k), tour), cuts=bound.cuts,
                   time_limit=ctx.stop.time_limit(), backend=opt.backend, threads=opt.threads,
