@@ -301,7 +301,8 @@ class AutoOptions(PaperOptions):
     settled : bool or None
         After the first LP-PPR pass, cells of the nodes the bound's LP has not
         settled (:data:`jra_jax.lp_ppr.SETTLED_KS`). None (default): under a
-        time limit, from :data:`SETTLED_FROM_ITEMS` items on.
+        time limit, from :data:`SETTLED_FROM_ITEMS` items on, without spare
+        placeholders (there the cell has come back infeasible: an open bug).
     jar_merge : bool or None
         None: from :data:`LARGE_FROM_ITEMS` items on, without a time limit
         (under one, LP-PPR's first pass gains more in the same time: n=1000
