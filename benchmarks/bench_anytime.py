@@ -3,8 +3,10 @@
 For each budget T and instance, ``solve(..., stop=MaxRuntime(T))`` (in this
 process, after warm-up solves so that JIT compilation and the solvers'
 imports are not charged to the first budget: a merge, then an ``auto`` solve
-of a generated instance of the same size at the shortest budget; the
-persistent compilation cache does the same for a one-shot CLI) and LKH-3 with ``TIME_LIMIT = T`` and ``RUNS = 1``. Prints a
+of a generated instance of the same size through bound and LP-PPR, with the
+shortest budget or 1 s, whichever is longer; the persistent compilation
+cache does the same for a one-shot CLI) and LKH-3 with ``TIME_LIMIT = T``
+and ``RUNS = 1``. Prints a
 table of mean and max deviation per budget and, with ``--plot``, draws the
 mean deviation against the budget. Example::
 

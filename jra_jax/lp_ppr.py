@@ -92,6 +92,11 @@ def priced_neighbours(rc: np.ndarray, k: int) -> np.ndarray:
     return nearest_pairs(rc, int(k))
 
 
+def _pair_codes(rows: np.ndarray, m: int, mp: int) -> np.ndarray:
+    """One integer per (kind, item, placeholder column) row, for set operations on edge lists."""
+    return np.asarray(rows, np.int64) @ np.array([m * mp, mp, 1])
+
+
 def unsettled_nodes(instance: Instance, tour: Tour, support: np.ndarray, support_x: np.ndarray,
                     tol: float = 1e-3) -> np.ndarray:
     """The nodes (items ``0..n``, placeholders ``m..``) with fewer than two tour edges at x ≥ 1 − ``tol``.
@@ -102,10 +107,9 @@ def unsettled_nodes(instance: Instance, tour: Tour, support: np.ndarray, support
     between two settled nodes and reconnects the rest.
     """
     m, mp = tour.m, instance.mp
-    code = lambda e: (e[:, 0] * m + e[:, 1]) * mp + e[:, 2]  # noqa: E731
     whole = np.asarray(support, np.int64)[np.asarray(support_x) >= 1 - tol]
     e = tour.kind_edges(instance.kinds)
-    e = e[np.isin(code(e), code(whole))] if len(whole) else e[:0]
+    e = e[np.isin(_pair_codes(e, m, mp), _pair_codes(whole, m, mp))] if len(whole) else e[:0]
     count = np.concatenate([np.bincount(e[:, 1], minlength=m), np.bincount(e[:, 2], minlength=mp)])
     return np.flatnonzero(count < 2)
 
@@ -386,7 +390,7 @@ def transplant(base: Tour, changed: Tour, current: Tour, kinds: int = 1, places:
     mp = m if places is None else places  # placeholder columns (more than m with spare placeholders)
     # Edges are coded with their kind (carry or empty): a transplanted tour
     # whose edges swapped roles would be another tour, with another cost.
-    code = lambda t: np.sort(t.kind_edges(kinds) @ np.array([m * mp, mp, 1]))  # noqa: E731
+    code = lambda t: np.sort(_pair_codes(t.kind_edges(kinds), m, mp))  # noqa: E731
     b, c, cur = code(base), code(changed), code(current)
     removed, added = np.setdiff1d(b, c), np.setdiff1d(c, b)
     if not np.isin(removed, cur).all() or np.isin(added, cur).any():
