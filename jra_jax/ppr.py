@@ -116,7 +116,14 @@ def prepare(instance: Instance, tour: Tour, free: np.ndarray, *, alpha: float | 
     if cuts is not None and len(cuts):
         sub = np.asarray(cuts, bool)[:, problem.node_ids]
         size = sub.sum(1)
-        seed_cuts = [np.flatnonzero(r) for r in sub[(size > 0) & (size < problem.n_nodes)]]
+        ok = (size > 0) & (size < problem.n_nodes)
+        mandatory = problem.mandatory
+        if mandatory is not None:
+            # A set that keeps only optional nodes once restricted (its items
+            # sit inside kept paths) would force a spare placeholder into the
+            # tour: tray n=200, the settled cells were infeasible from it.
+            ok &= (sub & mandatory).any(1) & (~sub & mandatory).any(1)
+        seed_cuts = [np.flatnonzero(r) for r in sub[ok]]
     return problem, seed_cuts
 
 

@@ -249,9 +249,7 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
         passes = [(k, per_cell, (0.0, 0.5)) for k, per_cell in _schedule(instance, opt)]
         settle = opt.settled
         if settle is None:
-            # With spare placeholders the settled cell came back infeasible
-            # (tray n=200 seed 1: both cells, 231 free nodes), not yet understood.
-            settle = ctx.stop.time_limit() is not None and instance.n >= SETTLED_FROM_ITEMS and not instance.spares
+            settle = ctx.stop.time_limit() is not None and instance.n >= SETTLED_FROM_ITEMS
     last = first + len(passes) - 1
     settled_at: dict[int, float] = {}  # k -> the cost of the tour its settled cell left
     if not passes:

@@ -285,3 +285,31 @@ def test_blossom_rows_keep_the_bound_below_the_optimum():
             res = ppr(inst, start, np.arange(inst.m + inst.mp), cuts=bound.cuts, blossoms=bound.blossoms)
             assert res.status == "optimal" and res.tour.cost(inst) == pytest.approx(best, rel=1e-9)
     assert rows > 0  # the family is exercised
+
+
+def test_seed_cuts_never_force_a_spare_into_the_tour():
+    """A cut set whose items sit inside kept paths is, restricted to the cell, optional slots only: dropped.
+
+    Any set with a mandatory node on both sides is a valid row of the cell;
+    the cell with such seeds must have the same optimum as without them.
+    """
+    from jra_jax.ppr import ppr, prepare
+    from jra_jax.spares import first_tour
+
+    inst = generate_tray(12, 3, 6, seed=4)
+    tour = first_tour(inst)
+    m = inst.m
+    spare = m + tour.spare_columns(inst.mp)
+    free = np.concatenate([spare, m + tour.kind_edges(inst.kinds)[1:4, 2]])
+    outside = np.setdiff1d(np.arange(inst.n), prepare(inst, tour, free)[0].node_ids)  # items of kept paths
+    assert len(outside)
+    cuts = np.zeros((len(spare), m + inst.mp), bool)
+    for r, c in enumerate(spare):  # {spare slot c, an item the cell does not hold}
+        cuts[r, [c, outside[r % len(outside)]]] = True
+    problem, seeds = prepare(inst, tour, free, cuts=cuts)
+    assert problem.mandatory is not None
+    assert all(problem.mandatory[S].any() and problem.mandatory[np.setdiff1d(np.arange(problem.n_nodes), S)].any()
+               for S in seeds)
+    plain, seeded = ppr(inst, tour, free), ppr(inst, tour, free, cuts=cuts)
+    assert plain.status == seeded.status == "optimal"
+    assert seeded.tour.cost(inst) == pytest.approx(plain.tour.cost(inst), rel=1e-12)
