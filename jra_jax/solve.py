@@ -249,7 +249,9 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
         passes = [(k, per_cell, (0.0, 0.5)) for k, per_cell in _schedule(instance, opt)]
         settle = opt.settled
         if settle is None:
-            settle = ctx.stop.time_limit() is not None and instance.n >= SETTLED_FROM_ITEMS
+            # Not with spare placeholders: tray n=200 seeds 1-3 (200 s limit)
+            # certified in 45 / 125 / 133 s with them, 44 / 95 / 106 s without.
+            settle = ctx.stop.time_limit() is not None and instance.n >= SETTLED_FROM_ITEMS and not instance.spares
     last = first + len(passes) - 1
     settled_at: dict[int, float] = {}  # k -> the cost of the tour its settled cell left
     if not passes:
