@@ -462,7 +462,12 @@ class _WarmLP:
         self._inf = highspy.kHighsInf
         with quiet_fds(1):  # the first Highs() of a process prints a banner
             self.h = highspy.Highs()
-        for name, value in (("output_flag", False), ("threads", 1), ("solver", "simplex")):
+        # Presolve off: the first solve is a 2-matching LP presolve cannot
+        # shrink, and every later one is warm. Subtour bound from merge tours,
+        # experiments 1000-1009 interleaved four times: n=100 44.4 -> 38.6 ms,
+        # n=300 172.5 -> 155.1 ms; generated n=1000 1.36-1.55 -> 1.09-1.17 s;
+        # tray n=200 and typed n=300 within noise.
+        for name, value in (("output_flag", False), ("threads", 1), ("solver", "simplex"), ("presolve", "off")):
             self.h.setOptionValue(name, value)
         self._ok = highspy.HighsModelStatus.kOptimal
         self._time_limit = highspy.HighsModelStatus.kTimeLimit
