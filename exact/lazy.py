@@ -27,6 +27,13 @@ from .result import MIPOutcome
 #: 0.08-0.15 s on 9,733 (a whole-instance cell of a 10 s n=1000 solve, which
 #: ended the solve 0.12-0.22 s late).
 SCIP_END_SECONDS_PER_COLUMN = 1e-5
+#: Seconds a SCIP solve takes beyond its own clock whatever its size (start,
+#: root set-up, wind-down): on 102-node problems (n=50, the whole instance),
+#: limits of 1-5 ms took 8-12 ms, 10 ms took 14-17 ms, 20 ms 24-27 ms.
+SCIP_START_SECONDS = 0.005
+#: The least limit SCIP is given; whether a MIP starts at all is decided
+#: before (:data:`jra_jax.exact.solver.MIP_MIN_SECONDS`).
+SCIP_MIN_LIMIT = 0.001
 
 
 def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: float, threads: int = 1,
@@ -70,10 +77,12 @@ def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: fl
     del threads
     # Building the model took part of the budget, and SCIP returns about
     # SCIP_END_SECONDS_PER_COLUMN per column after its limit (freeing its
-    # problem, the solution handed back): keep that in hand too.
-    limit = float(seconds) - (time.perf_counter() - t0) - SCIP_END_SECONDS_PER_COLUMN * p.n_columns
+    # problem, the solution handed back), and SCIP_START_SECONDS more outside
+    # its clock: keep that in hand too.
+    limit = float(seconds) - (time.perf_counter() - t0) - SCIP_END_SECONDS_PER_COLUMN * p.n_columns \
+        - SCIP_START_SECONDS
     params = mathopt.SolveParameters(threads=1, relative_gap_tolerance=gap, absolute_gap_tolerance=0.0,
-                                     time_limit=datetime.timedelta(seconds=max(0.01, limit)),
+                                     time_limit=datetime.timedelta(seconds=max(SCIP_MIN_LIMIT, limit)),
                                      cuts=None if scip_cuts else mathopt.Emphasis.OFF,
                                      presolve=mathopt.Emphasis.OFF if light else None,
                                      heuristics=mathopt.Emphasis.OFF if light else None)

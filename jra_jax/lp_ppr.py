@@ -228,6 +228,8 @@ def lp_ppr_pass(instance: Instance, tour: Tour, rc: np.ndarray, k: int = 4, per_
     tally = RegionTally()
     opts = {"cuts": cuts, "backend": backend, "threads": threads}
     for shift in shifts:
+        if stop():
+            break
         # Fewer than 4 nodes cannot hold a cheaper reconnection worth a solve.
         cells, where = cells_for(instance, tour, per_cell, shift)
         big = [i for i, free in enumerate(cells) if free.size >= 4]
@@ -243,6 +245,8 @@ def lp_ppr_pass(instance: Instance, tour: Tour, rc: np.ndarray, k: int = 4, per_
             # corners at most, so each colour is solved side by side.
             colour = where.sum(1) % 2
             for c in (0, 1):
+                if stop():
+                    break
                 group = [free for free, col in zip(cells, colour) if col == c]
                 tour = _parallel_grid(instance, tour, group, allowed, stop, limit, pool, opts, tally)
             continue
@@ -267,7 +271,9 @@ def _solve_cell(problem, seed_cuts, deadline: float | None, cell_time_limit: flo
     """Worker side: the exact layer on one cell's reduced problem, within the shared wall-clock deadline."""
     limit = cell_time_limit or None
     if deadline is not None:
-        left = max(0.0, deadline - time.time())
+        left = deadline - time.time()
+        if left <= 0:  # queued behind cells that used the time: never started
+            return None
         limit = left if limit is None else min(limit, left)
     return solve_problem(problem, time_limit=limit, backend=backend, threads=threads, cuts=seed_cuts)
 

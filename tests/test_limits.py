@@ -257,3 +257,40 @@ def test_no_race_without_the_time_for_two_runs(monkeypatch):
     p = reconnection_problem(generate(12, 3))
     res = solver_module.solve_reconnection(p, time_limit=60, race=True)
     assert res.status == "optimal"
+
+
+def test_cells_queued_past_the_deadline_are_never_started(monkeypatch):
+    # A cell whose worker frees up after the deadline comes back unsolved,
+    # and a pass whose stop has fired solves no cell at all.
+    import time
+
+    import jra_jax.lp_ppr as lp_ppr_module
+    from jra_jax.bounds import subtour_bound
+    from jra_jax.exact.model import reconnection_problem
+    from jra_jax.stop import StoppingCriterion
+
+    p = reconnection_problem(generate(8, 1))
+    assert lp_ppr_module._solve_cell(p, None, time.time() - 1e-3, None, "mip", 1) is None
+    assert lp_ppr_module._solve_cell(p, None, time.time() + 60, None, "mip", 1).status == "optimal"
+
+    class Fired(StoppingCriterion):
+        def __call__(self) -> bool:
+            return True
+
+        def remaining(self) -> float:
+            return 0.0
+
+    def no_cell(*args, **kwargs):
+        raise AssertionError("a cell was solved after the stop")
+
+    inst = generate(60, 2)
+    tour = solve(inst, "merge").tour
+    rc = subtour_bound(inst, tour, comb_rounds=0).reduced_costs(inst)
+    monkeypatch.setattr(lp_ppr_module, "solve_problem", no_cell)
+    monkeypatch.setattr(lp_ppr_module, "reconnect_regions", no_cell)
+    pool = lp_ppr_module.cell_pool(2, "threads")
+    try:
+        out, info = lp_ppr_module.lp_ppr_pass(inst, tour, rc, 4, 10, stop=Fired(), pool=pool)
+    finally:
+        pool.close()
+    assert out is tour and info.regions == 0
