@@ -6,7 +6,9 @@ imports are not charged to the first budget: a merge, then an ``auto`` solve
 of a generated instance of the same size through bound and LP-PPR, with the
 shortest budget or 1 s, whichever is longer; the persistent compilation
 cache does the same for a one-shot CLI) and LKH-3 with ``TIME_LIMIT = T``
-and ``RUNS = 1``. Prints a
+and ``RUNS = 1`` (``--lkh-limit total``: ``TOTAL_TIME_LIMIT = T``, the same
+wall time; ``TIME_LIMIT`` leaves LKH-3's candidate set out, 0.4-0.8 s of
+wall at n=300). Prints a
 table of mean and max deviation per budget and, with ``--plot``, draws the
 mean deviation against the budget. Example::
 
@@ -70,6 +72,9 @@ def main() -> None:
     add_dataset_args(ap)
     ap.add_argument("--budgets", default="1,2,3,5,10")
     ap.add_argument("--peers", default="lkh")
+    ap.add_argument("--lkh-limit", choices=("time", "total"), default="time",
+                    help="LKH-3's budget as TIME_LIMIT (its search; the candidate set before it is not "
+                         "counted) or TOTAL_TIME_LIMIT (from its start: the same wall time as jra-jax's)")
     ap.add_argument("--plot", type=Path)
     ap.add_argument("--seeds", help="generated instances of size --n with these seeds, instead of the dataset")
     ap.add_argument("--reference-limit", type=float, default=900.0,
@@ -116,7 +121,7 @@ def main() -> None:
             if "lkh" in args.peers:
                 t = time.perf_counter()
                 try:
-                    tour = lkh(inst, time_limit=T)
+                    tour = lkh(inst, time_limit=T, total=args.lkh_limit == "total")
                     validate(tour, inst)
                     row["lkh"] = dev(tour.cost(inst), opt)
                 except ValueError:
@@ -149,7 +154,7 @@ def main() -> None:
         fig, ax = plt.subplots(figsize=(6.5, 4.2))
         ax.plot(budgets, means["jra"], marker="o", label="jra-jax auto")
         if means["lkh"]:
-            ax.plot(budgets, means["lkh"], marker="s", label="LKH-3 (elkai, TIME_LIMIT)")
+            ax.plot(budgets, means["lkh"], marker="s", label=f"LKH-3 (elkai, {'TOTAL_TIME_LIMIT' if args.lkh_limit == 'total' else 'TIME_LIMIT'})")
         ax.set_xscale("log")
         ax.set_yscale("symlog", linthresh=0.001)
         ax.set_ylim(bottom=0)

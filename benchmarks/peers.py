@@ -90,14 +90,21 @@ def tour_from_atsp(instance: Instance, order: list[int]) -> Tour:
     return tour_from_tsp(instance, order)
 
 
-def lkh(instance: Instance, runs: int = 1, time_limit: float | None = None) -> Tour:
-    """LKH-3 through elkai's solver with default parameters (plus ``TIME_LIMIT`` when given)."""
+def lkh(instance: Instance, runs: int = 1, time_limit: float | None = None, total: bool = False) -> Tour:
+    """LKH-3 through elkai's solver with default parameters (plus a time limit when given).
+
+    ``TIME_LIMIT`` (the default) bounds each run's search only: the
+    candidate set before it (the subtour-bound ascent for α-nearness) is not
+    counted, so n=300 at 1 s took 1.42-1.81 s in ``solve_problem``.
+    ``total=True`` gives ``TOTAL_TIME_LIMIT``, counted from LKH-3's start
+    (the ascent itself is never interrupted): 1.00-1.01 s there.
+    """
     from elkai import _elkai
 
     M = peer_matrix(instance)
     params = f"RUNS = {runs}\nPROBLEM_FILE = :stdin:\n"
     if time_limit is not None:
-        params += f"TIME_LIMIT = {float(time_limit)}\n"
+        params += f"{'TOTAL_TIME_LIMIT' if total else 'TIME_LIMIT'} = {float(time_limit)}\n"
     kind = "ATSP" if instance.is_directed else "TSP"
     rows = "\n".join(" ".join(map(str, r)) for r in M.tolist())
     problem = (f"TYPE : {kind}\nDIMENSION : {len(M)}\nEDGE_WEIGHT_TYPE : EXPLICIT\n"
