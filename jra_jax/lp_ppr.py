@@ -78,6 +78,15 @@ SETTLED_KS: tuple[int, ...] = (3, 4)
 #: whose LP is half chains at 0.5, and there the cells took the time
 #: certification needed (60 s: 1003 unproven at 0.41 %, 1004 at 0.40 %).
 SETTLED_MAX_SHARE = 0.6
+#: More unsettled nodes than this and they are split by the quadrants of the
+#: instance: four cells (each quadrant's unsettled nodes, the settled edges
+#: kept everywhere), solved two at a time in checkerboard order. One cell of
+#: 500-770 nodes rarely finished in a 10 s n=1000 solve; generated n=1000
+#: seeds 1-3 at 10 s, four runs each: one cell +0.0277 %, quadrants +0.0117 %
+#: (+0.0229 % with a 3 x 3 grid). n=300 leaves 144-319 unsettled: one cell.
+SETTLED_SPLIT_ABOVE = 400
+#: Each quadrant cell's share of the time left when its colour starts.
+SETTLED_SPLIT_SHARE = 0.6
 
 
 def priced_neighbours(rc: np.ndarray, k: int) -> np.ndarray:
@@ -192,7 +201,8 @@ def lp_ppr_pass(instance: Instance, tour: Tour, rc: np.ndarray, k: int = 4, per_
                 cuts: np.ndarray | None = None, stop: StoppingCriterion | None = None,
                 cell_time_limit: float | None = 30.0, backend: str = "mip",
                 threads: int = 1, pool: Executor | None = None,
-                shifts: tuple[float, ...] = (0.0, 0.5), cell_share: float | None = None) -> tuple[Tour, LPPPRPass]:
+                shifts: tuple[float, ...] = (0.0, 0.5), cell_share: float | None = None,
+                only: np.ndarray | None = None) -> tuple[Tour, LPPPRPass]:
     """One pass of PPR over grid cells, new edges restricted to the k lowest-rc pairs per node.
 
     Parameters
@@ -221,6 +231,9 @@ def lp_ppr_pass(instance: Instance, tour: Tour, rc: np.ndarray, k: int = 4, per_
         Under a time limit, cap each cell of a grid with more than one cell
         at this share of the time left when the grid starts
         (:data:`CELL_SHARE_OF_LEFT` in ``auto``); None: ``cell_time_limit`` only.
+    only : array of int, optional
+        Node ids: each cell frees only those of its nodes (``auto``'s settled
+        cells: the nodes the LP has not settled, split by the grid).
     """
     stop = stop if stop is not None else NoLimit()
     t0 = time.perf_counter()
@@ -232,6 +245,8 @@ def lp_ppr_pass(instance: Instance, tour: Tour, rc: np.ndarray, k: int = 4, per_
             break
         # Fewer than 4 nodes cannot hold a cheaper reconnection worth a solve.
         cells, where = cells_for(instance, tour, per_cell, shift)
+        if only is not None:
+            cells = [np.intersect1d(free, only) for free in cells]
         big = [i for i, free in enumerate(cells) if free.size >= 4]
         cells, where = [cells[i] for i in big], where[big]
         limit = cell_time_limit

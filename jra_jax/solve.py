@@ -265,7 +265,7 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
             if ctx.stop() or proven(tour):
                 break
             if settle and r == last and r > first:
-                tour = _settled_stages(instance, ctx, tour, bound, rc, proven, (k,), settled_at)
+                tour = _settled_stages(instance, ctx, tour, bound, rc, proven, (k,), settled_at, pool)
                 if ctx.stop() or proven(tour):
                     break
             t0, before = time.perf_counter(), tour
@@ -280,7 +280,7 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
             if enough is not None and enough(before, tour):
                 break
             if settle and r == first:
-                tour = _settled_stages(instance, ctx, tour, bound, rc, proven, SETTLED_KS, settled_at)
+                tour = _settled_stages(instance, ctx, tour, bound, rc, proven, SETTLED_KS, settled_at, pool)
     finally:
         if pool is not None:
             pool.close()
@@ -288,7 +288,7 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
 
 
 def _settled_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, rc: np.ndarray, proven,
-                    ks: tuple[int, ...], done: dict[int, float]) -> Tour:
+                    ks: tuple[int, ...], done: dict[int, float], pool=None) -> Tour:
     """One cell of every node the LP has not settled, at each k of ``ks`` in turn (k priced pairs per node).
 
     A node is settled when both its tour edges are at 1 in the bound's LP
@@ -300,10 +300,13 @@ def _settled_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, rc
     grid cell holds; the whole instance is a MIP of 0.6-5 s there, the
     unsettled part one of 0.2-2.3 s.
 
-    ``done`` maps each k to the cost its cell left; a k whose cell left this
-    very tour is not solved again (and ``done`` is updated).
+    Above :data:`~jra_jax.lp_ppr.SETTLED_SPLIT_ABOVE` unsettled nodes the
+    cell is split by the instance's quadrants, solved in ``pool`` two at a
+    time. ``done`` maps each k to the cost its cells left; a k whose cells
+    left this very tour is not solved again (and ``done`` is updated).
     """
-    from .lp_ppr import SETTLED_MAX_SHARE, priced_neighbours, unsettled_nodes, with_tour
+    from .lp_ppr import (SETTLED_MAX_SHARE, SETTLED_SPLIT_ABOVE, SETTLED_SPLIT_SHARE, lp_ppr_pass,
+                         priced_neighbours, unsettled_nodes, with_tour)
     from .ppr import ppr
 
     opt: AutoOptions = ctx.options  # type: ignore[assignment]
@@ -316,14 +319,21 @@ def _settled_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, rc
         free = unsettled_nodes(instance, tour, bound.support, bound.support_x)
         if len(free) == 0 or len(free) > SETTLED_MAX_SHARE * (instance.m + instance.mp):
             break
-        res = ppr(instance, tour, free, candidates=with_tour(priced_neighbours(rc, k), tour), cuts=bound.cuts,
-                  time_limit=ctx.stop.time_limit(), backend=opt.backend, threads=opt.threads,
-                  race=opt.workers > 1)
-        tour = res.tour
+        if len(free) > SETTLED_SPLIT_ABOVE:
+            # g = 2: a 2 x 2 grid, each quadrant's unsettled nodes one cell.
+            tour, info = lp_ppr_pass(instance, tour, rc, k, instance.n / 4, cuts=bound.cuts, stop=ctx.stop,
+                                     backend=opt.backend, threads=opt.threads, pool=pool, shifts=(0.0,),
+                                     cell_share=SETTLED_SPLIT_SHARE, only=free)
+            stat = {"cells": info.regions, "improved": info.improved}
+        else:
+            res = ppr(instance, tour, free, candidates=with_tour(priced_neighbours(rc, k), tour), cuts=bound.cuts,
+                      time_limit=ctx.stop.time_limit(), backend=opt.backend, threads=opt.threads,
+                      race=opt.workers > 1)
+            tour = res.tour
+            stat = {"status": res.status, "improved": bool(res.improved)}
         done[k] = tour.cost(instance)
         ctx.stage(f"LP-settled k={k}", instance, tour, t0)
-        ctx.stats.setdefault("lp_settled", []).append({"k": k, "free": int(len(free)), "status": res.status,
-                                                       "improved": bool(res.improved)})
+        ctx.stats.setdefault("lp_settled", []).append({"k": k, "free": int(len(free)), **stat})
     return tour
 
 

@@ -313,3 +313,34 @@ def test_settled_cells_follow_the_first_pass_when_asked_and_never_worsen_the_tou
     off = solve(inst, "auto", route="certify", lp_ppr="4@15,4@60")  # no limit: not by default
     assert not any(st.name.startswith("LP-settled") for st in off.stages)
     assert off.cost == pytest.approx(on.cost, abs=1e-9)
+
+
+def test_many_unsettled_nodes_are_split_by_quadrants_and_only_they_are_freed(monkeypatch):
+    import jra_jax.lp_ppr as lp_ppr_module
+    import jra_jax.ppr as ppr_module
+
+    freed = []
+    real_prepare = ppr_module.prepare
+
+    def recording(instance, tour, free, **kwargs):
+        freed.append(np.asarray(free))
+        return real_prepare(instance, tour, free, **kwargs)
+
+    inst = generate(80, 5)
+    start = solve(inst, "merge").tour
+    bound = subtour_bound(inst, start, comb_rounds=0)
+    only = np.arange(0, inst.m + inst.mp, 3)
+    monkeypatch.setattr(lp_ppr_module, "prepare", recording)
+    monkeypatch.setattr(ppr_module, "prepare", recording)
+    tour, info = lp_ppr_module.lp_ppr_pass(inst, start, bound.reduced_costs(inst), 4, inst.n / 4, cuts=bound.cuts,
+                                           shifts=(0.0,), only=only)
+    validate(tour, inst)
+    assert tour.cost(inst) <= start.cost(inst) + 1e-9
+    assert info.regions >= 2 and all(np.isin(f, only).all() for f in freed)
+
+    # In auto: with the threshold below the unsettled count the settled stage runs as quadrant cells.
+    monkeypatch.setattr(lp_ppr_module, "SETTLED_SPLIT_ABOVE", 4)
+    res = solve(generate(60, 3), "auto", route="certify", lp_ppr="4@15,4@60", settled=True)
+    validate(res.tour, generate(60, 3))
+    assert res.status == "optimal"
+    assert all(("cells" in s) == (s["free"] > 4) for s in res.stats.get("lp_settled", []))
