@@ -85,6 +85,11 @@ SETTLED_MAX_SHARE = 0.6
 #: seeds 1-3 at 10 s, four runs each: one cell +0.0277 %, quadrants +0.0117 %
 #: (+0.0229 % with a 3 x 3 grid). n=300 leaves 144-319 unsettled: one cell.
 SETTLED_SPLIT_ABOVE = 400
+#: ...and only when less than this many seconds per unsettled node are left:
+#: with the time, the one cell finishes and catches what crosses the
+#: quadrants (n=1000 seed 2 at 60 s: +0.0017 % one cell, +0.0047 % quadrants
+#: after the first pass only, +0.0076 % quadrants both times).
+SETTLED_SPLIT_SECONDS_PER_NODE = 0.02
 #: Each quadrant cell's share of the time left when its colour starts.
 SETTLED_SPLIT_SHARE = 0.6
 

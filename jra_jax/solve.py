@@ -300,13 +300,14 @@ def _settled_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, rc
     grid cell holds; the whole instance is a MIP of 0.6-5 s there, the
     unsettled part one of 0.2-2.3 s.
 
-    Above :data:`~jra_jax.lp_ppr.SETTLED_SPLIT_ABOVE` unsettled nodes the
-    cell is split by the instance's quadrants, solved in ``pool`` two at a
-    time. ``done`` maps each k to the cost its cells left; a k whose cells
+    Above :data:`~jra_jax.lp_ppr.SETTLED_SPLIT_ABOVE` unsettled nodes, with
+    less than :data:`~jra_jax.lp_ppr.SETTLED_SPLIT_SECONDS_PER_NODE` per node
+    left, the cell is split by the instance's quadrants, solved in ``pool``
+    two at a time. ``done`` maps each k to the cost its cells left; a k whose cells
     left this very tour is not solved again (and ``done`` is updated).
     """
-    from .lp_ppr import (SETTLED_MAX_SHARE, SETTLED_SPLIT_ABOVE, SETTLED_SPLIT_SHARE, lp_ppr_pass,
-                         priced_neighbours, unsettled_nodes, with_tour)
+    from .lp_ppr import (SETTLED_MAX_SHARE, SETTLED_SPLIT_ABOVE, SETTLED_SPLIT_SECONDS_PER_NODE,
+                         SETTLED_SPLIT_SHARE, lp_ppr_pass, priced_neighbours, unsettled_nodes, with_tour)
     from .ppr import ppr
 
     opt: AutoOptions = ctx.options  # type: ignore[assignment]
@@ -319,7 +320,8 @@ def _settled_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, rc
         free = unsettled_nodes(instance, tour, bound.support, bound.support_x)
         if len(free) == 0 or len(free) > SETTLED_MAX_SHARE * (instance.m + instance.mp):
             break
-        if len(free) > SETTLED_SPLIT_ABOVE:
+        left = ctx.stop.time_limit()
+        if len(free) > SETTLED_SPLIT_ABOVE and left is not None and left < SETTLED_SPLIT_SECONDS_PER_NODE * len(free):
             # g = 2: a 2 x 2 grid, each quadrant's unsettled nodes one cell.
             tour, info = lp_ppr_pass(instance, tour, rc, k, instance.n / 4, cuts=bound.cuts, stop=ctx.stop,
                                      backend=opt.backend, threads=opt.threads, pool=pool, shifts=(0.0,),

@@ -338,9 +338,13 @@ def test_many_unsettled_nodes_are_split_by_quadrants_and_only_they_are_freed(mon
     assert tour.cost(inst) <= start.cost(inst) + 1e-9
     assert info.regions >= 2 and all(np.isin(f, only).all() for f in freed)
 
-    # In auto: with the threshold below the unsettled count the settled stage runs as quadrant cells.
+    # In auto: with more unsettled nodes than the threshold and too little time
+    # per node for one cell, the settled stage runs as quadrant cells.
+    from jra_jax.stop import MaxRuntime
+
     monkeypatch.setattr(lp_ppr_module, "SETTLED_SPLIT_ABOVE", 4)
-    res = solve(generate(60, 3), "auto", route="certify", lp_ppr="4@15,4@60", settled=True)
+    monkeypatch.setattr(lp_ppr_module, "SETTLED_SPLIT_SECONDS_PER_NODE", 1e6)
+    res = solve(generate(60, 3), "auto", stop=MaxRuntime(60), route="certify", lp_ppr="4@15,4@60", settled=True)
     validate(res.tour, generate(60, 3))
     assert res.status == "optimal"
     assert all(("cells" in s) == (s["free"] > 4) for s in res.stats.get("lp_settled", []))
