@@ -87,8 +87,9 @@ SETTLED_MAX_SHARE = 0.6
 SETTLED_SPLIT_ABOVE = 400
 #: ...and only when less than this many seconds per unsettled node are left:
 #: with the time, the one cell finishes and catches what crosses the
-#: quadrants (n=1000 seed 2 at 60 s: +0.0017 % one cell, +0.0047 % quadrants
-#: after the first pass only, +0.0076 % quadrants both times).
+#: quadrants (n=1000 seed 2 at 60 s: +0.0076 % with quadrants at both settled
+#: stages, +0.0047 % after the first pass only, +0.0006 % with this rule).
+#: At 10 s (about 5 s left for 500-770 nodes) the rule splits.
 SETTLED_SPLIT_SECONDS_PER_NODE = 0.02
 #: Each quadrant cell's share of the time left when its colour starts.
 SETTLED_SPLIT_SHARE = 0.6

@@ -303,8 +303,9 @@ def _settled_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, rc
     Above :data:`~jra_jax.lp_ppr.SETTLED_SPLIT_ABOVE` unsettled nodes, with
     less than :data:`~jra_jax.lp_ppr.SETTLED_SPLIT_SECONDS_PER_NODE` per node
     left, the cell is split by the instance's quadrants, solved in ``pool``
-    two at a time. ``done`` maps each k to the cost its cells left; a k whose cells
-    left this very tour is not solved again (and ``done`` is updated).
+    two at a time. ``done`` maps each k to the cost its cells left; a k
+    whose cells left this very tour is not solved again (and ``done`` is
+    updated).
     """
     from .lp_ppr import (SETTLED_MAX_SHARE, SETTLED_SPLIT_ABOVE, SETTLED_SPLIT_SECONDS_PER_NODE,
                          SETTLED_SPLIT_SHARE, lp_ppr_pass, priced_neighbours, unsettled_nodes, with_tour)
@@ -321,7 +322,8 @@ def _settled_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, rc
         if len(free) == 0 or len(free) > SETTLED_MAX_SHARE * (instance.m + instance.mp):
             break
         left = ctx.stop.time_limit()
-        if len(free) > SETTLED_SPLIT_ABOVE and left is not None and left < SETTLED_SPLIT_SECONDS_PER_NODE * len(free):
+        short = left is not None and left < SETTLED_SPLIT_SECONDS_PER_NODE * len(free)
+        if len(free) > SETTLED_SPLIT_ABOVE and short:
             # g = 2: a 2 x 2 grid, each quadrant's unsettled nodes one cell.
             tour, info = lp_ppr_pass(instance, tour, rc, k, instance.n / 4, cuts=bound.cuts, stop=ctx.stop,
                                      backend=opt.backend, threads=opt.threads, pool=pool, shifts=(0.0,),
@@ -329,8 +331,7 @@ def _settled_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, rc
             stat = {"cells": info.regions, "improved": info.improved}
         else:
             res = ppr(instance, tour, free, candidates=with_tour(priced_neighbours(rc, k), tour), cuts=bound.cuts,
-                      time_limit=ctx.stop.time_limit(), backend=opt.backend, threads=opt.threads,
-                      race=opt.workers > 1)
+                      time_limit=left, backend=opt.backend, threads=opt.threads, race=opt.workers > 1)
             tour = res.tour
             stat = {"status": res.status, "improved": bool(res.improved)}
         done[k] = tour.cost(instance)
