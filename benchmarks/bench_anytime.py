@@ -134,6 +134,7 @@ def main() -> None:
     print("| budget s | jra mean dev % | jra max dev % | jra mean wall s | LKH-3 mean dev % | LKH-3 max dev % | LKH-3 mean wall s |")
     print("|---|---|---|---|---|---|---|")
     means = {"jra": [], "lkh": []}
+    walls = {"jra": [], "lkh": []}
     for T in budgets:
         r = [rows[(T, e)] for e in exps]
         cells = [f"{T:g}"]
@@ -143,6 +144,7 @@ def main() -> None:
                 continue
             vals = [x[who] for x in r]
             means[who].append(statistics.mean(vals))
+            walls[who].append(statistics.mean(x[who + "_s"] for x in r))
             cells += [f"{statistics.mean(vals):+.4f}", f"{max(vals):+.4f}", f"{statistics.mean(x[who + '_s'] for x in r):.2f}"]
         print("| " + " | ".join(cells) + " |")
     if args.plot:
@@ -151,14 +153,17 @@ def main() -> None:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
+        # Each point at its mean wall time, not its budget: LKH-3's
+        # TIME_LIMIT leaves its candidate set out (n=300: 1 s took 1.6 s).
         fig, ax = plt.subplots(figsize=(6.5, 4.2))
-        ax.plot(budgets, means["jra"], marker="o", label="jra-jax auto")
+        ax.plot(walls["jra"], means["jra"], marker="o", label="jra-jax auto (MaxRuntime)")
         if means["lkh"]:
-            ax.plot(budgets, means["lkh"], marker="s", label=f"LKH-3 (elkai, {'TOTAL_TIME_LIMIT' if args.lkh_limit == 'total' else 'TIME_LIMIT'})")
+            clock = "TOTAL_TIME_LIMIT" if args.lkh_limit == "total" else "TIME_LIMIT"
+            ax.plot(walls["lkh"], means["lkh"], marker="s", label=f"LKH-3 (elkai, {clock})")
         ax.set_xscale("log")
         ax.set_yscale("symlog", linthresh=0.001)
         ax.set_ylim(bottom=0)
-        ax.set_xlabel("time budget, s")
+        ax.set_xlabel("mean wall time per instance, s (one point per budget)")
         ax.set_ylabel("mean deviation from the optimum, %")
         ax.set_title(label, fontsize=10)
         ax.grid(True, which="both", color="0.92")
