@@ -82,9 +82,14 @@ def valid_for(S: np.ndarray, mandatory: np.ndarray | None) -> bool:
     """Whether x(δ(S)) ≥ 2 holds for every tour: S and its complement each hold a node every tour visits."""
     if mandatory is None:
         return True
-    inside = np.zeros(len(mandatory), bool)
-    inside[S] = True
-    return bool((inside & mandatory).any() and (~inside & mandatory).any())
+    inside = np.zeros((1, len(mandatory)), bool)
+    inside[0, S] = True
+    return bool(valid_rows(inside, mandatory)[0])
+
+
+def valid_rows(inside: np.ndarray, mandatory: np.ndarray) -> np.ndarray:
+    """:func:`valid_for` of each row of ``inside`` ((s, N) bool, row r the set S_r): (s,) bool."""
+    return (inside & mandatory).any(1) & (~inside & mandatory).any(1)
 
 
 def violated_cuts(n_nodes: int, edges: np.ndarray, weight: np.ndarray, links: np.ndarray,

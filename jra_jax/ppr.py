@@ -15,6 +15,7 @@ from typing import Callable, Iterable
 
 import numpy as np
 
+from .exact.cuts import valid_rows
 from .exact.model import ReconnectionProblem, expand, reconnection_problem
 from .exact.solver import OPTIMAL, ExactResult, solve_problem
 from .instance import Instance
@@ -117,12 +118,11 @@ def prepare(instance: Instance, tour: Tour, free: np.ndarray, *, alpha: float | 
         sub = np.asarray(cuts, bool)[:, problem.node_ids]
         size = sub.sum(1)
         ok = (size > 0) & (size < problem.n_nodes)
-        mandatory = problem.mandatory
-        if mandatory is not None:
+        if problem.mandatory is not None:
             # A set that keeps only optional nodes once restricted (its items
             # sit inside kept paths) would force a spare placeholder into the
             # tour: tray n=200, the settled cells were infeasible from it.
-            ok &= (sub & mandatory).any(1) & (~sub & mandatory).any(1)
+            ok &= valid_rows(sub, problem.mandatory)
         seed_cuts = [np.flatnonzero(r) for r in sub[ok]]
     return problem, seed_cuts
 

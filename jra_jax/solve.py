@@ -236,7 +236,8 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
     schedule with the two usual shifts. Stages are named from ``first``.
     ``enough(before, after)`` true after a pass ends the passes. With the
     default schedule and the ``settled`` option (by default under a time
-    limit, from :data:`~jra_jax.options.SETTLED_FROM_ITEMS` items), :func:`_settled_stages` follow its first pass (k of
+    limit, from :data:`~jra_jax.options.SETTLED_FROM_ITEMS` items),
+    :func:`_settled_stages` follow its first pass (k of
     :data:`~jra_jax.lp_ppr.SETTLED_KS`) and precede its last (the last
     pass's k): generated n=1000 seeds 2-3 at 60 s, +0.0021 / +0.0024 %
     without the second, +0.0000 / +0.0001 % with it.
@@ -253,7 +254,7 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
             # certified in 45 / 125 / 133 s with them, 44 / 95 / 106 s without.
             settle = ctx.stop.time_limit() is not None and instance.n >= SETTLED_FROM_ITEMS and not instance.spares
     last = first + len(passes) - 1
-    settled_at: dict[int, float] = {}  # k -> the cost of the tour its settled cell left
+    settled_at: dict[int, float] = {}  # k -> the cost of the tour its settled cells left
     if not passes:
         return tour
     rc = bound.reduced_costs(instance)
