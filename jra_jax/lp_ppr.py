@@ -78,12 +78,13 @@ SETTLED_KS: tuple[int, ...] = (3, 4)
 #: whose LP is half chains at 0.5, and there the cells took the time
 #: certification needed (60 s: 1003 unproven at 0.41 %, 1004 at 0.40 %).
 SETTLED_MAX_SHARE = 0.6
-#: More unsettled nodes than this and they are split by the quadrants of the
-#: instance: four cells (each quadrant's unsettled nodes, the settled edges
-#: kept everywhere), solved two at a time in checkerboard order. One cell of
-#: 500-770 nodes rarely finished in a 10 s n=1000 solve; generated n=1000
-#: seeds 1-3 at 10 s, four runs each: one cell +0.0277 %, quadrants +0.0117 %
-#: (+0.0229 % with a 3 x 3 grid). n=300 leaves 144-319 unsettled: one cell.
+#: More unsettled nodes than this and they are split into cells
+#: (:func:`unsettled_pieces`: their connected pieces, packed up to
+#: :data:`SETTLED_PIECE_CAP` nodes), the settled edges kept everywhere, solved
+#: two at a time. One cell of 500-770 nodes rarely finished in a 10 s n=1000
+#: solve; generated n=1000 seeds 1-3 at 10 s, four runs each: one cell
+#: +0.0277 %, the quadrants of the instance +0.0117 % (+0.0229 % with a 3 x 3
+#: grid). n=300 leaves 144-319 unsettled: one cell.
 SETTLED_SPLIT_ABOVE = 400
 #: ...and only when less than this many seconds per unsettled node are left:
 #: with the time, the one cell finishes and catches what crosses the
@@ -91,8 +92,16 @@ SETTLED_SPLIT_ABOVE = 400
 #: stages, +0.0047 % after the first pass only, +0.0006 % with this rule).
 #: At 10 s (about 5 s left for 500-770 nodes) the rule splits.
 SETTLED_SPLIT_SECONDS_PER_NODE = 0.02
-#: Each quadrant cell's share of the time left when its colour starts.
+#: Each split cell's share of the time left when its colour starts.
 SETTLED_SPLIT_SHARE = 0.6
+#: Nodes per cell of split unsettled nodes. The pieces follow what the LP
+#: leaves open, where the quadrants cut through it: the tour's difference
+#: from the optimum on n=1000 seed 1 (10 s) is one piece of 92-124 nodes
+#: over 0.43-0.50 × 0.52-0.63 of the box, across a quadrant border, and
+#: inside one unsettled piece of about 300 nodes. Seeds 1-3 at 10 s, in one
+#: run: quadrants +0.0205 % (two runs), pieces up to 300 nodes +0.0129 %
+#: (four), up to 450 +0.0091 % (four).
+SETTLED_PIECE_CAP = 450
 
 
 def priced_neighbours(rc: np.ndarray, k: int) -> np.ndarray:
@@ -207,8 +216,8 @@ def lp_ppr_pass(instance: Instance, tour: Tour, rc: np.ndarray, k: int = 4, per_
                 cuts: np.ndarray | None = None, stop: StoppingCriterion | None = None,
                 cell_time_limit: float | None = 30.0, backend: str = "mip",
                 threads: int = 1, pool: Executor | None = None,
-                shifts: tuple[float, ...] = (0.0, 0.5), cell_share: float | None = None,
-                only: np.ndarray | None = None) -> tuple[Tour, LPPPRPass]:
+                shifts: tuple[float, ...] = (0.0, 0.5),
+                cell_share: float | None = None) -> tuple[Tour, LPPPRPass]:
     """One pass of PPR over grid cells, new edges restricted to the k lowest-rc pairs per node.
 
     Parameters
@@ -237,9 +246,6 @@ def lp_ppr_pass(instance: Instance, tour: Tour, rc: np.ndarray, k: int = 4, per_
         Under a time limit, cap each cell of a grid with more than one cell
         at this share of the time left when the grid starts
         (:data:`CELL_SHARE_OF_LEFT` in ``auto``); None: ``cell_time_limit`` only.
-    only : array of int, optional
-        Node ids: each cell frees only those of its nodes (``auto``'s settled
-        cells: the nodes the LP has not settled, split by the grid).
     """
     stop = stop if stop is not None else NoLimit()
     t0 = time.perf_counter()
@@ -249,34 +255,108 @@ def lp_ppr_pass(instance: Instance, tour: Tour, rc: np.ndarray, k: int = 4, per_
     for shift in shifts:
         if stop():
             break
-        # Fewer than 4 nodes cannot hold a cheaper reconnection worth a solve.
         cells, where = cells_for(instance, tour, per_cell, shift)
-        if only is not None:
-            cells = [np.intersect1d(free, only) for free in cells]
-        big = [i for i, free in enumerate(cells) if free.size >= 4]
-        cells, where = [cells[i] for i in big], where[big]
-        limit = cell_time_limit
-        left = stop.time_limit()
-        if cell_share is not None and left is not None and len(cells) > 1:
-            limit = min(limit or np.inf, cell_share * left)
-        if pool is not None and len(cells) > 1:
-            # Cells that share a side share tour edges, and a reconnection of
-            # one rarely fits after the other's (n=1000, 2 x 2 grid: 2 of 4
-            # redone). Checkerboard colours: same-colour cells touch at
-            # corners at most, so each colour is solved side by side.
-            colour = where.sum(1) % 2
-            for c in (0, 1):
-                if stop():
-                    break
-                group = [free for free, col in zip(cells, colour) if col == c]
-                tour = _parallel_grid(instance, tour, group, allowed, stop, limit, pool, opts, tally)
-            continue
-        # A lone cell with workers to spare: two SCIP settings race on it.
-        race = pool is not None and len(cells) == 1
-        tour = reconnect_regions(instance, tour, cells, tally, stop=stop, region_time_limit=limit,
-                                 candidates=lambda t: with_tour(allowed, t), race=race, **opts)
+        tour = _cell_round(instance, tour, cells, where, allowed, stop, cell_time_limit, cell_share, pool, opts, tally)
     return tour, LPPPRPass(tour.cost(instance), time.perf_counter() - t0, tally.regions, tally.improved,
                            tally.not_proven, int(k), float(per_cell), tally.redone, tally.failed)
+
+
+def lp_ppr_cells(instance: Instance, tour: Tour, rc: np.ndarray, k: int, cells: list[np.ndarray], where: np.ndarray,
+                 *, cuts: np.ndarray | None = None, stop: StoppingCriterion | None = None,
+                 cell_time_limit: float | None = 30.0, backend: str = "mip", threads: int = 1,
+                 pool: Executor | None = None, cell_share: float | None = None) -> tuple[Tour, LPPPRPass]:
+    """:func:`lp_ppr_pass` on given cells: node arrays, and their (row, column) for the checkerboard colours.
+
+    ``per_cell`` of the returned :class:`LPPPRPass` is the largest cell's item count.
+    """
+    stop = stop if stop is not None else NoLimit()
+    t0 = time.perf_counter()
+    allowed = priced_neighbours(np.asarray(rc), int(k))
+    tally = RegionTally()
+    opts = {"cuts": cuts, "backend": backend, "threads": threads}
+    tour = _cell_round(instance, tour, cells, np.asarray(where), allowed, stop, cell_time_limit, cell_share, pool,
+                       opts, tally)
+    per_cell = max((int((c < tour.m).sum()) for c in cells), default=0)
+    return tour, LPPPRPass(tour.cost(instance), time.perf_counter() - t0, tally.regions, tally.improved,
+                           tally.not_proven, int(k), float(per_cell), tally.redone, tally.failed)
+
+
+def _cell_round(instance: Instance, tour: Tour, cells: list[np.ndarray], where: np.ndarray, allowed: np.ndarray,
+                stop: StoppingCriterion, cell_time_limit: float | None, cell_share: float | None,
+                pool: Executor | None, opts: dict, tally: RegionTally) -> Tour:
+    """One grid's cells (``where``: their (row, column), for the checkerboard colours), serial or in ``pool``."""
+    # Fewer than 4 nodes cannot hold a cheaper reconnection worth a solve.
+    big = [i for i, free in enumerate(cells) if free.size >= 4]
+    cells, where = [cells[i] for i in big], where[big]
+    limit = cell_time_limit
+    left = stop.time_limit()
+    if cell_share is not None and left is not None and len(cells) > 1:
+        limit = min(limit or np.inf, cell_share * left)
+    if pool is not None and len(cells) > 1:
+        # Cells that share a side share tour edges, and a reconnection of
+        # one rarely fits after the other's (n=1000, 2 x 2 grid: 2 of 4
+        # redone). Checkerboard colours: same-colour cells touch at
+        # corners at most, so each colour is solved side by side.
+        colour = where.sum(1) % 2
+        for c in (0, 1):
+            if stop():
+                break
+            group = [free for free, col in zip(cells, colour) if col == c]
+            if group:
+                tour = _parallel_grid(instance, tour, group, allowed, stop, limit, pool, opts, tally)
+        return tour
+    # A lone cell with workers to spare: two SCIP settings race on it.
+    race = pool is not None and len(cells) == 1
+    return reconnect_regions(instance, tour, cells, tally, stop=stop, region_time_limit=limit,
+                             candidates=lambda t: with_tour(allowed, t), race=race, **opts)
+
+
+def unsettled_pieces(instance: Instance, tour: Tour, support: np.ndarray, support_x: np.ndarray,
+                     free: np.ndarray, cap: int) -> tuple[list[np.ndarray], np.ndarray]:
+    """The unsettled nodes ``free`` as cells: their connected pieces, packed up to ``cap`` nodes per cell.
+
+    Two free nodes are joined by a tour edge or an LP support edge between
+    them, so no tour edge joins two cells and the cells can be solved side by
+    side. A piece of more than ``cap`` nodes is split by the quadrants of the
+    instance (the tour's quarters without coordinates). Returns the cells
+    and their (row, column): the quadrant's for the parts of a split piece,
+    (0, 0) for the rest, so that :func:`lp_ppr_cells` solves the parts of a
+    split piece in checkerboard order.
+    """
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    m, N = tour.m, tour.m + instance.mp
+    is_free = np.zeros(N, bool)
+    is_free[free] = True
+    sup = np.asarray(support, np.int64)[np.asarray(support_x) > 1e-6]
+    e = tour.kind_edges(instance.kinds)
+    a = np.concatenate([sup[:, 1], e[:, 1]])
+    b = np.concatenate([sup[:, 2], e[:, 2]]) + m
+    on = is_free[a] & is_free[b]
+    _, label = connected_components(csr_matrix((np.ones(on.sum()), (a[on], b[on])), shape=(N, N)), directed=False)
+    pieces = sorted((np.flatnonzero(is_free & (label == c)) for c in np.unique(label[free])), key=len, reverse=True)
+    quads, quad_at = cells_for(instance, tour, instance.n / 4, 0.0)
+    cells: list[np.ndarray] = []
+    where: list[np.ndarray] = []
+    packed: list[np.ndarray] = []
+    for piece in pieces:
+        if len(piece) > cap:
+            for quad, at in zip(quads, quad_at):
+                part = np.intersect1d(piece, quad)
+                if len(part):
+                    cells.append(part)
+                    where.append(at)
+            continue
+        if packed and sum(map(len, packed)) + len(piece) > cap:
+            cells.append(np.sort(np.concatenate(packed)))
+            where.append(np.zeros(2, np.int64))
+            packed = []
+        packed.append(piece)
+    if packed:
+        cells.append(np.sort(np.concatenate(packed)))
+        where.append(np.zeros(2, np.int64))
+    return cells, np.array(where, np.int64).reshape(-1, 2)
 
 
 def with_tour(allowed: np.ndarray, tour: Tour) -> np.ndarray:

@@ -315,7 +315,7 @@ def test_settled_cells_follow_the_first_pass_when_asked_and_never_worsen_the_tou
     assert off.cost == pytest.approx(on.cost, abs=1e-9)
 
 
-def test_many_unsettled_nodes_are_split_by_quadrants_and_only_they_are_freed(monkeypatch):
+def test_many_unsettled_nodes_are_split_into_pieces_and_only_they_are_freed(monkeypatch):
     import jra_jax.lp_ppr as lp_ppr_module
     import jra_jax.ppr as ppr_module
 
@@ -329,17 +329,41 @@ def test_many_unsettled_nodes_are_split_by_quadrants_and_only_they_are_freed(mon
     inst = generate(80, 5)
     start = solve(inst, "merge").tour
     bound = subtour_bound(inst, start, comb_rounds=0)
-    only = np.arange(0, inst.m + inst.mp, 3)
+    free = lp_ppr_module.unsettled_nodes(inst, start, bound.support, bound.support_x)
+    assert len(free) > 20
+    # The pieces, computed here from their definition: free nodes joined by tour or LP-support edges.
+    from scipy.sparse.csgraph import connected_components
+    from scipy.sparse import coo_matrix
+
+    N = inst.m + inst.mp
+    e = np.concatenate([start.kind_edges(inst.kinds), bound.support[bound.support_x > 1e-6]])
+    a, b = e[:, 1], e[:, 2] + inst.m
+    on = np.isin(a, free) & np.isin(b, free)
+    piece = connected_components(coo_matrix((np.ones(on.sum()), (a[on], b[on])), shape=(N, N)), directed=False)[1]
+    for cap in (8, 30, len(free)):
+        cells, where = lp_ppr_module.unsettled_pieces(inst, start, bound.support, bound.support_x, free, cap)
+        # The cells partition the free nodes; packed cells keep to the cap, split pieces to their quadrant.
+        assert np.array_equal(np.sort(np.concatenate(cells)), np.sort(free)) and len(where) == len(cells)
+        quads, _ = lp_ppr_module.grid(inst, inst.n / 4)
+        for cell in cells:
+            assert len(cell) <= cap or any(np.isin(cell, q).all() for q in quads)
+        # A cell is whole pieces (no tour or LP edge leaves it to another free
+        # node), or a part of one piece too large for the cap.
+        for cell in cells:
+            piece_of_cell = np.unique(piece[cell])
+            whole = np.isin(np.flatnonzero(np.isin(piece, piece_of_cell)), cell).all()
+            assert whole or (len(piece_of_cell) == 1 and (piece == piece_of_cell[0]).sum() > cap)
+    assert len(lp_ppr_module.unsettled_pieces(inst, start, bound.support, bound.support_x, free, len(free))[0]) == 1
     monkeypatch.setattr(lp_ppr_module, "prepare", recording)
     monkeypatch.setattr(ppr_module, "prepare", recording)
-    tour, info = lp_ppr_module.lp_ppr_pass(inst, start, bound.reduced_costs(inst), 4, inst.n / 4, cuts=bound.cuts,
-                                           shifts=(0.0,), only=only)
+    cells, where = lp_ppr_module.unsettled_pieces(inst, start, bound.support, bound.support_x, free, 30)
+    tour, info = lp_ppr_module.lp_ppr_cells(inst, start, bound.reduced_costs(inst), 4, cells, where, cuts=bound.cuts)
     validate(tour, inst)
     assert tour.cost(inst) <= start.cost(inst) + 1e-9
-    assert info.regions >= 2 and all(np.isin(f, only).all() for f in freed)
+    assert info.regions >= 2 and all(np.isin(f, free).all() for f in freed)
 
     # In auto: with more unsettled nodes than the threshold and too little time
-    # per node for one cell, the settled stage runs as quadrant cells.
+    # per node for one cell, the settled stage runs as pieces.
     from jra_jax.stop import MaxRuntime
 
     monkeypatch.setattr(lp_ppr_module, "SETTLED_SPLIT_ABOVE", 4)
