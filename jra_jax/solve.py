@@ -535,7 +535,8 @@ def _with_spares(instance: Instance, ctx: SolveContext, method: str, support: bo
     if ctx.stop():
         return best
     keep = instance.user_columns[bound.spare_value < 1 - 1e-6] if bound.spare_value is not None else None
-    if support and keep is not None and len(keep) < instance.p:
+    supported = support and keep is not None and len(keep) < instance.p
+    if supported:
         best = _support_stage(instance, ctx, best, keep)
     else:
         # The LP's placeholders are a far better first guess than the carry
@@ -546,11 +547,18 @@ def _with_spares(instance: Instance, ctx: SolveContext, method: str, support: bo
     if ctx.stop():
         return best
     ctx.raise_bound(bound.value, best, instance)
+    survivors = bound.surviving_edges(instance, best.cost(instance))
+    ctx.stats["surviving_edges"] = int(survivors.sum())
     # LP-PPR cells make every free placeholder optional: they move items to
     # empty slots, which square rounds cannot (tray n=200: 17.43 -> 16.98).
     # Below EXACT_BELOW_ITEMS certification alone is quicker (tray n=40:
-    # median 0.25 s without them, 0.80 s with).
-    return _prove(instance, ctx, best, bound, lp_ppr=instance.n >= EXACT_BELOW_ITEMS, certify=certify)
+    # median 0.25 s without them, 0.80 s with). After the support stage's
+    # own passes, the whole instance's found little that certification
+    # would not (tray n=200 seeds 1-3, certified in 37.4 / 113.9 / 114.1 s
+    # with them, 22.6 / 107.6 / 75.5 s without), so they run only when
+    # certification does not fit in the time left.
+    lp_ppr = instance.n >= EXACT_BELOW_ITEMS and not (supported and _certifiable(ctx, survivors))
+    return _prove(instance, ctx, best, bound, survivors=survivors, lp_ppr=lp_ppr, certify=certify)
 
 
 def _lift_stages(ctx: SolveContext, sub_ctx: SolveContext, columns: np.ndarray, places: int, prefix: str = "",

@@ -313,3 +313,21 @@ def test_seed_cuts_never_force_a_spare_into_the_tour():
     plain, seeded = ppr(inst, tour, free), ppr(inst, tour, free, cuts=cuts)
     assert plain.status == seeded.status == "optimal"
     assert seeded.tour.cost(inst) == pytest.approx(plain.tour.cost(inst), rel=1e-12)
+
+
+def test_whole_instance_passes_only_when_certification_does_not_fit(monkeypatch):
+    """After the support stage, auto certifies at once when it can; LP-PPR on the whole instance otherwise."""
+    import jra_jax.solve as solve_module
+    from jra_jax.stop import MaxRuntime
+
+    monkeypatch.setattr(solve_module, "EXACT_BELOW_ITEMS", 10)  # the LP-PPR route of n >= 150, on n=24
+    inst = generate_tray(24, 4, 8, seed=4)  # the support keeps spares: its own LP-PPR passes run
+    res = solve(inst, "auto")
+    names = [st.name for st in res.stages]
+    assert "support" in res.stats and any(name.startswith("support: LP-PPR") for name in names)
+    assert not any(name.startswith("LP-PPR") for name in names) and "certify" in names
+    assert res.status == "optimal" and res.cost == pytest.approx(solve(inst, "exact").cost, rel=1e-9)
+    monkeypatch.setattr(solve_module, "CERTIFY_SECONDS_PER_PAIR", 1e6)  # certification never fits
+    res = solve(inst, "auto", stop=MaxRuntime(30))
+    validate(res.tour, inst)
+    assert any(st.name.startswith("LP-PPR") for st in res.stages) and "certify" not in [st.name for st in res.stages]
