@@ -60,6 +60,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import jax
 import numpy as np
@@ -190,8 +191,26 @@ def _node_terms(yi: np.ndarray, yp: np.ndarray, S: np.ndarray, w: np.ndarray, m:
     return yi + held[:m], yp + held[m:], _both_ends(Sp, wp, m, mp)
 
 
+#: Up to this many multiply-adds (sets × m × mp), :func:`_both_ends` takes a
+#: dense product: below it scipy.sparse's per-call checks cost more than the
+#: arithmetic (n=50: 22 % of the bound's time went to them).
+BOTH_ENDS_DENSE_UP_TO = 1 << 20
+
+
+class _Pairs(NamedTuple):
+    """Sparse (m, mp) entries: ``row``, ``col``, ``data`` (the attributes of a COO matrix)."""
+
+    row: np.ndarray
+    col: np.ndarray
+    data: np.ndarray
+
+
 def _both_ends(sets: np.ndarray, weight: np.ndarray, m: int, mp: int):
     """Sparse (m, mp) Σ_r weight_r [i ∈ set_r][j ∈ set_r]: the pairs with both ends in a node set (COO)."""
+    if len(weight) * m * mp <= BOTH_ENDS_DENSE_UP_TO:
+        dense = (sets[:, :m].T * weight) @ sets[:, m:m + mp].astype(float)
+        row, col = np.nonzero(dense)
+        return _Pairs(row, col, dense[row, col])
     k, v = np.nonzero(sets)
     item = v < m
     A = csr_matrix((weight[k[item]], (k[item], v[item])), shape=(len(weight), m))

@@ -169,3 +169,22 @@ def test_auto_certifies_known_optimum(data_dir):
     routed = solve(data[1000], "auto", route="certify", polish_rounds=1, jar_merge=True)
     assert routed.status == "optimal" and routed.cost == pytest.approx(known.cost, rel=1e-6)
     assert "bound" in [s.name for s in routed.stages] and "certify" in [s.name for s in routed.stages]
+
+
+def test_both_ends_dense_and_sparse_agree(monkeypatch):
+    """The pairs with both ends in weighted node sets: the dense product (small sizes) equals the sparse one."""
+    import jra_jax.bounds as bounds_module
+
+    rng = np.random.default_rng(7)
+    for m, mp in ((6, 6), (9, 13)):  # square, and more placeholder columns than items (spares)
+        sets = rng.random((5, m + mp)) < 0.4
+        weight = rng.normal(size=5)
+        out = {}
+        for name, limit in (("dense", 1 << 30), ("sparse", 0)):
+            monkeypatch.setattr(bounds_module, "BOTH_ENDS_DENSE_UP_TO", limit)
+            both = bounds_module._both_ends(sets, weight, m, mp)
+            M = np.zeros((m, mp))
+            np.add.at(M, (both.row, both.col), both.data)
+            out[name] = M
+        expected = np.einsum("r,ri,rj->ij", weight, sets[:, :m].astype(float), sets[:, m:].astype(float))
+        assert np.allclose(out["dense"], expected) and np.allclose(out["sparse"], expected)
