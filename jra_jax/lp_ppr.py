@@ -247,18 +247,9 @@ def lp_ppr_pass(instance: Instance, tour: Tour, rc: np.ndarray, k: int = 4, per_
         at this share of the time left when the grid starts
         (:data:`CELL_SHARE_OF_LEFT` in ``auto``); None: ``cell_time_limit`` only.
     """
-    stop = stop if stop is not None else NoLimit()
-    t0 = time.perf_counter()
-    allowed = priced_neighbours(np.asarray(rc), int(k))
-    tally = RegionTally()
-    opts = {"cuts": cuts, "backend": backend, "threads": threads}
-    for shift in shifts:
-        if stop():
-            break
-        cells, where = cells_for(instance, tour, per_cell, shift)
-        tour = _cell_round(instance, tour, cells, where, allowed, stop, cell_time_limit, cell_share, pool, opts, tally)
-    return tour, LPPPRPass(tour.cost(instance), time.perf_counter() - t0, tally.regions, tally.improved,
-                           tally.not_proven, int(k), float(per_cell), tally.redone, tally.failed)
+    grids = [lambda t, shift=shift: cells_for(instance, t, per_cell, shift) for shift in shifts]
+    return _run_grids(instance, tour, rc, k, per_cell, grids, cuts, stop, cell_time_limit, backend, threads, pool,
+                      cell_share)
 
 
 def lp_ppr_cells(instance: Instance, tour: Tour, rc: np.ndarray, k: int, cells: list[np.ndarray], where: np.ndarray,
@@ -269,14 +260,25 @@ def lp_ppr_cells(instance: Instance, tour: Tour, rc: np.ndarray, k: int, cells: 
 
     ``per_cell`` of the returned :class:`LPPPRPass` is the largest cell's item count.
     """
+    per_cell = max((int((c < tour.m).sum()) for c in cells), default=0)
+    return _run_grids(instance, tour, rc, k, per_cell, [lambda t: (cells, np.asarray(where))], cuts, stop,
+                      cell_time_limit, backend, threads, pool, cell_share)
+
+
+def _run_grids(instance: Instance, tour: Tour, rc: np.ndarray, k: int, per_cell: float, grids: list,
+               cuts, stop: StoppingCriterion | None, cell_time_limit: float | None, backend: str, threads: int,
+               pool: Executor | None, cell_share: float | None) -> tuple[Tour, LPPPRPass]:
+    """Each grid in turn (a function of the current tour giving its cells and their (row, column))."""
     stop = stop if stop is not None else NoLimit()
     t0 = time.perf_counter()
     allowed = priced_neighbours(np.asarray(rc), int(k))
     tally = RegionTally()
     opts = {"cuts": cuts, "backend": backend, "threads": threads}
-    tour = _cell_round(instance, tour, cells, np.asarray(where), allowed, stop, cell_time_limit, cell_share, pool,
-                       opts, tally)
-    per_cell = max((int((c < tour.m).sum()) for c in cells), default=0)
+    for cells_of in grids:
+        if stop():
+            break
+        cells, where = cells_of(tour)
+        tour = _cell_round(instance, tour, cells, where, allowed, stop, cell_time_limit, cell_share, pool, opts, tally)
     return tour, LPPPRPass(tour.cost(instance), time.perf_counter() - t0, tally.regions, tally.improved,
                            tally.not_proven, int(k), float(per_cell), tally.redone, tally.failed)
 

@@ -304,9 +304,9 @@ def _settled_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, rc
     Above :data:`~jra_jax.lp_ppr.SETTLED_SPLIT_ABOVE` unsettled nodes, with
     less than :data:`~jra_jax.lp_ppr.SETTLED_SPLIT_SECONDS_PER_NODE` per node
     left, the cell is split into the unsettled nodes' connected pieces
-    (:func:`~jra_jax.lp_ppr.unsettled_pieces`), solved in ``pool`` two at a time. ``done`` maps each k to the cost its cells left; a k
-    whose cells left this very tour is not solved again (and ``done`` is
-    updated).
+    (:func:`~jra_jax.lp_ppr.unsettled_pieces`), solved in ``pool`` two at a
+    time. ``done`` maps each k to the cost its cells left; a k whose cells
+    left this very tour is not solved again (and ``done`` is updated).
     """
     from .lp_ppr import (SETTLED_MAX_SHARE, SETTLED_PIECE_CAP, SETTLED_SPLIT_ABOVE, SETTLED_SPLIT_SECONDS_PER_NODE,
                          SETTLED_SPLIT_SHARE, lp_ppr_cells, priced_neighbours, unsettled_nodes, unsettled_pieces,
