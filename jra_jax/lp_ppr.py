@@ -325,18 +325,16 @@ def unsettled_pieces(instance: Instance, tour: Tour, support: np.ndarray, suppor
     (0, 0) for the rest, so that :func:`lp_ppr_cells` solves the parts of a
     split piece in checkerboard order.
     """
-    from scipy.sparse import csr_matrix
-    from scipy.sparse.csgraph import connected_components
+    from .exact.cuts import components
 
     m, N = tour.m, tour.m + instance.mp
     is_free = np.zeros(N, bool)
     is_free[free] = True
     sup = np.asarray(support, np.int64)[np.asarray(support_x) > 1e-6]
     e = tour.kind_edges(instance.kinds)
-    a = np.concatenate([sup[:, 1], e[:, 1]])
-    b = np.concatenate([sup[:, 2], e[:, 2]]) + m
-    on = is_free[a] & is_free[b]
-    _, label = connected_components(csr_matrix((np.ones(on.sum()), (a[on], b[on])), shape=(N, N)), directed=False)
+    ends = np.stack([np.concatenate([sup[:, 1], e[:, 1]]), np.concatenate([sup[:, 2], e[:, 2]]) + m], 1)
+    ends = ends[is_free[ends[:, 0]] & is_free[ends[:, 1]]]
+    _, label = components(N, ends, np.ones(len(ends)), np.zeros((0, 2), np.int64))
     pieces = sorted((np.flatnonzero(is_free & (label == c)) for c in np.unique(label[free])), key=len, reverse=True)
     quads, quad_at = cells_for(instance, tour, instance.n / 4, 0.0)
     cells: list[np.ndarray] = []
