@@ -203,6 +203,7 @@ def _lazy_phase(p: ReconnectionProblem, keep: np.ndarray, cuts: list[np.ndarray]
 
 
 MIP_BACKENDS = ("scip", "highs")
+INTEGRAL_LP_EXIT = True
 #: Seconds per column and per row nonzero to build the MIP (a MathOpt proto
 #: from arrays, the hint, the model). n=5000 certification, 1.07 M columns
 #: and about 9.4 M nonzeros: 14.1 s with the other core busy (through the
@@ -251,6 +252,8 @@ class _LPPhase:
     rounds: int = 0
     infeasible: bool = False
     nonzeros: int = 0
+    #: The last optimal LP point (every column, slacks included).
+    x: np.ndarray | None = None
 
 
 def _lp_phase(p: ReconnectionProblem, cuts: list[np.ndarray], left, threads: int, lp_backend: str,
@@ -274,6 +277,7 @@ def _lp_phase(p: ReconnectionProblem, cuts: list[np.ndarray], left, threads: int
             out.rc = None
             return out
         E = len(p.edges)
+        out.x = sol.x
         x, out.bound, out.rc = sol.x[:E], sol.bound, None if sol.rc is None else sol.rc[:E]
         new = _subtours(p, x) or violated_cuts(p.n_nodes, p.edges, x, p.links, mandatory=p.mandatory)
         out.nonzeros = lp.nonzeros()
@@ -369,6 +373,14 @@ def solve_reconnection(problem: ReconnectionProblem, time_limit: float | None = 
     # outcome when polishing a good tour).
     if hint_obj is not None and meets(hint_obj, lp.bound):
         return _done(OPTIMAL, p.hint.copy(), hint_obj, min(lp.bound, hint_obj), t0, *counts)
+    # An integral LP point with no subtour is a tour, and the LP's optimum:
+    # no MIP needed (SCIP's set-up alone is 7-8 ms on a small cell).
+    if INTEGRAL_LP_EXIT and lp.x is not None and lp.rc is not None:
+        whole = np.abs(lp.x - np.rint(lp.x)) <= 1e-9
+        chosen = lp.x[:len(p.edges)] > 0.5
+        if whole.all() and not _subtours(p, chosen.astype(float)):
+            obj = float(p.cost[chosen].sum())
+            return _done(OPTIMAL, chosen, obj, min(lp.bound, obj), t0, *counts)
     # Reduced-cost fixing: with the LP bound L and the hint's cost U, an edge
     # whose reduced cost exceeds U - L is in no solution cheaper than the hint.
     keep = np.ones(len(p.edges), bool)

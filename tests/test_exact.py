@@ -301,3 +301,36 @@ def _subtours_of(p, x):
     from jra_jax.exact.solver import _subtours
 
     return _subtours(p, x.astype(float))
+
+
+def test_an_integral_lp_point_is_returned_without_the_mip(monkeypatch):
+    """When the LP phase ends on an integral tour it is optimal: no SCIP run, the same optimum as with one."""
+    import jra_jax.exact.lazy as lazy_module
+    import jra_jax.exact.solver as solver_module
+
+    real = lazy_module.solve_lazy
+    mip_runs = []
+
+    def counting(*args, **kwargs):
+        mip_runs.append(1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(lazy_module, "solve_lazy", counting)
+    skipped = 0
+    for seed in range(12):
+        inst = generate(int(3 + seed % 3), 300 + seed)  # 3-5 items: the brute force stays quick
+        start = solve(inst, "merge", two_opt=False).tour
+        prob = reconnection_problem(inst, start, np.arange(2 * inst.m))
+        results = {}
+        for exit_on in (True, False):
+            monkeypatch.setattr(solver_module, "INTEGRAL_LP_EXIT", exit_on)
+            before = len(mip_runs)
+            res = solve_problem(prob, time_limit=30)
+            assert res.status == OPTIMAL
+            tour = expand(prob, res.chosen, inst.m)
+            validate(tour, inst)
+            results[exit_on] = (tour.cost(inst), len(mip_runs) - before)
+        assert results[True][0] == pytest.approx(results[False][0], rel=1e-12)
+        assert results[True][0] == pytest.approx(brute_force_optimum(inst)[0], rel=1e-9)
+        skipped += results[True][1] < results[False][1]
+    assert skipped > 0
