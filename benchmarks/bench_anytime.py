@@ -145,7 +145,7 @@ def main() -> None:
             vals = [x[who] for x in r]
             means[who].append(statistics.mean(vals))
             walls[who].append(statistics.mean(x[who + "_s"] for x in r))
-            cells += [f"{statistics.mean(vals):+.4f}", f"{max(vals):+.4f}", f"{statistics.mean(x[who + '_s'] for x in r):.2f}"]
+            cells += [f"{means[who][-1]:+.4f}", f"{max(vals):+.4f}", f"{walls[who][-1]:.2f}"]
         print("| " + " | ".join(cells) + " |")
     if args.plot:
         import matplotlib

@@ -203,6 +203,10 @@ def _lazy_phase(p: ReconnectionProblem, keep: np.ndarray, cuts: list[np.ndarray]
 
 
 MIP_BACKENDS = ("scip", "highs")
+#: Whether an integral LP point with no subtour ends the solve as optimal,
+#: with no MIP (:func:`solve_reconnection`). n=100's first-pass cells from
+#: the 2-opt tours of 1000-1002: 135 / 114 / 97 → 97 / 94 / 80 ms, the same
+#: tours; n=100 at 0.1 s +0.6698 → +0.3861 %. Off only to compare.
 INTEGRAL_LP_EXIT = True
 #: Seconds per column and per row nonzero to build the MIP (a MathOpt proto
 #: from arrays, the hint, the model). n=5000 certification, 1.07 M columns

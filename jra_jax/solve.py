@@ -547,8 +547,10 @@ def _with_spares(instance: Instance, ctx: SolveContext, method: str, support: bo
     if ctx.stop():
         return best
     ctx.raise_bound(bound.value, best, instance)
-    survivors = bound.surviving_edges(instance, best.cost(instance))
-    ctx.stats["surviving_edges"] = int(survivors.sum())
+    survivors = None
+    if supported:  # for the rule below; without a support stage _prove prices them itself
+        survivors = bound.surviving_edges(instance, best.cost(instance))
+        ctx.stats["surviving_edges"] = int(survivors.sum())
     # LP-PPR cells make every free placeholder optional: they move items to
     # empty slots, which square rounds cannot (tray n=200: 17.43 -> 16.98).
     # Below EXACT_BELOW_ITEMS certification alone is quicker (tray n=40:
@@ -557,7 +559,7 @@ def _with_spares(instance: Instance, ctx: SolveContext, method: str, support: bo
     # would not (tray n=200 seeds 1-3, certified in 37.4 / 113.9 / 114.1 s
     # with them, 22.6 / 107.6 / 75.5 s without), so they run only when
     # certification does not fit in the time left.
-    lp_ppr = instance.n >= EXACT_BELOW_ITEMS and not (supported and _certifiable(ctx, survivors))
+    lp_ppr = instance.n >= EXACT_BELOW_ITEMS and not (survivors is not None and _certifiable(ctx, survivors))
     return _prove(instance, ctx, best, bound, survivors=survivors, lp_ppr=lp_ppr, certify=certify)
 
 
