@@ -190,3 +190,85 @@ def cut_coefficients(S: np.ndarray, n_nodes: int, edges: np.ndarray,
     crossing = inside[edges[:, 0]] != inside[edges[:, 1]]
     link_cross = int((inside[links[:, 0]] != inside[links[:, 1]]).sum()) if len(links) else 0
     return np.flatnonzero(crossing), link_cross
+
+
+def slot_blossoms(n_nodes: int, edges: np.ndarray, x: np.ndarray, degree: np.ndarray, optional: np.ndarray,
+                  slack: np.ndarray, eps: float = 1e-6, inner: bool = True) -> list[tuple[np.ndarray, np.ndarray, float]]:
+    """Violated blossoms with slot use: rows ``x(E(H)) + x(F) + Σ_{v ∈ H optional} s_v ≤ rhs``.
+
+    Every node v has ``x(δ(v)) = degree[v]``, times ``y_v = 1 − s_v`` when
+    ``optional[v]`` (optional nodes need an even degree). For a handle H and
+    teeth F ⊆ δ(H) with ``D = Σ_{mandatory v ∈ H} degree[v]`` and ``|F| + D``
+    odd, ``rhs = |H optional| + (D + |F| − 1)/2``: half the degree sum of H,
+    2 x(E(H)) + x(δ(H)), bounds x(E(H)) + x(F) − x(F)/2, and an integer
+    point rounds the half down. With the degree rows the violation is
+    ``(1 − Σ_{e∈F} (1 − x_e) − x(δ(H) \\ F)) / 2``, so with F the edges at more
+    than ½ leaving H a violated row is an odd cut of weight min(x_e, 1 − x_e)
+    below 1 (Padberg and Rao). Edges at 1 weigh nothing: each component of the
+    fractional support is such a cut when it is odd; with ``inner``, lighter
+    cuts inside a component come from a Gomory–Hu tree on its terminals.
+    Without slack (every node mandatory) and with bipartite edges none is
+    violated: the degree polytope is integral.
+
+    Returns (H (n_nodes,) bool, F edge indices, rhs) per violated row.
+    """
+    a, b = edges[:, 0], edges[:, 1]
+    frac = (x > eps) & (x < 1 - eps)
+    if not frac.any():
+        return []
+    k, comp = connected_components(csr_matrix((np.ones(int(frac.sum())), (a[frac], b[frac])),
+                                              shape=(n_nodes, n_nodes)), directed=False)
+    heavy = x > 0.5
+    parity = np.where(optional, 0, degree) + np.bincount(a[heavy], minlength=n_nodes) + \
+        np.bincount(b[heavy], minlength=n_nodes)
+    odd = parity % 2 == 1
+    s = np.zeros(n_nodes)
+    s[np.flatnonzero(optional)] = slack
+    out, seen = [], set()
+
+    def row(H: np.ndarray) -> bool:
+        key = H.tobytes()
+        if key in seen:
+            return False
+        seen.add(key)
+        F = np.flatnonzero(heavy & (H[a] != H[b]))
+        D = int(degree[H & ~optional].sum())
+        if (len(F) + D) % 2 == 0:
+            return False
+        rhs = float((H & optional).sum()) + (D + len(F) - 1) / 2
+        if x[H[a] & H[b]].sum() + x[F].sum() + s[H].sum() > rhs + eps:
+            out.append((H, F, rhs))
+            return True
+        return False
+
+    for c in np.flatnonzero(np.bincount(comp, minlength=k) >= 3):
+        H = comp == c
+        if not row(H) and inner:
+            for side in _odd_cuts(H, a, b, x, frac, odd, eps):
+                row(side)
+    return out
+
+
+def _odd_cuts(H: np.ndarray, a: np.ndarray, b: np.ndarray, x: np.ndarray, frac: np.ndarray, odd: np.ndarray,
+              eps: float, scale: float = 1e7) -> list[np.ndarray]:
+    """Parts of the fractional component ``H`` with an odd number of ``odd`` nodes and a cut below 1:
+    cuts of a Gomory–Hu tree on the weights min(x_e, 1 − x_e) with the odd nodes as terminals (the
+    minimum odd cut is among them)."""
+    nodes = np.flatnonzero(H)
+    terminals = np.flatnonzero(odd[nodes])
+    if len(terminals) < 2:
+        return []
+    local = np.full(len(H), -1, np.int64)
+    local[nodes] = np.arange(len(nodes))
+    e = frac & H[a] & H[b]
+    u, v = local[a[e]], local[b[e]]
+    cap = np.rint(np.minimum(x[e], 1 - x[e]) * scale).astype(np.int64)
+    k = len(nodes)
+    graph = csr_matrix((np.concatenate([cap, cap]), (np.concatenate([u, v]), np.concatenate([v, u]))), shape=(k, k))
+    out = []
+    for value, side in gusfield(graph, terminals):
+        if value < (1 - eps) * scale and odd[nodes[side]].sum() % 2 == 1 and 2 <= side.sum() < k:
+            S = np.zeros(len(H), bool)
+            S[nodes[side]] = True
+            out.append(S)
+    return out

@@ -41,10 +41,14 @@ blossoms with slot use
 valid for every tour (its visited part of H is 2-regular: if all of F is
 on the tour, an even x(δ(H')) exceeds |F|). With p = n they are implied (the
 bipartite degree polytope is integral); with slack the LP averages two
-slot configurations and violates them. Handles are the components of the
-fractional support, teeth its edges at 1; each row's dual enters rc of the
-pairs inside H (dense, like a cut's both-ends term), of F, of the slacks in
-H, and the constant. Tray n=200: 16.907 → 16.939 (the optimum 16.977).
+slot configurations and violates them. A violated row is an odd cut of
+weight min(x_e, 1 − x_e) below 1 (:func:`jra_jax.exact.cuts.slot_blossoms`):
+handles are the components of the fractional support and, for the first
+:data:`ODD_CUT_ROUNDS` rounds, the odd cuts of a Gomory–Hu tree inside them;
+each row's dual enters rc of the pairs inside H (dense, like a cut's
+both-ends term), of F, of the slacks in H, and the constant. Tray n=200
+seed 1: 16.907 → 16.939 with components, 16.948 with the inner cuts (the
+optimum 16.977).
 
 Directed instances (K = 2 kinds, see :mod:`jra_jax.instance`) give every
 pair a carry column and an empty column and every node one degree row per
@@ -67,7 +71,7 @@ import numpy as np
 from scipy.sparse import csr_matrix
 
 from .errors import InputError, SolverError
-from .exact.cuts import component_cuts, incidence, slack_block, violated_cuts
+from .exact.cuts import component_cuts, incidence, slack_block, slot_blossoms, violated_cuts
 from .instance import Instance
 from .kernels import nearest_pairs
 from .options import COMB_ROUNDS, LP_SOLVERS
@@ -390,6 +394,14 @@ def _slack_block(instance: Instance) -> csr_matrix:
     return slack_block(m + instance.mp, m + spare, np.full((K, len(spare)), 2.0 / K))
 
 
+#: Calls of the bound's blossom separation that search inside components too
+#: (:func:`jra_jax.exact.cuts.slot_blossoms`); later ones take whole components
+#: only. Tray n=200 seeds 1-3 from the first tour: 0 → 16.938571 / 17.594180 /
+#: 16.651026 in 0.85 / 0.54 / 0.27 s, 20 → 16.948153 / 17.608634 / 16.657824
+#: in 1.80 / 1.36 / 0.84 s, 40 → +0.0003-0.0012 more in 1.3-1.7x the time.
+ODD_CUT_ROUNDS = 20
+
+
 def _spare_columns(instance: Instance) -> np.ndarray:
     """Placeholder columns that may stay empty: all but the start, when p > n; else none."""
     return instance.user_columns if instance.spares else np.zeros(0, np.int64)
@@ -503,6 +515,7 @@ class _WarmLP:
         self.blossom_F: list[np.ndarray] = []  # (|F|, 3) its teeth pairs
         self.blossom_rhs: list[float] = []
         self.blossom_duals = np.zeros(0)
+        self.odd_cut_rounds = 0
         self.comb_rows: list[int] = []
         self.comb_list: list = []  # jra_jax.combs.Comb of each comb row
         self.comb_duals = np.zeros(0)
@@ -577,15 +590,15 @@ class _WarmLP:
         self.logic_cand += list(np.asarray(idx, np.int64))
         self.n_rows += k
 
-    def add_blossoms(self, found: list[tuple[np.ndarray, np.ndarray]]) -> None:
-        """Rows x(E(H)) + x(F) + Σ_{v ∈ H optional} s_v <= |H| + (|F| - 1)/2 (``found``: handle, teeth as cand indices)."""
+    def add_blossoms(self, found: list[tuple[np.ndarray, np.ndarray, float]]) -> None:
+        """Rows x(E(H)) + x(F) + Σ_{v ∈ H optional} s_v <= |H| + (|F| - 1)/2 (``found``: handle, teeth as cand
+        indices, right side)."""
         m = self.m
-        for H, F in found:
+        for H, F, rhs in found:
             inside = np.flatnonzero(H[self.cand[:, 1]] & H[self.cand[:, 2] + m])
             opt = self.slack_of[np.flatnonzero(H[m:])]
             opt = opt[opt >= 0]
             idx = np.concatenate([opt, self.n_slack + inside, self.n_slack + F]).astype(np.int32)
-            rhs = float(H.sum()) + (len(F) - 1) / 2
             self.h.addRows(1, np.array([-self._inf]), np.array([rhs]), len(idx), np.zeros(1, np.int32), idx,
                            np.ones(len(idx)))
             self.blossom_rows.append(self.n_rows)
@@ -624,34 +637,21 @@ class _WarmLP:
         row = np.repeat(np.arange(len(sets)), [len(S) for S in sets])
         return (np.concatenate(sets), row, np.array([c.rhs for c in self.comb_list]), self.comb_duals)
 
-    def violated_blossoms(self, x: np.ndarray, s: np.ndarray, eps: float = 1e-6) -> list[tuple[np.ndarray, np.ndarray]]:
-        """Blossoms with slot use (see the module docstring): handles are the components of the fractional
-        support, teeth the edges at 1 leaving them, when they are odd in number and the row is violated."""
-        from scipy.sparse.csgraph import connected_components
-
+    def violated_blossoms(self, x: np.ndarray, s: np.ndarray, eps: float = 1e-6) -> list[tuple[np.ndarray, np.ndarray, float]]:
+        """Blossoms with slot use violated by the LP point (:func:`jra_jax.exact.cuts.slot_blossoms`; every
+        node has degree 2 here), as (handle, teeth, right side); the Gomory–Hu search inside components for the first
+        :data:`ODD_CUT_ROUNDS` calls only."""
         if not self.n_slack or self.K != 1:
             return []
-        m, N, cand = self.m, self.N, self.cand
-        u, v = cand[:, 1], cand[:, 2] + m
-        frac = (x > eps) & (x < 1 - eps)
-        g = csr_matrix((np.ones(int(frac.sum())), (u[frac], v[frac])), shape=(N, N))
-        k, comp = connected_components(g, directed=False)
-        sizes = np.bincount(comp, minlength=k)
+        m, N = self.m, self.N
+        optional = np.zeros(N, bool)
+        optional[m + np.flatnonzero(self.slack_of >= 0)] = True
+        slack = s[self.slack_of[self.slack_of >= 0]]
         seen = {h.tobytes() for h in self.blossom_H}
-        out = []
-        for c in np.flatnonzero(sizes >= 3):
-            H = comp == c
-            if H.tobytes() in seen:
-                continue
-            inside = H[u] & H[v]
-            F = np.flatnonzero((x >= 1 - eps) & (H[u] != H[v]))
-            if len(F) % 2 == 0:
-                continue
-            opt = self.slack_of[np.flatnonzero(H[m:])]
-            used = H.sum() - s[opt[opt >= 0]].sum()
-            if x[inside].sum() + x[F].sum() > used + (len(F) - 1) / 2 + eps:
-                out.append((H, F))
-        return out
+        found = slot_blossoms(N, np.stack([self.cand[:, 1], self.cand[:, 2] + m], 1), x, np.full(N, 2), optional,
+                              slack, eps, inner=self.odd_cut_rounds < ODD_CUT_ROUNDS)
+        self.odd_cut_rounds += 1
+        return [row for row in found if row[0].tobytes() not in seen]
 
     def blossoms(self) -> tuple:
         """(H (R, N) bool, teeth pairs per row, rhs (R,), λ (R,)) of the blossom rows at the last solve."""

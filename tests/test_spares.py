@@ -287,6 +287,40 @@ def test_blossom_rows_keep_the_bound_below_the_optimum():
     assert rows > 0  # the family is exercised
 
 
+def test_every_blossom_row_holds_at_the_optimal_tour():
+    """Each blossom with slot use the bound adds, inner odd cuts included, is satisfied by the optimal tour."""
+    rows = 0
+    for seed in range(10):
+        inst = generate_tray(6 + seed % 5, 3, 4, seed=seed)
+        best = solve(inst, "exact")
+        assert best.status == "optimal"
+        m = inst.m
+        chosen = np.zeros((m, inst.mp), bool)
+        chosen[tuple(best.tour.edges().T)] = True
+        used = np.zeros(m + inst.mp, bool)
+        used[:m] = True
+        used[m + best.tour.q_P] = True
+        H_all, F_all, rhs_all, _ = subtour_bound(inst, best.tour).blossoms
+        for H, F, rhs in zip(H_all, F_all, rhs_all):
+            inside = chosen & H[:m, None] & H[None, m:]
+            lhs = inside.sum() + chosen[F[:, 1], F[:, 2]].sum() + (H & ~used).sum()  # s_v = 1 at an empty slot
+            assert lhs <= rhs + 1e-9
+            rows += 1
+    assert rows > 0
+
+
+def test_odd_cuts_inside_components_raise_the_tray_bound(monkeypatch):
+    """The Gomory-Hu search inside the fractional components finds blossoms the components miss."""
+    import jra_jax.bounds as bounds_module
+
+    inst = generate_tray(10, 3, 4, seed=5)
+    best = solve(inst, "exact").cost
+    with_inner = subtour_bound(inst).value
+    monkeypatch.setattr(bounds_module, "ODD_CUT_ROUNDS", 0)
+    components_only = subtour_bound(inst).value
+    assert components_only < with_inner - 1e-4 * best and with_inner <= best * (1 + 1e-9)
+
+
 def test_seed_cuts_never_force_a_spare_into_the_tour():
     """A cut set whose items sit inside kept paths is, restricted to the cell, optional slots only: dropped.
 
@@ -321,7 +355,7 @@ def test_whole_instance_passes_only_when_certification_does_not_fit(monkeypatch)
     from jra_jax.stop import MaxRuntime
 
     monkeypatch.setattr(solve_module, "EXACT_BELOW_ITEMS", 10)  # the LP-PPR route of n >= 150, on n=24
-    inst = generate_tray(24, 4, 8, seed=4)  # the support keeps spares: its own LP-PPR passes run
+    inst = generate_tray(24, 4, 8, seed=7)  # the support keeps spares: its own LP-PPR passes run
     res = solve(inst, "auto")
     names = [st.name for st in res.stages]
     assert "support" in res.stats and any(name.startswith("support: LP-PPR") for name in names)
