@@ -438,6 +438,13 @@ def _compiled(name: str, fn, args: tuple, static: dict):
     return fut
 
 
+def compiled_for(m: int, k: int = K_CANDIDATES) -> bool:
+    """Whether :func:`three_opt`'s descent is compiled, in this process, for tours of m pairs and k candidates."""
+    with _LOCK:
+        return any(key[0] == "local" and key[1][2][0] == (2 * m, k) and fut.done() and fut.exception() is None
+                   for key, fut in _COMPILED.items())
+
+
 def _when_ready(fut, stop: Callable[[], bool] | None):
     """The compiled kernel, or None if ``stop`` fires first."""
     while True:

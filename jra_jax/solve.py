@@ -29,7 +29,7 @@ from .options import (AUTO_MERGE_NEAR_K, CERTIFY_SECONDS_PER_PAIR, COMB_ROUNDS, 
                       AutoOptions, ExactOptions, MergeOptions, PaperOptions, options_for)
 from .result import Result, Stage
 from .status import FEASIBLE, INFEASIBLE, NO_SOLUTION, OPTIMAL, meets, slack
-from .stop import NoLimit, StoppingCriterion
+from .stop import Earlier, NoLimit, StoppingCriterion
 from .tour import Tour, validate
 
 
@@ -421,10 +421,21 @@ def _prove(instance: Instance, ctx: SolveContext, tour: Tour, bound, survivors=N
 
     proven = lambda t: meets(t.cost(instance), ctx.lower_bound)  # noqa: E731
     if lp_ppr and not proven(tour) and not ctx.stop():
-        tour = _lp_ppr_stages(instance, ctx, tour, bound, proven)
-        survivors = surviving(tour)  # a cheaper tour lowers U − L, and fewer pairs survive
-        if certify and not proven(tour) and not ctx.stop():
-            tour, survivors = _until_certifiable(instance, ctx, tour, bound, survivors, proven, surviving)
+        stop, reserve = ctx.stop, _polish_reserve(instance, ctx)
+        if reserve:
+            ctx.stop = Earlier(stop, reserve)
+        try:
+            tour = _lp_ppr_stages(instance, ctx, tour, bound, proven)
+            survivors = surviving(tour)  # a cheaper tour lowers U − L, and fewer pairs survive
+            if certify and not proven(tour) and not ctx.stop():
+                tour, survivors = _until_certifiable(instance, ctx, tour, bound, survivors, proven, surviving)
+        finally:
+            ctx.stop = stop
+        if reserve and not proven(tour) and not ctx.stop():
+            before = tour.cost(instance)
+            tour = _three_opt_stage(instance, ctx, tour)
+            if tour.cost(instance) < before:
+                survivors = surviving(tour)
     if proven(tour):
         ctx.status = OPTIMAL
         return tour
@@ -434,6 +445,39 @@ def _prove(instance: Instance, ctx: SolveContext, tour: Tour, bound, survivors=N
     if not _certifiable(ctx, survivors):
         return tour
     return _certify_stage(instance, ctx, tour, survivors, bound)
+
+
+#: Under a time limit, LP-PPR stops this many seconds per pair early, and
+#: 3-opt on the cost-nearest candidates (:mod:`jra_jax.kopt`) polishes its
+#: tour: LP-PPR's cells only see each node's rc-cheapest pairs, and a few
+#: improving moves use others.
+POLISH_SECONDS = 0.004
+POLISH_SECONDS_PER_PAIR = 6e-5
+POLISH_SHARE = 0.2
+POLISH_K = 5
+#: ...up to this many pairs (3-opt's arc matrices are dense).
+POLISH_UP_TO_PAIRS = 2501
+
+
+def _polish_reserve(instance: Instance, ctx: SolveContext) -> float:
+    """Seconds kept from LP-PPR for the final 3-opt: 0 without a limit, with spare placeholders, or when
+    the kernel is not compiled for this size yet (compiling it would cost more than it gains)."""
+    from .kopt import compiled_for
+
+    left = ctx.stop.time_limit()
+    if left is None or instance.spares or instance.m > POLISH_UP_TO_PAIRS or not compiled_for(instance.m, POLISH_K):
+        return 0.0
+    return min(POLISH_SECONDS + POLISH_SECONDS_PER_PAIR * instance.m, POLISH_SHARE * left)
+
+
+def _three_opt_stage(instance: Instance, ctx: SolveContext, tour: Tour) -> Tour:
+    from .kopt import three_opt
+
+    t0 = time.perf_counter()
+    tour, info = three_opt(instance, tour, stop=ctx.stop, k=POLISH_K)
+    ctx.stage("3-opt", instance, tour, t0)
+    ctx.stats["polish_three_opt"] = info
+    return tour
 
 
 def _certifiable(ctx: SolveContext, survivors: np.ndarray) -> bool:

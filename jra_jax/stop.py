@@ -56,6 +56,23 @@ class MaxRuntime(StoppingCriterion):
 
 
 @dataclass
+class Earlier(StoppingCriterion):
+    """Fires ``seconds`` before ``inner`` runs out of time (or when it fires): time kept for a later stage.
+
+    It is never started itself: it reads a criterion that already is.
+    """
+
+    inner: StoppingCriterion
+    seconds: float
+
+    def remaining(self) -> float:
+        return max(0.0, self.inner.remaining() - self.seconds)
+
+    def __call__(self) -> bool:
+        return self.inner() or self.remaining() <= 0.0
+
+
+@dataclass
 class NoLimit(StoppingCriterion):
     """Never stops: methods run to their natural end."""
 

@@ -294,3 +294,46 @@ def test_cells_queued_past_the_deadline_are_never_started(monkeypatch):
     finally:
         pool.close()
     assert out is tour and info.regions == 0
+
+
+def test_an_earlier_criterion_keeps_its_seconds_for_a_later_stage():
+    """Earlier(inner, s) fires s seconds before inner, and whenever inner fires."""
+    from jra_jax.stop import Earlier, Flag
+
+    inner = MaxRuntime(10.0)
+    inner.start()
+    early = Earlier(inner, 4.0)
+    assert 5.5 < early.remaining() <= 6.0 and not early()
+    assert Earlier(inner, 11.0)() and Earlier(inner, 11.0).remaining() == 0.0
+    flag = Flag()
+    stopped = Earlier(flag, 1.0)
+    assert not stopped() and stopped.time_limit() is None
+    flag.set()
+    assert stopped()
+
+
+def test_the_final_three_opt_runs_only_under_a_limit_with_its_kernel_compiled(monkeypatch):
+    """auto keeps time for 3-opt after LP-PPR only when the kernel for the size is compiled already
+    (compiling it costs more than it gains), and never without a limit; the tour stays valid."""
+    import jra_jax.solve as solve_module
+    from jra_jax.kopt import compiled_for, three_opt
+    from jra_jax.solve import SolveContext, _polish_reserve
+    from jra_jax.stop import NoLimit
+
+    inst = generate(61, 3)
+    stop = MaxRuntime(60.0)
+    stop.start()
+    ctx = SolveContext(stop=stop, options=None)  # type: ignore[arg-type]
+    if not compiled_for(inst.m):
+        assert _polish_reserve(inst, ctx) == 0.0
+    three_opt(inst, solve(inst, "merge").tour)  # compiles the descent for m = 62
+    assert compiled_for(inst.m) and 0.0 < _polish_reserve(inst, ctx) <= 0.1
+    assert _polish_reserve(inst, SolveContext(stop=NoLimit(), options=None)) == 0.0  # type: ignore[arg-type]
+    # An LP-PPR that finds nothing leaves the tour to the 3-opt stage.
+    monkeypatch.setattr(solve_module, "_lp_ppr_stages", lambda instance, ctx, tour, *a, **k: tour)
+    res = solve(inst, route="certify", stop=MaxRuntime(2.0))
+    validate(res.tour, inst)
+    names = [st.name for st in res.stages]
+    assert "3-opt" in names
+    at = names.index("3-opt")
+    assert res.stages[at].cost <= res.stages[at - 1].cost
