@@ -40,6 +40,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_methods import add_dataset_args, dev, parse_option  # noqa: E402
 from jra_jax import generate  # noqa: E402
+from jra_jax import kopt  # noqa: E402
 from jra_jax.io import read_dataset, read_optimal  # noqa: E402
 from jra_jax.solve import solve  # noqa: E402
 from jra_jax.stop import MaxRuntime  # noqa: E402
@@ -104,6 +105,11 @@ def main() -> None:
     # solvers and compiles what a merge does not reach (OR-Tools' modules
     # alone take 0.14 s, three times a 0.05 s budget).
     solve(generate(args.n, 10_000), stop=MaxRuntime(max(1.0, min(budgets))), **{"route": "certify", **options})
+    # ...and the final 3-opt's kernel, which a solve compiles in the background
+    # from its second call at a size (jra_jax.kopt.ready_for), is compiled here.
+    kopt.prepare(args.n + 1)
+    while not kopt.compiled_for(args.n + 1):
+        time.sleep(0.01)
     for e in exps:
         print(f"reference {e}: {optima[e].cost:.6f} ({'certified optimal' if optima[e].proven else 'best known, not proven'})",
               flush=True)

@@ -86,7 +86,7 @@ def candidate_lists(load: np.ndarray, empty: np.ndarray, k: int, rank: np.ndarra
     """
     if rank is None:
         rank = np.minimum(load, empty.T)
-    return jnp.asarray(nearest_lists(np.where(np.isfinite(rank), rank, np.inf), k))
+    return jax.device_put(nearest_lists(np.where(np.isfinite(rank), rank, np.inf), k))
 
 
 def interleaved(tour: Tour) -> np.ndarray:
@@ -438,6 +438,31 @@ def _compiled(name: str, fn, args: tuple, static: dict):
     return fut
 
 
+def prepare(m: int, k: int = K_CANDIDATES) -> None:
+    """Start compiling :func:`three_opt`'s descent for tours of m pairs and k candidates, in the background."""
+    f64, i64 = jnp.float64, jnp.int64
+    shapes = (jax.ShapeDtypeStruct((m, m), f64), jax.ShapeDtypeStruct((m, m), f64),
+              jax.ShapeDtypeStruct((2 * m, k), i64), jax.ShapeDtypeStruct((2 * m,), i64),
+              jax.ShapeDtypeStruct((2 * m,), jnp.bool_))
+    _compiled("local", local_optimum, shapes, {"goal": m - 1, "start": 2 * m - 1, "max_steps": STEPS_PER_CALL})
+
+
+_ASKED: dict[tuple[int, int], int] = {}
+
+
+def ready_for(m: int, k: int = K_CANDIDATES, eager: bool = False) -> bool:
+    """Whether the descent is compiled for (m, k); if not, :func:`prepare` it from the second time a
+    solve asks for this size (a loop replanning one task), or at once when ``eager``. A one-shot solve
+    with a short limit thus never waits for a compilation it cannot use."""
+    if compiled_for(m, k):
+        return True
+    with _LOCK:
+        _ASKED[(m, k)] = asked = _ASKED.get((m, k), 0) + 1
+    if eager or asked >= 2:
+        prepare(m, k)
+    return False
+
+
 def compiled_for(m: int, k: int = K_CANDIDATES) -> bool:
     """Whether :func:`three_opt`'s descent is compiled, in this process, for tours of m pairs and k candidates."""
     with _LOCK:
@@ -473,10 +498,11 @@ def three_opt(instance: Instance, tour: Tour, stop: Callable[[], bool] | None = 
         return tour, info
     L, E = arc_matrices(instance)
     cand = candidate_lists(L, E, k, rank)
-    Lj, Ej = jnp.asarray(L), jnp.asarray(E)
+    Lj, Ej = jax.device_put(L), jax.device_put(E)  # (jnp.asarray compiles a conversion per new shape)
     goal, start = instance.n, instance.m + instance.n
-    s, mask = jnp.asarray(interleaved(tour)), jnp.ones(2 * instance.m, bool)
-    key = jax.random.PRNGKey(seed)
+    # numpy, not jnp: a jnp op on a new shape compiles a small kernel of its own (tens of ms per size).
+    s, mask = np.asarray(interleaved(tour), np.int64), np.ones(2 * instance.m, bool)
+    key = jax.random.PRNGKey(seed) if ils else None
     descend = _compiled("local", local_optimum, (Lj, Ej, cand, s, mask),
                         {"goal": goal, "start": start, "max_steps": STEPS_PER_CALL})
     kick = _compiled("kicks", iterated, (Lj, Ej, cand, s, key),
@@ -488,7 +514,7 @@ def three_opt(instance: Instance, tour: Tour, stop: Callable[[], bool] | None = 
     while True:
         s, mask, steps = descend(Lj, Ej, cand, s, mask)
         info["moves"] += int(steps)
-        if not bool(jnp.any(mask)) or (stop is not None and stop()):
+        if not np.asarray(mask).any() or (stop is not None and stop()):
             break
     if ils:  # (ils comes with a stop criterion, checked above)
         pending = kick

@@ -447,30 +447,42 @@ def _prove(instance: Instance, ctx: SolveContext, tour: Tour, bound, survivors=N
     return _certify_stage(instance, ctx, tour, survivors, bound)
 
 
-#: Under a time limit, LP-PPR stops this many seconds per pair early, and
-#: 3-opt on the cost-nearest candidates (:mod:`jra_jax.kopt`) polishes its
-#: tour: LP-PPR's cells only see each node's rc-cheapest pairs, and a few
-#: improving moves use others.
+#: Under a time limit, LP-PPR stops POLISH_SECONDS plus this many seconds per
+#: pair early (at most POLISH_SHARE of the time left), and 3-opt on the 5
+#: cost-nearest candidates (:mod:`jra_jax.kopt`) polishes its tour: LP-PPR's
+#: cells see each node's rc-cheapest pairs only, and a few improving moves
+#: use others (n=300 at 1 s: 6 of 1000-1009 improved, in 12-16 ms). Mean
+#: deviation without / with, in one run each: n=50 seeds 1-10 at 0.05 s
+#: +0.5516 / +0.4750 %, n=100 1000-1009 at 0.1 s +0.3931 / +0.3406 %, n=300
+#: at 1 s +0.0269 / +0.0243 %, n=1000 seeds 1-3 at 10 s +0.0091 / +0.0073 %.
+#: Adding the 2 cost-nearest pairs to LP-PPR's candidates instead gained the
+#: same at n=300 (+0.0240 %) and nothing on top of the 3-opt (+0.0243 %).
 POLISH_SECONDS = 0.004
 POLISH_SECONDS_PER_PAIR = 6e-5
 POLISH_SHARE = 0.2
 POLISH_K = 5
 #: ...up to this many pairs (3-opt's arc matrices are dense).
 POLISH_UP_TO_PAIRS = 2501
+#: Compiling the kernel takes 0.5-1 s with a warm persistent cache, 2-3.5 s cold.
+POLISH_COMPILE_SECONDS = 5.0
 
 
 def _polish_reserve(instance: Instance, ctx: SolveContext) -> float:
-    """Seconds kept from LP-PPR for the final 3-opt: 0 without a limit, with spare placeholders, or when
-    the kernel is not compiled for this size yet (compiling it would cost more than it gains)."""
-    from .kopt import compiled_for
+    """Seconds kept from LP-PPR for the final 3-opt: 0 without a limit, with spare placeholders, or while
+    the kernel is not compiled for this size (:func:`~jra_jax.kopt.ready_for` compiles it in the background
+    from the second solve of a size, or at once with :data:`POLISH_COMPILE_SECONDS` left)."""
+    from .kopt import ready_for
 
     left = ctx.stop.time_limit()
-    if left is None or instance.spares or instance.m > POLISH_UP_TO_PAIRS or not compiled_for(instance.m, POLISH_K):
+    if left is None or instance.spares or instance.m > POLISH_UP_TO_PAIRS:
+        return 0.0
+    if not ready_for(instance.m, POLISH_K, eager=left >= POLISH_COMPILE_SECONDS):
         return 0.0
     return min(POLISH_SECONDS + POLISH_SECONDS_PER_PAIR * instance.m, POLISH_SHARE * left)
 
 
 def _three_opt_stage(instance: Instance, ctx: SolveContext, tour: Tour) -> Tour:
+    """Stage "3-opt": :func:`~jra_jax.kopt.three_opt` on :data:`POLISH_K` candidates until ``ctx.stop``."""
     from .kopt import three_opt
 
     t0 = time.perf_counter()
