@@ -450,15 +450,15 @@ def prepare(m: int, k: int = K_CANDIDATES) -> None:
 _ASKED: dict[tuple[int, int], int] = {}
 
 
-def ready_for(m: int, k: int = K_CANDIDATES, eager: bool = False) -> bool:
-    """Whether the descent is compiled for (m, k); if not, :func:`prepare` it from the second time a
-    solve asks for this size (a loop replanning one task), or at once when ``eager``. A one-shot solve
-    with a short limit thus never waits for a compilation it cannot use."""
+def ready_for(m: int, k: int = K_CANDIDATES) -> bool:
+    """Whether the descent is compiled for (m, k); if not, :func:`prepare` it from the second time a solve
+    asks for this size (a loop replanning one task, a batch). A one-shot solve never compiles it: the
+    compilation (0.5-3.5 s of a core) would slow the solve more than the 3-opt gains."""
     if compiled_for(m, k):
         return True
     with _LOCK:
         _ASKED[(m, k)] = asked = _ASKED.get((m, k), 0) + 1
-    if eager or asked >= 2:
+    if asked >= 2:
         prepare(m, k)
     return False
 

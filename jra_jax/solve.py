@@ -463,20 +463,16 @@ POLISH_SHARE = 0.2
 POLISH_K = 5
 #: ...up to this many pairs (3-opt's arc matrices are dense).
 POLISH_UP_TO_PAIRS = 2501
-#: Compiling the kernel takes 0.5-1 s with a warm persistent cache, 2-3.5 s cold.
-POLISH_COMPILE_SECONDS = 5.0
 
 
 def _polish_reserve(instance: Instance, ctx: SolveContext) -> float:
     """Seconds kept from LP-PPR for the final 3-opt: 0 without a limit, with spare placeholders, or while
     the kernel is not compiled for this size (:func:`~jra_jax.kopt.ready_for` compiles it in the background
-    from the second solve of a size, or at once with :data:`POLISH_COMPILE_SECONDS` left)."""
+    from the second solve of a size)."""
     from .kopt import ready_for
 
     left = ctx.stop.time_limit()
-    if left is None or instance.spares or instance.m > POLISH_UP_TO_PAIRS:
-        return 0.0
-    if not ready_for(instance.m, POLISH_K, eager=left >= POLISH_COMPILE_SECONDS):
+    if left is None or instance.spares or instance.m > POLISH_UP_TO_PAIRS or not ready_for(instance.m, POLISH_K):
         return 0.0
     return min(POLISH_SECONDS + POLISH_SECONDS_PER_PAIR * instance.m, POLISH_SHARE * left)
 

@@ -162,3 +162,18 @@ def test_solve_options_three_opt_and_ils():
         solve(inst, "merge", ils=True)
     with pytest.raises(InputError, match="three_opt"):
         solve(inst, "merge", three_opt="yes")
+
+
+def test_the_descent_is_compiled_in_the_background_from_the_second_request_of_a_size():
+    """ready_for: never on the first request (a one-shot solve), in a thread from the second on."""
+    import time
+
+    m = 23  # a size no other test compiles
+    assert not kopt.ready_for(m) and not kopt.compiled_for(m)
+    time.sleep(0.05)
+    assert not kopt.compiled_for(m)
+    assert not kopt.ready_for(m)  # second request: compiling now
+    deadline = time.perf_counter() + 120
+    while not kopt.compiled_for(m) and time.perf_counter() < deadline:
+        time.sleep(0.01)
+    assert kopt.ready_for(m)

@@ -324,8 +324,8 @@ def test_the_final_three_opt_runs_only_under_a_limit_with_its_kernel_compiled(mo
     stop = MaxRuntime(60.0)
     stop.start()
     ctx = SolveContext(stop=stop, options=None)  # type: ignore[arg-type]
-    if not compiled_for(inst.m):
-        assert _polish_reserve(inst, ctx) == 0.0
+    if not compiled_for(inst.m):  # a first solve of the size neither waits nor compiles
+        assert _polish_reserve(inst, ctx) == 0.0 and not compiled_for(inst.m)
     three_opt(inst, solve(inst, "merge").tour)  # compiles the descent for m = 62
     assert compiled_for(inst.m) and 0.0 < _polish_reserve(inst, ctx) <= 0.1
     assert _polish_reserve(inst, SolveContext(stop=NoLimit(), options=None)) == 0.0  # type: ignore[arg-type]
