@@ -394,11 +394,13 @@ def _slack_block(instance: Instance) -> csr_matrix:
     return slack_block(m + instance.mp, m + spare, np.full((K, len(spare)), 2.0 / K))
 
 
-#: Calls of the bound's blossom separation that search inside components too
-#: (:func:`jra_jax.exact.cuts.slot_blossoms`); later ones take whole components
-#: only. Tray n=200 seeds 1-3 from the first tour: 0 → 16.938571 / 17.594180 /
-#: 16.651026 in 0.85 / 0.54 / 0.27 s, 20 → 16.948153 / 17.608634 / 16.657824
-#: in 1.80 / 1.36 / 0.84 s, 40 → +0.0003-0.0012 more in 1.3-1.7x the time.
+#: Rounds of the bound's blossom separation that search inside the fractional
+#: components too (:func:`jra_jax.exact.cuts.slot_blossoms`), by default; later
+#: ones take whole components only. Tray n=200 seeds 1-3 from the first tour:
+#: 0 → 16.938571 / 17.594180 / 16.651026 in 0.85 / 0.54 / 0.27 s, 20 →
+#: 16.948153 / 17.608634 / 16.657824 in 1.80 / 1.36 / 0.84 s, 40 → +0.0003-0.0012
+#: more in 1.3-1.7x the time. ``auto`` asks for none (``AUTO_ODD_CUT_ROUNDS``
+#: in :mod:`jra_jax.solve`): its certification did not get faster.
 ODD_CUT_ROUNDS = 20
 
 
@@ -480,7 +482,7 @@ class _WarmLP:
     15.8 s for the cold cvxpy rebuilds of the same rounds; same bound.
     """
 
-    def __init__(self, instance: Instance):
+    def __init__(self, instance: Instance, odd_cut_rounds: int = 0):
         import highspy
 
         self.instance = instance
@@ -515,7 +517,7 @@ class _WarmLP:
         self.blossom_F: list[np.ndarray] = []  # (|F|, 3) its teeth pairs
         self.blossom_rhs: list[float] = []
         self.blossom_duals = np.zeros(0)
-        self.odd_cut_rounds = 0
+        self.odd_cut_rounds, self.odd_cut_limit = 0, int(odd_cut_rounds)
         self.comb_rows: list[int] = []
         self.comb_list: list = []  # jra_jax.combs.Comb of each comb row
         self.comb_duals = np.zeros(0)
@@ -640,7 +642,7 @@ class _WarmLP:
     def violated_blossoms(self, x: np.ndarray, s: np.ndarray, eps: float = 1e-6) -> list[tuple[np.ndarray, np.ndarray, float]]:
         """Blossoms with slot use violated by the LP point (:func:`jra_jax.exact.cuts.slot_blossoms`; every
         node has degree 2 here), as (handle, teeth, right side); the Gomory–Hu search inside components for the first
-        :data:`ODD_CUT_ROUNDS` calls only."""
+        ``odd_cut_rounds`` calls only."""
         if not self.n_slack or self.K != 1:
             return []
         m, N = self.m, self.N
@@ -649,7 +651,7 @@ class _WarmLP:
         slack = s[self.slack_of[self.slack_of >= 0]]
         seen = {h.tobytes() for h in self.blossom_H}
         found = slot_blossoms(N, np.stack([self.cand[:, 1], self.cand[:, 2] + m], 1), x, np.full(N, 2), optional,
-                              slack, eps, inner=self.odd_cut_rounds < ODD_CUT_ROUNDS)
+                              slack, eps, inner=self.odd_cut_rounds < self.odd_cut_limit)
         self.odd_cut_rounds += 1
         return [row for row in found if row[0].tobytes() not in seen]
 
@@ -713,7 +715,8 @@ def initial_columns(instance: Instance, tour: Tour | None, k: int) -> np.ndarray
 
 def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, solver: str = "HIGHS-WARM",
                   max_rounds: int = 200, time_limit: float | None = None, max_cuts_per_round: int = 1600,
-                  tol: float = 1e-9, comb_rounds: int = COMB_ROUNDS) -> LowerBound:
+                  tol: float = 1e-9, comb_rounds: int = COMB_ROUNDS,
+                  odd_cut_rounds: int = ODD_CUT_ROUNDS) -> LowerBound:
     """Lower bound from the subtour LP with cut separation and pricing.
 
     Parameters
@@ -743,6 +746,11 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
         placeholders); 0 for the subtour LP alone. They stop early once a
         round gains less than :data:`COMB_MIN_GAIN` of the rounds before it,
         or once they have taken as long as the subtour LP before them.
+    odd_cut_rounds : int
+        With spare placeholders (warm LP only), the rounds of blossom
+        separation that also search inside the fractional components
+        (:func:`jra_jax.exact.cuts.slot_blossoms`); later rounds, and every
+        round with 0, take whole components only.
     """
     if solver not in LP_SOLVERS:
         raise InputError(f"unknown LP solver {solver!r}; choose one of {', '.join(LP_SOLVERS)}")
@@ -753,7 +761,7 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
     cand_mask = initial_columns(instance, tour, k)
     cand_mask[0, m - 1, m - 1] = True
     warm = solver == "HIGHS-WARM"
-    lp = _WarmLP(instance) if warm else _CvxpyLP(instance, solver)
+    lp = _WarmLP(instance, odd_cut_rounds) if warm else _CvxpyLP(instance, solver)
     lp.add_pairs(np.argwhere(cand_mask))
     combs_done = 0
     rounds = priced = 0

@@ -204,6 +204,16 @@ def _paper_method(instance: Instance, ctx: SolveContext, near: int | None = None
     return _large_alpha_stages(instance, ctx, tour)
 
 
+#: Rounds of blossoms from inside the fractional components in the methods'
+#: bound (trays; :func:`~jra_jax.bounds.subtour_bound`). Tray n=200 seeds 1-3,
+#: whole solves alternated in one process: none 19.4-20.8 / 89.7-96.7 /
+#: 68.6-70.5 s, 20 rounds 39.2 / 72.4 / 99.4 s (and 39.6 / 77.4 / 102.4 s in
+#: ``bench_general.py --family tray200``), although the bound rose by
+#: 0.06-0.08 % and fewer pairs survived: SCIP's tree decides. ``jra bound``
+#: and :func:`~jra_jax.bounds.subtour_bound` keep the stronger default.
+AUTO_ODD_CUT_ROUNDS = 0
+
+
 def _bound_stage(instance: Instance, tour: Tour, ctx: SolveContext):
     """Subtour LP bound; returns the pairs that survive reduced-cost fixing against ``tour`` and the bound."""
     from .bounds import subtour_bound
@@ -216,7 +226,8 @@ def _bound_stage(instance: Instance, tour: Tour, ctx: SolveContext):
     if rounds is None:
         long_enough = left is None or left >= COMBS_SECONDS_PER_ITEM * instance.n
         rounds = COMB_ROUNDS if instance.n >= COMBS_FROM_ITEMS and long_enough else 0
-    bound = subtour_bound(instance, tour, solver=ctx.options.lp_solver, time_limit=left, comb_rounds=rounds)
+    bound = subtour_bound(instance, tour, solver=ctx.options.lp_solver, time_limit=left, comb_rounds=rounds,
+                          odd_cut_rounds=AUTO_ODD_CUT_ROUNDS)
     upper = tour.cost(instance)
     ctx.raise_bound(bound.value, tour, instance)
     survivors = bound.surviving_edges(instance, upper)

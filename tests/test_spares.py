@@ -309,15 +309,12 @@ def test_every_blossom_row_holds_at_the_optimal_tour():
     assert rows > 0
 
 
-def test_odd_cuts_inside_components_raise_the_tray_bound(monkeypatch):
+def test_odd_cuts_inside_components_raise_the_tray_bound():
     """The Gomory-Hu search inside the fractional components finds blossoms the components miss."""
-    import jra_jax.bounds as bounds_module
-
     inst = generate_tray(10, 3, 4, seed=5)
     best = solve(inst, "exact").cost
     with_inner = subtour_bound(inst).value
-    monkeypatch.setattr(bounds_module, "ODD_CUT_ROUNDS", 0)
-    components_only = subtour_bound(inst).value
+    components_only = subtour_bound(inst, odd_cut_rounds=0).value
     assert components_only < with_inner - 1e-4 * best and with_inner <= best * (1 + 1e-9)
 
 
