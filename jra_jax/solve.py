@@ -489,12 +489,12 @@ def _polish_reserve(instance: Instance, ctx: SolveContext) -> float:
 
 
 def _three_opt_stage(instance: Instance, ctx: SolveContext, tour: Tour) -> Tour:
-    """Stage "3-opt": :func:`~jra_jax.kopt.three_opt` on :data:`POLISH_K` candidates until ``ctx.stop``."""
+    """Stage "final 3-opt": :func:`~jra_jax.kopt.three_opt` on :data:`POLISH_K` candidates until ``ctx.stop``."""
     from .kopt import three_opt
 
     t0 = time.perf_counter()
     tour, info = three_opt(instance, tour, stop=ctx.stop, k=POLISH_K)
-    ctx.stage("3-opt", instance, tour, t0)
+    ctx.stage("final 3-opt", instance, tour, t0)
     ctx.stats["polish_three_opt"] = info
     return tour
 

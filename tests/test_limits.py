@@ -334,6 +334,6 @@ def test_the_final_three_opt_runs_only_under_a_limit_with_its_kernel_compiled(mo
     res = solve(inst, route="certify", stop=MaxRuntime(2.0))
     validate(res.tour, inst)
     names = [st.name for st in res.stages]
-    assert "3-opt" in names
-    at = names.index("3-opt")
+    assert "final 3-opt" in names
+    at = names.index("final 3-opt")
     assert res.stages[at].cost <= res.stages[at - 1].cost
