@@ -44,7 +44,8 @@ bipartite degree polytope is integral); with slack the LP averages two
 slot configurations and violates them. A violated row is an odd cut of
 weight min(x_e, 1 − x_e) below 1 (:func:`jra_jax.exact.cuts.slot_blossoms`):
 handles are the components of the fractional support and, for the first
-:data:`ODD_CUT_ROUNDS` rounds, the odd cuts of a Gomory–Hu tree inside them;
+``odd_cut_rounds`` rounds (:data:`ODD_CUT_ROUNDS` by default, none in
+``auto``), the odd cuts of a Gomory–Hu tree inside them;
 each row's dual enters rc of the pairs inside H (dense, like a cut's
 both-ends term), of F, of the slacks in H, and the constant. Tray n=200
 seed 1: 16.907 → 16.939 with components, 16.948 with the inner cuts (the
