@@ -125,56 +125,71 @@ def read_dataset(path: str | os.PathLike, metric: str = "euclidean") -> dict[int
     ``pX,pY`` (and ``pType``) holds a spare placeholder and no item.
     """
     path = Path(path)
+    blocks, typed = _blocks(path)
+    return {exp: _experiment(path, exp, rows, typed, metric) for exp, rows in blocks.items()}
+
+
+def _blocks(path: Path) -> tuple[dict[int, list[tuple[int, dict[str, str]]]], bool]:
+    """The file's rows grouped by experiment (line numbers kept), and whether it has type columns."""
     blocks: dict[int, list[tuple[int, dict[str, str]]]] = {}
     typed = False
     for line, row in _read_rows(path, DATA_COLUMNS, TYPE_COLUMNS):
         exp = _number(path, line, row, "Experiment", int)
         blocks.setdefault(exp, []).append((line, row))
         typed = "pType" in row
-    out = {}
-    for exp, rows in blocks.items():
-        seen: dict[int, int] = {}
-        items, places, item_types, place_types = [], [], [], []
-        for line, row in rows:
-            egg = _number(path, line, row, "Egg_ID", int)
-            if egg in seen:
-                raise InputError(f"{path}: line {line}, column Egg_ID: {egg} repeats line {seen[egg]} in experiment {exp}")
-            seen[egg] = line
-            spare = not row["pX"].strip() and not row["pY"].strip()
-            if not spare:
-                items.append([_number(path, line, row, c) for c in ("pX", "pY")])
-            places.append([_number(path, line, row, c) for c in ("tX", "tY")])
-            if typed:
-                pair = (row["pType"].strip(), row["tType"].strip())
-                if spare and pair[0]:
-                    raise InputError(f"{path}: line {line}, column pType: a spare placeholder's row (empty pX,pY) "
-                                     "has no item, so no item type")
-                for col, value in zip(TYPE_COLUMNS, pair):
-                    if not value and not (spare and col == "pType"):
-                        raise InputError(f"{path}: line {line}, column {col}: empty type")
-                if not spare:
-                    item_types.append(pair[0])
-                place_types.append(pair[1])
-        kwargs = {"metric": metric}
+    return blocks, typed
+
+
+def _experiment(path: Path, exp: int, rows: list[tuple[int, dict[str, str]]], typed: bool, metric: str) -> Instance:
+    """One experiment's rows as an Instance, every field checked."""
+    seen: dict[int, int] = {}
+    items, places, item_types, place_types = [], [], [], []
+    for line, row in rows:
+        egg = _number(path, line, row, "Egg_ID", int)
+        if egg in seen:
+            raise InputError(f"{path}: line {line}, column Egg_ID: {egg} repeats line {seen[egg]} in experiment {exp}")
+        seen[egg] = line
+        spare = not row["pX"].strip() and not row["pY"].strip()
+        if not spare:
+            items.append([_number(path, line, row, c) for c in ("pX", "pY")])
+        places.append([_number(path, line, row, c) for c in ("tX", "tY")])
         if typed:
-            kwargs.update(item_types=item_types, placeholder_types=place_types)
-        try:
-            out[exp] = Instance(np.array(items, float).reshape(-1, 2), np.array(places, float),
-                                source=str(path), experiment=exp, **kwargs)
-        except InputError as exc:
-            raise InputError(f"{exc} (experiment {exp})") from None
-    return out
+            pair = (row["pType"].strip(), row["tType"].strip())
+            if spare and pair[0]:
+                raise InputError(f"{path}: line {line}, column pType: a spare placeholder's row (empty pX,pY) "
+                                 "has no item, so no item type")
+            for col, value in zip(TYPE_COLUMNS, pair):
+                if not value and not (spare and col == "pType"):
+                    raise InputError(f"{path}: line {line}, column {col}: empty type")
+            if not spare:
+                item_types.append(pair[0])
+            place_types.append(pair[1])
+    kwargs = {"metric": metric}
+    if typed:
+        kwargs.update(item_types=item_types, placeholder_types=place_types)
+    try:
+        return Instance(np.array(items, float).reshape(-1, 2), np.array(places, float),
+                        source=str(path), experiment=exp, **kwargs)
+    except InputError as exc:
+        raise InputError(f"{exc} (experiment {exp})") from None
 
 
 def read_experiment(path: str | os.PathLike, experiment: int | None = None, metric: str = "euclidean") -> Instance:
-    """One experiment of a dataset CSV; the first one in the file by default."""
-    data = read_dataset(path, metric)
+    """One experiment of a dataset CSV; the first one in the file by default.
+
+    Only that experiment is built and checked (a one-shot ``jra solve`` of one
+    of 50 experiments spent 0.39 s building all of them).
+    """
+    path = Path(path)
+    blocks, typed = _blocks(path)
+    if not blocks:
+        raise InputError(f"{path}: no experiments")
     if experiment is None:
-        return next(iter(data.values()))
-    if experiment not in data:
-        ids = sorted(data)
+        experiment = next(iter(blocks))
+    if experiment not in blocks:
+        ids = sorted(blocks)
         raise InputError(f"{path}: no experiment {experiment}; the file has {ids[0]}..{ids[-1]} ({len(ids)} experiments)")
-    return data[experiment]
+    return _experiment(path, experiment, blocks[experiment], typed, metric)
 
 
 def write_dataset(path: str | os.PathLike, instances: list[Instance]) -> None:

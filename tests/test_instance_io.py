@@ -111,3 +111,20 @@ def test_instance_validation():
         Instance(np.array([[0.0, np.inf]]), np.zeros((1, 2)))
     with pytest.raises(InputError):
         generate(0)
+
+
+def test_read_experiment_builds_only_the_experiment_asked_for(tmp_path):
+    """One experiment of a file is read without building (or checking) the others; read_dataset checks all."""
+    path = tmp_path / "two.csv"
+    path.write_text("Experiment,Egg_ID,pX,pY,tX,tY\n"
+                    "1000,0,0.1,0.2,0.3,0.4\n1000,1,0.5,0.6,0.7,0.8\n"
+                    "1001,0,0.1,0.2,0.3,0.4\n1001,0,0.5,0.6,0.7,0.8\n")  # 1001 repeats Egg_ID 0
+    inst = read_experiment(path, 1000)
+    assert inst.experiment == 1000 and inst.n == 2
+    assert read_experiment(path).experiment == 1000
+    with pytest.raises(InputError, match="line 5, column Egg_ID: 0 repeats line 4 in experiment 1001"):
+        read_experiment(path, 1001)
+    with pytest.raises(InputError, match="repeats"):
+        read_dataset(path)
+    with pytest.raises(InputError, match="no experiment 7"):
+        read_experiment(path, 7)
