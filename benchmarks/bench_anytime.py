@@ -107,9 +107,7 @@ def main() -> None:
     solve(generate(args.n, 10_000), stop=MaxRuntime(max(1.0, min(budgets))), **{"route": "certify", **options})
     # ...and the final 3-opt's kernel, which a solve compiles in the background
     # from its second call at a size (jra_jax.kopt.ready_for), is compiled here.
-    kopt.prepare(args.n + 1)
-    while not kopt.compiled_for(args.n + 1):
-        time.sleep(0.01)
+    kopt.prepare(args.n + 1).result()
     for e in exps:
         print(f"reference {e}: {optima[e].cost:.6f} ({'certified optimal' if optima[e].proven else 'best known, not proven'})",
               flush=True)

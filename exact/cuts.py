@@ -192,16 +192,15 @@ def cut_coefficients(S: np.ndarray, n_nodes: int, edges: np.ndarray,
     return np.flatnonzero(crossing), link_cross
 
 
-def slot_blossoms(n_nodes: int, edges: np.ndarray, x: np.ndarray, degree: np.ndarray, optional: np.ndarray,
-                  slack: np.ndarray, eps: float = 1e-6, inner: bool = True) -> list[tuple[np.ndarray, np.ndarray, float]]:
-    """Violated blossoms with slot use: rows ``x(E(H)) + x(F) + Σ_{v ∈ H optional} s_v ≤ rhs``.
+def slot_blossoms(n_nodes: int, edges: np.ndarray, x: np.ndarray, optional: np.ndarray, slack: np.ndarray,
+                  eps: float = 1e-6, inner: bool = True) -> list[tuple[np.ndarray, np.ndarray, float]]:
+    """Violated blossoms with slot use: rows ``x(E(H)) + x(F) + Σ_{v ∈ H optional} s_v ≤ |H| + (|F| − 1)/2``.
 
-    Every node v has ``x(δ(v)) = degree[v]``, times ``y_v = 1 − s_v`` when
-    ``optional[v]`` (optional nodes need an even degree). For a handle H and
-    teeth F ⊆ δ(H) with ``D = Σ_{mandatory v ∈ H} degree[v]`` and ``|F| + D``
-    odd, ``rhs = |H optional| + (D + |F| − 1)/2``: half the degree sum of H,
-    2 x(E(H)) + x(δ(H)), bounds x(E(H)) + x(F) − x(F)/2, and an integer
-    point rounds the half down. With the degree rows the violation is
+    Every node v has ``x(δ(v)) = 2``, times ``y_v = 1 − s_v`` when
+    ``optional[v]``; ``slack`` are the s_v of the optional nodes in node
+    order. For a handle H and an odd set of teeth F ⊆ δ(H), half the degree
+    sum of H, 2 x(E(H)) + x(δ(H)), bounds x(E(H)) + x(F) − x(F)/2, and an
+    integer point rounds the half down. With the degree rows the violation is
     ``(1 − Σ_{e∈F} (1 − x_e) − x(δ(H) \\ F)) / 2``, so with F the edges at more
     than ½ leaving H a violated row is an odd cut of weight min(x_e, 1 − x_e)
     below 1 (Padberg and Rao). Edges at 1 weigh nothing: each component of the
@@ -219,9 +218,7 @@ def slot_blossoms(n_nodes: int, edges: np.ndarray, x: np.ndarray, degree: np.nda
     k, comp = connected_components(csr_matrix((np.ones(int(frac.sum())), (a[frac], b[frac])),
                                               shape=(n_nodes, n_nodes)), directed=False)
     heavy = x > 0.5
-    parity = np.where(optional, 0, degree) + np.bincount(a[heavy], minlength=n_nodes) + \
-        np.bincount(b[heavy], minlength=n_nodes)
-    odd = parity % 2 == 1
+    odd = (np.bincount(a[heavy], minlength=n_nodes) + np.bincount(b[heavy], minlength=n_nodes)) % 2 == 1
     s = np.zeros(n_nodes)
     s[np.flatnonzero(optional)] = slack
     out, seen = [], set()
@@ -232,10 +229,9 @@ def slot_blossoms(n_nodes: int, edges: np.ndarray, x: np.ndarray, degree: np.nda
             return False
         seen.add(key)
         F = np.flatnonzero(heavy & (H[a] != H[b]))
-        D = int(degree[H & ~optional].sum())
-        if (len(F) + D) % 2 == 0:
+        if len(F) % 2 == 0:
             return False
-        rhs = float((H & optional).sum()) + (D + len(F) - 1) / 2
+        rhs = float(H.sum()) + (len(F) - 1) / 2
         if x[H[a] & H[b]].sum() + x[F].sum() + s[H].sum() > rhs + eps:
             out.append((H, F, rhs))
             return True

@@ -641,9 +641,9 @@ class _WarmLP:
         return (np.concatenate(sets), row, np.array([c.rhs for c in self.comb_list]), self.comb_duals)
 
     def violated_blossoms(self, x: np.ndarray, s: np.ndarray, eps: float = 1e-6) -> list[tuple[np.ndarray, np.ndarray, float]]:
-        """Blossoms with slot use violated by the LP point (:func:`jra_jax.exact.cuts.slot_blossoms`; every
-        node has degree 2 here), as (handle, teeth, right side); the Gomory–Hu search inside components for the first
-        ``odd_cut_rounds`` calls only."""
+        """Blossoms with slot use violated by the LP point (:func:`jra_jax.exact.cuts.slot_blossoms`), as
+        (handle, teeth, right side); the Gomory–Hu search inside components for the first ``odd_cut_rounds``
+        calls only."""
         if not self.n_slack or self.K != 1:
             return []
         m, N = self.m, self.N
@@ -651,8 +651,8 @@ class _WarmLP:
         optional[m + np.flatnonzero(self.slack_of >= 0)] = True
         slack = s[self.slack_of[self.slack_of >= 0]]
         seen = {h.tobytes() for h in self.blossom_H}
-        found = slot_blossoms(N, np.stack([self.cand[:, 1], self.cand[:, 2] + m], 1), x, np.full(N, 2), optional,
-                              slack, eps, inner=self.odd_cut_rounds < self.odd_cut_limit)
+        found = slot_blossoms(N, np.stack([self.cand[:, 1], self.cand[:, 2] + m], 1), x, optional, slack, eps,
+                              inner=self.odd_cut_rounds < self.odd_cut_limit)
         self.odd_cut_rounds += 1
         return [row for row in found if row[0].tobytes() not in seen]
 

@@ -417,6 +417,10 @@ _COMPILER = None
 _LOCK = threading.Lock()
 
 
+def _key(name: str, args: tuple, static: dict) -> tuple:
+    return name, tuple((tuple(a.shape), str(a.dtype)) for a in args), tuple(sorted(static.items()))
+
+
 def _compiled(name: str, fn, args: tuple, static: dict):
     """A future of ``fn`` lowered and compiled for ``args`` (shapes) and ``static``, one per key, built in a thread.
 
@@ -425,7 +429,7 @@ def _compiled(name: str, fn, args: tuple, static: dict):
     deadline instead of overrunning it.
     """
     global _COMPILER
-    key = (name, tuple((a.shape, str(a.dtype)) for a in args), tuple(sorted(static.items())))
+    key = _key(name, args, static)
     with _LOCK:
         fut = _COMPILED.get(key)
         if fut is None:
@@ -438,13 +442,21 @@ def _compiled(name: str, fn, args: tuple, static: dict):
     return fut
 
 
-def prepare(m: int, k: int = K_CANDIDATES) -> None:
-    """Start compiling :func:`three_opt`'s descent for tours of m pairs and k candidates, in the background."""
-    f64, i64 = jnp.float64, jnp.int64
-    shapes = (jax.ShapeDtypeStruct((m, m), f64), jax.ShapeDtypeStruct((m, m), f64),
-              jax.ShapeDtypeStruct((2 * m, k), i64), jax.ShapeDtypeStruct((2 * m,), i64),
+def _descent(m: int, k: int) -> tuple[tuple, dict]:
+    """The shapes and static arguments of :func:`local_optimum` for tours of m pairs and k candidates:
+    arc matrices (m, m) float64, candidates (2m, min(k, m)) (as :func:`candidate_lists` gives them) and the
+    tour (2m,) int64, don't-look bits (2m,) bool."""
+    k = min(int(k), m)
+    shapes = (jax.ShapeDtypeStruct((m, m), jnp.float64), jax.ShapeDtypeStruct((m, m), jnp.float64),
+              jax.ShapeDtypeStruct((2 * m, k), jnp.int64), jax.ShapeDtypeStruct((2 * m,), jnp.int64),
               jax.ShapeDtypeStruct((2 * m,), jnp.bool_))
-    _compiled("local", local_optimum, shapes, {"goal": m - 1, "start": 2 * m - 1, "max_steps": STEPS_PER_CALL})
+    return shapes, {"goal": m - 1, "start": 2 * m - 1, "max_steps": STEPS_PER_CALL}
+
+
+def prepare(m: int, k: int = K_CANDIDATES):
+    """Start compiling :func:`three_opt`'s descent for tours of m pairs and k candidates, in the background;
+    returns the future (``prepare(m).result()`` waits for it)."""
+    return _compiled("local", local_optimum, *_descent(m, k))
 
 
 _ASKED: dict[tuple[int, int], int] = {}
@@ -466,8 +478,8 @@ def ready_for(m: int, k: int = K_CANDIDATES) -> bool:
 def compiled_for(m: int, k: int = K_CANDIDATES) -> bool:
     """Whether :func:`three_opt`'s descent is compiled, in this process, for tours of m pairs and k candidates."""
     with _LOCK:
-        return any(key[0] == "local" and key[1][2][0] == (2 * m, k) and fut.done() and fut.exception() is None
-                   for key, fut in _COMPILED.items())
+        fut = _COMPILED.get(_key("local", *_descent(m, k)))
+    return fut is not None and fut.done() and fut.exception() is None
 
 
 def _when_ready(fut, stop: Callable[[], bool] | None):
@@ -498,13 +510,13 @@ def three_opt(instance: Instance, tour: Tour, stop: Callable[[], bool] | None = 
         return tour, info
     L, E = arc_matrices(instance)
     cand = candidate_lists(L, E, k, rank)
-    Lj, Ej = jax.device_put(L), jax.device_put(E)  # (jnp.asarray compiles a conversion per new shape)
+    # device_put and numpy, not jnp.asarray / jnp.ones: a jnp op on a new shape
+    # compiles a small kernel of its own (tens of ms per size).
+    Lj, Ej = jax.device_put(np.asarray(L, np.float64)), jax.device_put(np.asarray(E, np.float64))
     goal, start = instance.n, instance.m + instance.n
-    # numpy, not jnp: a jnp op on a new shape compiles a small kernel of its own (tens of ms per size).
     s, mask = np.asarray(interleaved(tour), np.int64), np.ones(2 * instance.m, bool)
     key = jax.random.PRNGKey(seed) if ils else None
-    descend = _compiled("local", local_optimum, (Lj, Ej, cand, s, mask),
-                        {"goal": goal, "start": start, "max_steps": STEPS_PER_CALL})
+    descend = prepare(instance.m, int(cand.shape[1]))  # the argument types of _descent
     kick = _compiled("kicks", iterated, (Lj, Ej, cand, s, key),
                      {"goal": goal, "start": start, "kicks": KICKS_PER_CALL}) if ils else None
     descend = _when_ready(descend, stop)

@@ -82,12 +82,8 @@ def _merge_stages(instance: Instance, ctx: SolveContext, near: int | None = None
             ctx.stage("2-opt", instance, tour, t0)
             ctx.stats["two_opt_moves"] = moves
     if (ctx.options.three_opt or ctx.options.ils) and not ctx.stop():
-        from .kopt import three_opt
-
-        t0 = time.perf_counter()
-        tour, info = three_opt(instance, tour, stop=ctx.stop, ils=ctx.options.ils)
-        ctx.stage("3-opt + kicks" if ctx.options.ils else "3-opt", instance, tour, t0)
-        ctx.stats["three_opt"] = info
+        ils = ctx.options.ils
+        tour = _three_opt_stage(instance, ctx, tour, "3-opt + kicks" if ils else "3-opt", "three_opt", ils=ils)
     return merged, tour
 
 
@@ -444,7 +440,7 @@ def _prove(instance: Instance, ctx: SolveContext, tour: Tour, bound, survivors=N
             ctx.stop = stop
         if reserve and not proven(tour) and not ctx.stop():
             before = tour.cost(instance)
-            tour = _three_opt_stage(instance, ctx, tour)
+            tour = _three_opt_stage(instance, ctx, tour, "final 3-opt", "polish_three_opt", k=POLISH_K)
             if tour.cost(instance) < before:
                 survivors = surviving(tour)
     if proven(tour):
@@ -488,14 +484,14 @@ def _polish_reserve(instance: Instance, ctx: SolveContext) -> float:
     return min(POLISH_SECONDS + POLISH_SECONDS_PER_PAIR * instance.m, POLISH_SHARE * left)
 
 
-def _three_opt_stage(instance: Instance, ctx: SolveContext, tour: Tour) -> Tour:
-    """Stage "final 3-opt": :func:`~jra_jax.kopt.three_opt` on :data:`POLISH_K` candidates until ``ctx.stop``."""
+def _three_opt_stage(instance: Instance, ctx: SolveContext, tour: Tour, name: str, stat: str, **kwargs) -> Tour:
+    """Stage ``name``: :func:`~jra_jax.kopt.three_opt` (``kwargs``) until ``ctx.stop``; its counts in ``stats[stat]``."""
     from .kopt import three_opt
 
     t0 = time.perf_counter()
-    tour, info = three_opt(instance, tour, stop=ctx.stop, k=POLISH_K)
-    ctx.stage("final 3-opt", instance, tour, t0)
-    ctx.stats["polish_three_opt"] = info
+    tour, info = three_opt(instance, tour, stop=ctx.stop, **kwargs)
+    ctx.stage(name, instance, tour, t0)
+    ctx.stats[stat] = info
     return tour
 
 

@@ -173,7 +173,5 @@ def test_the_descent_is_compiled_in_the_background_from_the_second_request_of_a_
     time.sleep(0.05)
     assert not kopt.compiled_for(m)
     assert not kopt.ready_for(m)  # second request: compiling now
-    deadline = time.perf_counter() + 120
-    while not kopt.compiled_for(m) and time.perf_counter() < deadline:
-        time.sleep(0.01)
+    kopt.prepare(m).result(timeout=120)  # the same future, not a second compilation
     assert kopt.ready_for(m)
