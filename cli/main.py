@@ -125,7 +125,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--comb-rounds", type=int, default=COMB_ROUNDS, metavar="N",
                    help=f"rounds of comb separation after the subtour LP (default {COMB_ROUNDS}; 0: none)")
     b.add_argument("--path-rounds", type=int, default=PATH_ROUNDS, metavar="N",
-                   help=f"rounds of path-cover rows on directed instances (default {PATH_ROUNDS}; 0: none)")
+                   help=f"rounds of path-cover rows (default {PATH_ROUNDS}; 0: none)")
     b.add_argument("--time-limit", type=_positive_float, metavar="S", help="stop separating/pricing after S seconds")
     b.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
     return parser

@@ -58,10 +58,12 @@ are unchanged, since with one arc of each kind at every node the undirected
 cut x(δ(S)) ≥ 2 is the directed cut x(δ⁺(S)) ≥ 1. The Lagrangian becomes
 Σ_k (2/K) Σ_v y_v^k + 2 Σ_S w_S + rc_fixed + Σ min(0, rc), summed over both
 kinds; with K = 1 it is the formula above. Forbidden arcs cost ``inf`` and
-never enter the LP or the sum. On directed instances the settled LP also
-gets path-cover rows Σ a_e x_e ≤ 1 over the arcs inside small node sets
-(:mod:`jra_jax.pathcuts`, ``path_rounds``); each row's multiplier λ ≤ 0
-enters rc of its arcs as −a_e λ and the constant as λ, like a comb's.
+never enter the LP or the sum. The settled LP also gets path-cover rows
+Σ a_e x_e ≤ 1 over the pairs inside small node sets (:mod:`jra_jax.pathcuts`,
+``path_rounds``): directed path covers of the arcs with K = 2, path forests
+of the edges with K = 1 (with or without spare placeholders); each row's
+multiplier λ ≤ 0 enters rc of its pairs as −a_e λ and the constant as λ,
+like a comb's.
 """
 
 from __future__ import annotations
@@ -673,15 +675,16 @@ class _WarmLP:
             self.n_rows += 1
 
     def violated_paths(self, x: np.ndarray, deadline: float | None = None) -> list:
-        """Violated path-cover rows of the LP point (:func:`jra_jax.pathcuts.separate`); directed instances only."""
+        """Violated path-cover rows of the LP point (:func:`jra_jax.pathcuts.separate`).
+
+        With K = 1 the rows are over path forests of edges instead of directed path covers.
+        """
         from .pathcuts import arcs, separate
 
-        if self.K != 2:
-            return []
         tail, head = arcs(self.cand, self.m)
         fixed = np.flatnonzero((self.cand == [0, self.m - 1, self.m - 1]).all(1))
         return separate(self.N, tail, head, x, int(fixed[0]) if len(fixed) else None, seen=self.path_seen,
-                        deadline=deadline)
+                        deadline=deadline, undirected=self.K == 1, required=self.m)
 
     def paths(self) -> tuple | None:
         """(pairs (q, 3), row (q,), a (q,), λ (R,)) of the path-cover rows with λ < 0 at the last solve.

@@ -71,8 +71,6 @@ TWO_OPT_NEAR_K = 16
 #: Rounds of comb separation in the bound, after the subtour LP has converged
 #: (:mod:`jra_jax.combs`) ...
 COMB_ROUNDS = 20
-#: Rounds of path-cover rows (:mod:`jra_jax.pathcuts`) in the bound on directed instances.
-PATH_ROUNDS = 30
 #: ...from this many items on (``comb_rounds=None``, the default). They close
 #: 15-30 % of the subtour LP's gap, which pays where certification dominates:
 #: n=1000 seed 1, 71.0 s -> 67.5 s (certification 19.3 s -> 13.2 s). At n=300
@@ -84,6 +82,11 @@ COMBS_FROM_ITEMS = 500
 #: +0.337 % without them, +0.485 % with them). n=5000 at 600 s has about
 #: 400 s left there and keeps them (0.0283 % -> 0.0267 % proven).
 COMBS_SECONDS_PER_ITEM = 0.06
+#: Rounds of path-cover rows (:mod:`jra_jax.pathcuts`) in the bound: directed
+#: path covers with two kinds of pair, path forests of edges with one. In
+#: ``auto`` the K = 1 rows follow the combs' time rule (but at every size):
+#: n=300 at 1 s cannot spare the 0.3-0.6 s they add to the bound.
+PATH_ROUNDS = 30
 
 #: ``auto`` certifies only when the pairs that survive reduced-cost fixing, at
 #: this many seconds each, fit in the time left: certification is an LP over

@@ -1,4 +1,4 @@
-"""Path-cover inequalities for directed instances (K = 2): the orientation the subtour LP leaves open.
+"""Path-cover inequalities: the orientation the directed subtour LP leaves open, and local cuts on edges.
 
 On carry-cost instances the directed subtour LP runs chains of the tour
 both ways at once (every pair half carry, half empty) and ties their ends
@@ -31,12 +31,22 @@ grown from the nodes where the point is fractional.
 Carry-cost n=100 (1.5×), experiments 1000 / 1002, with every pair in the
 LP: the gap to the optimum 0.1423 → 0.0888 % and 0.1076 → 0.0761 %; n=20
 experiment 1007 0.3503 → 0 %.
+
+With one kind of pair (K = 1: the paper's symmetric instances, trays) the
+same holds for edges: a tour restricted to S is a *path forest* (degree at
+most two, no cycle; with spare placeholders on the slots it uses, an empty
+slot has degree 0), as long as S misses a node every tour visits (an item).
+:func:`maximal_path_forests` enumerates them. On the symmetric LP, after
+the subtour cuts and the combs, they close another 15-30 % of the gap:
+n=300 experiments 1000-1009, 0.0482 → 0.0412 % on average (1003: 0.0360 →
+0.0177 %), for 0.3-0.9 s more.
 """
 
 from __future__ import annotations
 
 import time
 from collections import deque
+from itertools import combinations
 from typing import NamedTuple
 
 import numpy as np
@@ -88,6 +98,86 @@ def _cycles(arc_list: list[tuple[int, int]]) -> list[int]:
     return found
 
 
+def _edge_cycles(edge_list: list[tuple[int, int]]) -> list[int]:
+    """Bit masks (over edge indices) of the simple cycles of the undirected ``edge_list``."""
+    adj: dict[int, list[tuple[int, int]]] = {}
+    for a, (u, v) in enumerate(edge_list):
+        adj.setdefault(u, []).append((a, v))
+        adj.setdefault(v, []).append((a, u))
+    found: set[int] = set()
+
+    def walk(start: int, u: int, mask: int, on_path: set) -> None:
+        for a, v in adj.get(u, ()):
+            if (mask >> a) & 1:
+                continue
+            if v == start and mask & (mask - 1):  # at least two edges before closing
+                found.add(mask | (1 << a))
+            elif v > start and v not in on_path:  # each cycle once, from its smallest node
+                on_path.add(v)
+                walk(start, v, mask | (1 << a), on_path)
+                on_path.discard(v)
+
+    for s in sorted(adj):
+        walk(s, s, 0, {s})
+    return list(found)
+
+
+def _subsets(groups: list[list[int]], forced: frozenset, most: int) -> np.ndarray:
+    """Bit masks of the arc sets that take at most ``most`` arcs of each group (the forced ones always)."""
+    sub = np.zeros(1, np.int64)
+    for group in groups:
+        choice = [sum(1 << a for a in c) for k in range(most + 1) for c in combinations(group, k)]
+        need = sum(1 << a for a in group if a in forced)
+        choice = np.array([c for c in choice if c & need == need], np.int64)
+        sub = (sub[:, None] | choice[None, :]).ravel()
+    return sub
+
+
+def _maximal(cand: np.ndarray, A: int, limit: int) -> np.ndarray | None:
+    """The masks of ``cand`` (all valid sets, closed under subsets) that no single arc can grow, as (F, A) bool."""
+    cand = np.sort(cand)
+    maximal = np.ones(len(cand), bool)
+    for a in range(A):  # adding any arc not yet in it breaks it
+        bit = 1 << a
+        grown = cand | bit
+        at = np.minimum(np.searchsorted(cand, grown), len(cand) - 1)
+        maximal &= ((cand & bit) != 0) | (cand[at] != grown)
+    cand = cand[maximal]
+    if len(cand) > limit:
+        return None
+    return ((cand[:, None] >> np.arange(A)) & 1).astype(bool)
+
+
+def maximal_path_forests(edge_list: list[tuple[int, int]], forced: frozenset = frozenset(),
+                         limit: int = MAX_COVERS) -> np.ndarray | None:
+    """(F, E) bool: every maximal set of vertex-disjoint paths in the undirected ``edge_list`` holding ``forced``.
+
+    The undirected form of :func:`maximal_path_covers`, for instances with
+    one kind of pair (K = 1): degree at most two everywhere and no cycle.
+    Edges are (item, placeholder): each edge has one item end, so the sets
+    with at most two edges per item (one choice per item) are built at once
+    and then tested at the placeholders, for cycles and for maximality.
+    None when there are more than ``limit``. E ≤ 62.
+    """
+    E = len(edge_list)
+    if E > 62:
+        raise ValueError(f"{E} edges: too many for 64-bit masks")
+    by_item: dict[int, list[int]] = {}
+    by_place: dict[int, list[int]] = {}
+    for a, (u, v) in enumerate(edge_list):
+        by_item.setdefault(u, []).append(a)
+        by_place.setdefault(v, []).append(a)
+    sub = _subsets(list(by_item.values()), forced, 2)
+    ok = np.ones(len(sub), bool)
+    for inc in by_place.values():  # at most two edges at each placeholder
+        for trio in combinations(inc, 3):
+            bits = sum(1 << a for a in trio)
+            ok &= (sub & bits) != bits
+    for cyc in _edge_cycles(edge_list):
+        ok &= (sub & cyc) != cyc
+    return _maximal(sub[ok], E, limit)
+
+
 def maximal_path_covers(arc_list: list[tuple[int, int]], forced: frozenset = frozenset(),
                         limit: int = MAX_COVERS) -> np.ndarray | None:
     """(F, A) bool: every maximal path cover of the directed ``arc_list`` that holds the ``forced`` arcs.
@@ -101,16 +191,10 @@ def maximal_path_covers(arc_list: list[tuple[int, int]], forced: frozenset = fro
     A = len(arc_list)
     if A > 62:
         raise ValueError(f"{A} arcs: too many for 64-bit masks")
-    need = sum(1 << a for a in forced)
     by_tail: dict[int, list[int]] = {}
     for a, (u, _) in enumerate(arc_list):
         by_tail.setdefault(u, []).append(a)
-    sub = np.zeros(1, np.int64)
-    for arcs_out in by_tail.values():
-        choice = np.array([0] + [1 << a for a in arcs_out], np.int64)
-        if any(a in forced for a in arcs_out):
-            choice = np.array([1 << a for a in arcs_out if a in forced], np.int64)
-        sub = (sub[:, None] | choice[None, :]).ravel()
+    sub = _subsets(list(by_tail.values()), forced, 1)
     by_head: dict[int, list[int]] = {}
     for a, (_, v) in enumerate(arc_list):
         by_head.setdefault(v, []).append(a)
@@ -122,17 +206,7 @@ def maximal_path_covers(arc_list: list[tuple[int, int]], forced: frozenset = fro
                 ok &= (sub & both) != both
     for cyc in _cycles(arc_list):
         ok &= (sub & cyc) != cyc
-    cand = np.sort(sub[ok])
-    maximal = np.ones(len(cand), bool)
-    for a in range(A):  # adding any arc not yet in it breaks it
-        bit = 1 << a
-        grown = cand | bit
-        at = np.minimum(np.searchsorted(cand, grown), len(cand) - 1)
-        maximal &= ((cand & bit) != 0) | (cand[at] != grown)
-    cand = cand[maximal]
-    if len(cand) > limit:
-        return None
-    return ((cand[:, None] >> np.arange(A)) & 1).astype(bool)
+    return _maximal(sub[ok], A, limit)
 
 
 def _polar(blocks: list[tuple[np.ndarray, np.ndarray]]) -> list[tuple[float, np.ndarray]]:
@@ -205,7 +279,8 @@ def _balls(n_nodes: int, tail: np.ndarray, head: np.ndarray, seeds: np.ndarray, 
 
 def separate(n_nodes: int, tail: np.ndarray, head: np.ndarray, x: np.ndarray, fixed: int | None,
              seen: set | None = None, sizes=SIZES, eps: float = 1e-6, max_cuts: int = 200,
-             deadline: float | None = None) -> list[PathCut]:
+             deadline: float | None = None, undirected: bool = False,
+             required: int | None = None) -> list[PathCut]:
     """Violated path-cover rows of the LP point ``x`` on the arcs ``tail → head``, most violated first.
 
     Parameters
@@ -223,6 +298,13 @@ def separate(n_nodes: int, tail: np.ndarray, head: np.ndarray, x: np.ndarray, fi
         At most this many rows, the most violated.
     deadline : float, optional
         ``time.perf_counter()`` value after which no further set is tried.
+    undirected : bool
+        The columns are edges (tail an item, head a placeholder) of an
+        instance with one kind of pair: the rows hold for every path forest
+        (:func:`maximal_path_forests`).
+    required : int, optional
+        Nodes 0..required-1 are on every tour (all nodes if None). A set
+        that holds all of them can hold a whole tour, a cycle: it is skipped.
     """
     seen = set() if seen is None else seen
     on = np.flatnonzero(x > eps)
@@ -236,6 +318,9 @@ def separate(n_nodes: int, tail: np.ndarray, head: np.ndarray, x: np.ndarray, fi
     for S in _balls(n_nodes, t, h, seeds, sizes):
         if deadline is not None and time.perf_counter() > deadline:
             break
+        if np.count_nonzero(S < (n_nodes if required is None else required)) == \
+                (n_nodes if required is None else required):
+            continue
         inside[:] = False
         inside[S] = True
         local = np.flatnonzero(inside[t] & inside[h])
@@ -246,7 +331,8 @@ def separate(n_nodes: int, tail: np.ndarray, head: np.ndarray, x: np.ndarray, fi
             continue
         seen.add(key)
         forced = frozenset(np.flatnonzero(on[local] == fixed).tolist()) if fixed is not None else frozenset()
-        covers = maximal_path_covers(list(zip(t[local].tolist(), h[local].tolist())), forced)
+        enumerate_covers = maximal_path_forests if undirected else maximal_path_covers
+        covers = enumerate_covers(list(zip(t[local].tolist(), h[local].tolist())), forced)
         if covers is None or len(covers) < 2:
             continue  # one maximal cover holds the point below it
         # An arc in no cover with the fixed arc is in no tour: coefficient 0 (it would make the LP unbounded).

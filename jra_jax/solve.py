@@ -208,10 +208,11 @@ def _paper_method(instance: Instance, ctx: SolveContext, near: int | None = None
 #: 0.06-0.08 % and fewer pairs survived: SCIP's tree decides. ``jra bound``
 #: and :func:`~jra_jax.bounds.subtour_bound` keep the stronger default.
 AUTO_ODD_CUT_ROUNDS = 0
-#: Rounds of path-cover rows in the methods' bound on directed instances
-#: (:mod:`jra_jax.pathcuts`); the active ones are rows of the certification
-#: MIP. carry200 at 60 s: 7/10 certified with them, 4/10 without (median
-#: 46.9 s against 60.1 s; history.md, "Path-cover inequalities").
+#: Rounds of path-cover rows in the methods' bound (:mod:`jra_jax.pathcuts`);
+#: the active ones are rows of the certification MIP. carry200 at 60 s: 7/10
+#: certified with them, 4/10 without (median 46.9 s against 60.1 s;
+#: history.md, "Path-cover inequalities"). With one kind of pair (path
+#: forests) only when the combs' time rule allows (:data:`~jra_jax.options.PATH_ROUNDS`).
 AUTO_PATH_ROUNDS = PATH_ROUNDS
 
 
@@ -223,12 +224,13 @@ def _bound_stage(instance: Instance, tour: Tour, ctx: SolveContext):
     t0 = time.perf_counter()
     preload()  # (done by now in a solve: _exact_layer_ready) the imports count before the limits are set
     left = ctx.stop.time_limit()
+    long_enough = left is None or left >= COMBS_SECONDS_PER_ITEM * instance.n
     rounds = ctx.options.comb_rounds
     if rounds is None:
-        long_enough = left is None or left >= COMBS_SECONDS_PER_ITEM * instance.n
         rounds = COMB_ROUNDS if instance.n >= COMBS_FROM_ITEMS and long_enough else 0
+    path_rounds = AUTO_PATH_ROUNDS if instance.kinds == 2 or long_enough else 0
     bound = subtour_bound(instance, tour, solver=ctx.options.lp_solver, time_limit=left, comb_rounds=rounds,
-                          odd_cut_rounds=AUTO_ODD_CUT_ROUNDS, path_rounds=AUTO_PATH_ROUNDS)
+                          odd_cut_rounds=AUTO_ODD_CUT_ROUNDS, path_rounds=path_rounds)
     upper = tour.cost(instance)
     ctx.raise_bound(bound.value, tour, instance)
     survivors = bound.surviving_edges(instance, upper)

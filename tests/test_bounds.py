@@ -45,7 +45,7 @@ def test_warm_lp_equals_cvxpy_lp():
     for seed in range(3):
         inst = generate(40, 200 + seed)
         tour = solve(inst, "merge").tour
-        warm = subtour_bound(inst, tour, solver="HIGHS-WARM", comb_rounds=0)
+        warm = subtour_bound(inst, tour, solver="HIGHS-WARM", comb_rounds=0, path_rounds=0)
         cold = subtour_bound(inst, tour, solver="HIGHS")
         assert warm.value == pytest.approx(cold.value, rel=1e-8)
         assert warm.lp_value == pytest.approx(warm.value, rel=1e-8)

@@ -44,8 +44,8 @@ def n300():
 
 def test_combs_cut_the_lp_and_hold_for_the_optimal_tour(n300):
     inst, opt_tour, opt = n300
-    plain = subtour_bound(inst, opt_tour, comb_rounds=0)
-    strong = subtour_bound(inst, opt_tour)
+    plain = subtour_bound(inst, opt_tour, comb_rounds=0, path_rounds=0)
+    strong = subtour_bound(inst, opt_tour, path_rounds=0)
     assert strong.stats["combs"] > 0
     assert plain.value < strong.value <= opt * (1 + 1e-9)
     a, b, z = tour_point(inst, opt_tour)

@@ -106,10 +106,10 @@ def test_symmetric_instance_has_the_same_bound_in_the_directed_formulation(data_
     inst = read_dataset(data_dir / "n100_data.csv")[1000]
     forced = Instance(inst.items, inst.placeholders, directed=True)
     tour = solve(inst, "merge").tour
-    # The subtour LP itself; combs are separated heuristically on whichever
-    # LP vertex each formulation lands on, so they may differ.
-    a = subtour_bound(inst, tour, comb_rounds=0)
-    b = subtour_bound(forced, tour, comb_rounds=0)
+    # The subtour LP itself; combs and path-cover rows are separated on
+    # whichever LP vertex each formulation lands on, so they may differ.
+    a = subtour_bound(inst, tour, comb_rounds=0, path_rounds=0)
+    b = subtour_bound(forced, tour, comb_rounds=0, path_rounds=0)
     assert b.value == pytest.approx(a.value, rel=1e-9)
     assert b.candidates.shape == (2, inst.m, inst.m) and a.candidates.shape == (1, inst.m, inst.m)
 
