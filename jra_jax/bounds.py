@@ -131,8 +131,8 @@ class LowerBound:
         The comb rows (:mod:`jra_jax.combs`): ``(sets (q, N) bool, row (q,)
         int, rhs (R,), λ (R,))``, each row's handle and teeth as node sets.
     paths : tuple or None
-        The path-cover rows Σ a_e x_e ≤ 1 (:mod:`jra_jax.pathcuts`, K = 2):
-        ``(pairs (q, 3), row (q,), a (q,), λ (R,))``.
+        The path-cover rows Σ a_e x_e ≤ 1 (:mod:`jra_jax.pathcuts`) with a
+        nonzero multiplier: ``(pairs (q, 3), row (q,), a (q,), λ (R,))``.
     candidates : (K, m, mp) bool array
         The final LP column set L_c, per kind.
     support, support_x : (q, 3) int and (q,) float arrays
@@ -826,11 +826,12 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
         round gains less than :data:`COMB_MIN_GAIN` of the rounds before it,
         or once they have taken as long as the subtour LP before them.
     path_rounds : int
-        Directed instances (K = 2, warm LP only): once subtours and pricing
-        have converged, up to this many rounds of path-cover rows
-        (:mod:`jra_jax.pathcuts`), in the same rounds as the combs; 0 for none. The same
-        stopping rules as the combs' apply to both together, with at least
-        :data:`PATH_MIN_SECONDS` for them.
+        Warm LP only: once subtours and pricing have converged, up to this
+        many rounds of path-cover rows (:mod:`jra_jax.pathcuts`: directed
+        path covers with K = 2, path forests of edges with K = 1), in the
+        same rounds as the combs; 0 for none. The same stopping rules as the
+        combs' apply to both together, with at least :data:`PATH_MIN_SECONDS`
+        for them on directed instances.
     odd_cut_rounds : int
         With spare placeholders (warm LP only), the rounds of blossom
         separation that also search inside the fractional components
