@@ -100,6 +100,13 @@ SETTLED_SPLIT_ABOVE = 400
 #: stages, +0.0047 % after the first pass only, +0.0006 % with this rule).
 #: At 10 s (about 5 s left for 500-770 nodes) the rule splits.
 SETTLED_SPLIT_SECONDS_PER_NODE = 0.02
+#: ...and always above this many unsettled nodes, whatever the time: at
+#: n=10000 (1200 s) 0.02 s per node let one cell of the unsettled nodes (a
+#: few thousand) take the 598 s that were left and return nothing (proven
+#: gap 0.1039 % against 0.0397 % before the settled cells existed). n=2000
+#: (at most 2,401 unsettled by :data:`SETTLED_MAX_SHARE`) keeps its one
+#: cell: seed 1 at 600 s, 114.906933 → 114.894709 in 42 s.
+SETTLED_ONE_CELL_MAX = 2500
 #: Each split cell's share of the time left when its colour starts.
 SETTLED_SPLIT_SHARE = 0.6
 #: Nodes per cell of split unsettled nodes. The pieces follow what the LP

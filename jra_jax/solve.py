@@ -325,14 +325,14 @@ def _settled_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, rc
 
     Above :data:`~jra_jax.lp_ppr.SETTLED_SPLIT_ABOVE` unsettled nodes, with
     less than :data:`~jra_jax.lp_ppr.SETTLED_SPLIT_SECONDS_PER_NODE` per node
-    left, the cell is split into the unsettled nodes' connected pieces
+    left or more than :data:`~jra_jax.lp_ppr.SETTLED_ONE_CELL_MAX` of them, the cell is split into the unsettled nodes' connected pieces
     (:func:`~jra_jax.lp_ppr.unsettled_pieces`), solved in ``pool`` two at a
     time. ``done`` maps each k to the cost its cells left; a k whose cells
     left this very tour is not solved again (and ``done`` is updated).
     """
-    from .lp_ppr import (SETTLED_MAX_SHARE, SETTLED_PIECE_CAP, SETTLED_SPLIT_ABOVE, SETTLED_SPLIT_SECONDS_PER_NODE,
-                         SETTLED_SPLIT_SHARE, lp_ppr_cells, priced_neighbours, unsettled_nodes, unsettled_pieces,
-                         with_tour)
+    from .lp_ppr import (SETTLED_MAX_SHARE, SETTLED_ONE_CELL_MAX, SETTLED_PIECE_CAP, SETTLED_SPLIT_ABOVE,
+                         SETTLED_SPLIT_SECONDS_PER_NODE, SETTLED_SPLIT_SHARE, lp_ppr_cells, priced_neighbours,
+                         unsettled_nodes, unsettled_pieces, with_tour)
     from .ppr import ppr
 
     opt: AutoOptions = ctx.options  # type: ignore[assignment]
@@ -347,7 +347,7 @@ def _settled_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, rc
             break
         left = ctx.stop.time_limit()
         short = left is not None and left < SETTLED_SPLIT_SECONDS_PER_NODE * len(free)
-        if len(free) > SETTLED_SPLIT_ABOVE and short:
+        if len(free) > SETTLED_SPLIT_ABOVE and (short or len(free) > SETTLED_ONE_CELL_MAX):
             cells, where = unsettled_pieces(instance, tour, bound.support, bound.support_x, free, SETTLED_PIECE_CAP)
             tour, info = lp_ppr_cells(instance, tour, rc, k, cells, where, cuts=bound.cuts, stop=ctx.stop,
                                       backend=opt.backend, threads=opt.threads, pool=pool,

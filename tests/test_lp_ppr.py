@@ -372,3 +372,11 @@ def test_many_unsettled_nodes_are_split_into_pieces_and_only_they_are_freed(monk
     validate(res.tour, generate(60, 3))
     assert res.status == "optimal"
     assert all(("cells" in s) == (s["free"] > 4) for s in res.stats.get("lp_settled", []))
+    # ...and, whatever the time, with more than SETTLED_ONE_CELL_MAX of them.
+    monkeypatch.setattr(lp_ppr_module, "SETTLED_SPLIT_SECONDS_PER_NODE", 0.0)
+    monkeypatch.setattr(lp_ppr_module, "SETTLED_ONE_CELL_MAX", 10)
+    res = solve(generate(60, 3), "auto", stop=MaxRuntime(60), route="certify", lp_ppr="4@15,4@60", settled=True)
+    validate(res.tour, generate(60, 3))
+    assert res.status == "optimal"
+    settled = res.stats.get("lp_settled", [])
+    assert settled and all(("cells" in s) == (s["free"] > 10) for s in settled)
