@@ -122,6 +122,14 @@ def _edge_cycles(edge_list: list[tuple[int, int]]) -> list[int]:
     return list(found)
 
 
+def _by_end(pairs: list[tuple[int, int]], end: int) -> list[list[int]]:
+    """Indices of ``pairs`` grouped by their node at position ``end`` (0 or 1)."""
+    groups: dict[int, list[int]] = {}
+    for a, pair in enumerate(pairs):
+        groups.setdefault(pair[end], []).append(a)
+    return list(groups.values())
+
+
 def _subsets(groups: list[list[int]], forced: frozenset, most: int) -> np.ndarray:
     """Bit masks of the arc sets that take at most ``most`` arcs of each group (the forced ones always)."""
     sub = np.zeros(1, np.int64)
@@ -133,11 +141,29 @@ def _subsets(groups: list[list[int]], forced: frozenset, most: int) -> np.ndarra
     return sub
 
 
-def _maximal(cand: np.ndarray, A: int, limit: int) -> np.ndarray | None:
-    """The masks of ``cand`` (all valid sets, closed under subsets) that no single arc can grow, as (F, A) bool."""
-    cand = np.sort(cand)
+def _maximal_acyclic(pairs: list[tuple[int, int]], forced: frozenset, most: int, cycles: list[int],
+                     limit: int) -> np.ndarray | None:
+    """The inclusion-maximal sets of ``pairs`` with at most ``most`` at each first and each second node,
+    holding ``forced`` and no set of ``cycles`` (bit masks), as (F, A) bool; None if more than ``limit``.
+
+    The sets within the bound at the first nodes are built at once (one
+    choice per node: far fewer than 2^A), then tested at the second nodes,
+    for cycles and for maximality. A ≤ 62.
+    """
+    A = len(pairs)
+    if A > 62:
+        raise ValueError(f"{A} pairs: too many for 64-bit masks")
+    sub = _subsets(_by_end(pairs, 0), forced, most)
+    ok = np.ones(len(sub), bool)
+    for group in _by_end(pairs, 1):
+        for over in combinations(group, most + 1):
+            bits = sum(1 << a for a in over)
+            ok &= (sub & bits) != bits
+    for cyc in cycles:
+        ok &= (sub & cyc) != cyc
+    cand = np.sort(sub[ok])
     maximal = np.ones(len(cand), bool)
-    for a in range(A):  # adding any arc not yet in it breaks it
+    for a in range(A):  # adding any pair not yet in it breaks it
         bit = 1 << a
         grown = cand | bit
         at = np.minimum(np.searchsorted(cand, grown), len(cand) - 1)
@@ -154,28 +180,12 @@ def maximal_path_forests(edge_list: list[tuple[int, int]], forced: frozenset = f
 
     The undirected form of :func:`maximal_path_covers`, for instances with
     one kind of pair (K = 1): degree at most two everywhere and no cycle.
-    Edges are (item, placeholder): each edge has one item end, so the sets
-    with at most two edges per item (one choice per item) are built at once
-    and then tested at the placeholders, for cycles and for maximality.
-    None when there are more than ``limit``. E ≤ 62.
+    Edges are (item, placeholder): every node is the first end of its
+    edges or the second end of all of them, so the bound of two at both ends
+    is the bound at every node. None when there are more than ``limit``.
+    E ≤ 62.
     """
-    E = len(edge_list)
-    if E > 62:
-        raise ValueError(f"{E} edges: too many for 64-bit masks")
-    by_item: dict[int, list[int]] = {}
-    by_place: dict[int, list[int]] = {}
-    for a, (u, v) in enumerate(edge_list):
-        by_item.setdefault(u, []).append(a)
-        by_place.setdefault(v, []).append(a)
-    sub = _subsets(list(by_item.values()), forced, 2)
-    ok = np.ones(len(sub), bool)
-    for inc in by_place.values():  # at most two edges at each placeholder
-        for trio in combinations(inc, 3):
-            bits = sum(1 << a for a in trio)
-            ok &= (sub & bits) != bits
-    for cyc in _edge_cycles(edge_list):
-        ok &= (sub & cyc) != cyc
-    return _maximal(sub[ok], E, limit)
+    return _maximal_acyclic(edge_list, forced, 2, _edge_cycles(edge_list), limit)
 
 
 def maximal_path_covers(arc_list: list[tuple[int, int]], forced: frozenset = frozenset(),
@@ -183,30 +193,10 @@ def maximal_path_covers(arc_list: list[tuple[int, int]], forced: frozenset = fro
     """(F, A) bool: every maximal path cover of the directed ``arc_list`` that holds the ``forced`` arcs.
 
     A path cover has in- and out-degree at most one at every node and no
-    cycle. The arc subsets with out-degree at most one (one choice per tail
-    node: ∏ (out-degree + 1) of them, far fewer than 2^A) are built as bit
-    masks at once, then tested for in-degree, cycles and maximality. None
-    when there are more than ``limit`` maximal covers. A ≤ 62.
+    cycle: out-degree at the tails, in-degree at the heads. None when there
+    are more than ``limit`` maximal covers. A ≤ 62.
     """
-    A = len(arc_list)
-    if A > 62:
-        raise ValueError(f"{A} arcs: too many for 64-bit masks")
-    by_tail: dict[int, list[int]] = {}
-    for a, (u, _) in enumerate(arc_list):
-        by_tail.setdefault(u, []).append(a)
-    sub = _subsets(list(by_tail.values()), forced, 1)
-    by_head: dict[int, list[int]] = {}
-    for a, (_, v) in enumerate(arc_list):
-        by_head.setdefault(v, []).append(a)
-    ok = np.ones(len(sub), bool)
-    for arcs_in in by_head.values():  # at most one arc into each head
-        for i, a in enumerate(arcs_in):
-            for b in arcs_in[i + 1:]:
-                both = (1 << a) | (1 << b)
-                ok &= (sub & both) != both
-    for cyc in _cycles(arc_list):
-        ok &= (sub & cyc) != cyc
-    return _maximal(sub[ok], A, limit)
+    return _maximal_acyclic(arc_list, forced, 1, _cycles(arc_list), limit)
 
 
 def _polar(blocks: list[tuple[np.ndarray, np.ndarray]]) -> list[tuple[float, np.ndarray]]:
@@ -313,13 +303,14 @@ def separate(n_nodes: int, tail: np.ndarray, head: np.ndarray, x: np.ndarray, fi
     seeds = np.unique(np.concatenate([t[frac], h[frac]]))
     if not len(seeds):
         return []
+    required = n_nodes if required is None else required
+    enumerate_covers = maximal_path_forests if undirected else maximal_path_covers
     inside = np.zeros(n_nodes, bool)
     blocks, columns = [], []
     for S in _balls(n_nodes, t, h, seeds, sizes):
         if deadline is not None and time.perf_counter() > deadline:
             break
-        if np.count_nonzero(S < (n_nodes if required is None else required)) == \
-                (n_nodes if required is None else required):
+        if np.count_nonzero(S < required) == required:
             continue
         inside[:] = False
         inside[S] = True
@@ -331,7 +322,6 @@ def separate(n_nodes: int, tail: np.ndarray, head: np.ndarray, x: np.ndarray, fi
             continue
         seen.add(key)
         forced = frozenset(np.flatnonzero(on[local] == fixed).tolist()) if fixed is not None else frozenset()
-        enumerate_covers = maximal_path_forests if undirected else maximal_path_covers
         covers = enumerate_covers(list(zip(t[local].tolist(), h[local].tolist())), forced)
         if covers is None or len(covers) < 2:
             continue  # one maximal cover holds the point below it
