@@ -100,22 +100,7 @@ def test_path_rows_hold_for_every_tour(seed):
     # Separation is exact for any point x >= 0, LP point or not: rows cut
     # from random points must still hold for all 576 tours of n = 4.
     inst = with_carry_factor(generate(4, seed), 1.5)
-    tours = _all_tours(inst)
-    pairs = np.argwhere(np.ones(inst.arc_costs.shape, bool))
-    tail, head = arcs(pairs, inst.m)
-    fixed = int(np.flatnonzero((pairs == [0, inst.m - 1, inst.mp - 1]).all(1))[0])
-    rng = np.random.default_rng(seed)
-    rows = 0
-    for _ in range(15):
-        x = np.where(rng.random(len(pairs)) < 0.35, rng.choice([0.25, 0.5, 0.75, 1.0], len(pairs)), 0.0)
-        x[fixed] = 1.0
-        for cut in separate(inst.m + inst.mp, tail, head, x, fixed):
-            p = pairs[cut.columns]
-            lhs = (tours[:, p[:, 0], p[:, 1], p[:, 2]] * cut.coef).sum(1)
-            assert lhs.max() <= 1 + 1e-9
-            assert cut.coef @ x[cut.columns] > 1 + 1e-9  # and it is violated where it was cut
-            rows += 1
-    assert rows > 0
+    assert _rows_hold(inst, _all_tours(inst), seed, 0.35) > 0
 
 
 def test_path_rows_raise_the_carry_bound_to_the_optimum():
@@ -138,30 +123,35 @@ def test_path_rows_raise_the_carry_bound_to_the_optimum():
     assert keep.sum() < plain.surviving_edges(inst, res.cost).sum()
 
 
-def _undirected_rows_hold(inst, tours, seed):
-    """Rows separated from random points over every pair hold for every tour in ``tours`` ((T, m, mp) bool)."""
+def _rows_hold(inst, tours, seed, density, **options):
+    """Rows separated (``options`` to :func:`separate`) from 15 random points over every pair hold for
+    every tour in ``tours`` ((T, K, m, mp) bool) and cut the point they came from; returns their number."""
     pairs = np.argwhere(np.isfinite(inst.arc_costs))
     tail, head = arcs(pairs, inst.m)
     fixed = int(np.flatnonzero((pairs == [0, inst.m - 1, inst.mp - 1]).all(1))[0])
     rng = np.random.default_rng(seed)
     rows = 0
     for _ in range(15):
-        x = np.where(rng.random(len(pairs)) < 0.4, rng.choice([0.25, 0.5, 0.75, 1.0], len(pairs)), 0.0)
+        x = np.where(rng.random(len(pairs)) < density, rng.choice([0.25, 0.5, 0.75, 1.0], len(pairs)), 0.0)
         x[fixed] = 1.0
-        for cut in separate(inst.m + inst.mp, tail, head, x, fixed, undirected=True, required=inst.m):
+        for cut in separate(inst.m + inst.mp, tail, head, x, fixed, **options):
             p = pairs[cut.columns]
-            assert (p[:, 0] == 0).all()
-            lhs = (tours[:, p[:, 1], p[:, 2]] * cut.coef).sum(1)
+            assert not options.get("undirected") or (p[:, 0] == 0).all()  # edges: one kind of pair
+            lhs = (tours[:, p[:, 0], p[:, 1], p[:, 2]] * cut.coef).sum(1)
             assert lhs.max() <= 1 + 1e-9
-            assert cut.coef @ x[cut.columns] > 1 + 1e-9
+            assert cut.coef @ x[cut.columns] > 1 + 1e-9  # and it is violated where it was cut
             rows += 1
     return rows
+
+
+def _forest_rows_hold(inst, tours, seed):
+    return _rows_hold(inst, tours, seed, 0.4, undirected=True, required=inst.m)
 
 
 @pytest.mark.parametrize("seed", range(4))
 def test_forest_rows_hold_for_every_symmetric_tour(seed):
     inst = generate(4, seed)
-    assert _undirected_rows_hold(inst, _all_tours(inst)[:, 0], seed) > 0
+    assert _forest_rows_hold(inst, _all_tours(inst), seed) > 0
 
 
 def _all_tray_tours(inst):
@@ -186,7 +176,7 @@ def test_forest_rows_hold_for_every_tray_tour(seed):
     # still a path forest, on the slots it uses.
     rng = np.random.default_rng(seed)
     inst = Instance(rng.random((3, 2)), rng.random((5, 2)))
-    assert _undirected_rows_hold(inst, _all_tray_tours(inst), seed) > 0
+    assert _forest_rows_hold(inst, _all_tray_tours(inst)[:, None], seed) > 0
 
 
 def test_forest_rows_keep_symmetric_bounds_below_the_optimum():
