@@ -211,8 +211,7 @@ def _pair_columns(instance: Instance, problem: ReconnectionProblem):
     """A lookup (kind, item, placeholder column) arrays → the problem's column of each pair, −1 where none."""
     m, mp = instance.m, instance.mp
     ids = problem.node_ids
-    kind = problem.kind if problem.kind is not None else np.zeros(len(problem.edges), np.int64)
-    code = (kind * m + ids[problem.edges[:, 0]]) * mp + ids[problem.edges[:, 1]] - m
+    code = (problem.kind * m + ids[problem.edges[:, 0]]) * mp + ids[problem.edges[:, 1]] - m
     order = np.argsort(code)
     ordered = code[order]
 
