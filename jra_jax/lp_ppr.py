@@ -232,7 +232,8 @@ def lp_ppr_pass(instance: Instance, tour: Tour, rc: np.ndarray, k: int = 4, per_
                 cell_time_limit: float | None = CELL_TIME_LIMIT, backend: str = "mip",
                 threads: int = 1, pool: Executor | None = None,
                 shifts: tuple[float, ...] = (0.0, 0.5),
-                cell_share: float | None = None) -> tuple[Tour, LPPPRPass]:
+                cell_share: float | None = None, blossoms: tuple | None = None,
+                paths: tuple | None = None) -> tuple[Tour, LPPPRPass]:
     """One pass of PPR over grid cells, new edges restricted to the k lowest-rc pairs per node.
 
     Parameters
@@ -261,34 +262,39 @@ def lp_ppr_pass(instance: Instance, tour: Tour, rc: np.ndarray, k: int = 4, per_
         Under a time limit, cap each cell of a grid with more than one cell
         at this share of the time left when the grid starts
         (:data:`CELL_SHARE_OF_LEFT` in ``auto``); None: ``cell_time_limit`` only.
+    blossoms, paths : tuple, optional
+        The bound's blossom and path-cover rows (:attr:`jra_jax.bounds.LowerBound.blossoms`,
+        ``.paths``): rows of a cell that holds every node, as in certification.
     """
     grids = [lambda t, shift=shift: cells_for(instance, t, per_cell, shift) for shift in shifts]
     return _run_grids(instance, tour, rc, k, per_cell, grids, cuts, stop, cell_time_limit, backend, threads, pool,
-                      cell_share)
+                      cell_share, blossoms, paths)
 
 
 def lp_ppr_cells(instance: Instance, tour: Tour, rc: np.ndarray, k: int, cells: list[np.ndarray], where: np.ndarray,
                  *, cuts: np.ndarray | None = None, stop: StoppingCriterion | None = None,
                  cell_time_limit: float | None = CELL_TIME_LIMIT, backend: str = "mip", threads: int = 1,
-                 pool: Executor | None = None, cell_share: float | None = None) -> tuple[Tour, LPPPRPass]:
+                 pool: Executor | None = None, cell_share: float | None = None, blossoms: tuple | None = None,
+                 paths: tuple | None = None) -> tuple[Tour, LPPPRPass]:
     """:func:`lp_ppr_pass` on given cells: node arrays, and their (row, column) for the checkerboard colours.
 
     ``per_cell`` of the returned :class:`LPPPRPass` is the largest cell's item count.
     """
     per_cell = max((int((c < tour.m).sum()) for c in cells), default=0)
     return _run_grids(instance, tour, rc, k, per_cell, [lambda t: (cells, np.asarray(where))], cuts, stop,
-                      cell_time_limit, backend, threads, pool, cell_share)
+                      cell_time_limit, backend, threads, pool, cell_share, blossoms, paths)
 
 
 def _run_grids(instance: Instance, tour: Tour, rc: np.ndarray, k: int, per_cell: float, grids: list,
                cuts, stop: StoppingCriterion | None, cell_time_limit: float | None, backend: str, threads: int,
-               pool: Executor | None, cell_share: float | None) -> tuple[Tour, LPPPRPass]:
+               pool: Executor | None, cell_share: float | None, blossoms: tuple | None = None,
+               paths: tuple | None = None) -> tuple[Tour, LPPPRPass]:
     """Each grid in turn (a function of the current tour giving its cells and their (row, column))."""
     stop = stop if stop is not None else NoLimit()
     t0 = time.perf_counter()
     allowed = priced_neighbours(np.asarray(rc), int(k))
     tally = RegionTally()
-    opts = {"cuts": cuts, "backend": backend, "threads": threads}
+    opts = {"cuts": cuts, "backend": backend, "threads": threads, "blossoms": blossoms, "paths": paths}
     for cells_of in grids:
         if stop():
             break
@@ -470,7 +476,8 @@ def _parallel_grid(instance: Instance, tour: Tour, cells: list[np.ndarray], allo
     left = stop.time_limit()
     deadline = None if left is None else time.time() + left
     cand = with_tour(allowed, base)
-    prepared = [prepare(instance, base, free, candidates=cand, cuts=opts["cuts"]) for free in cells]
+    prepared = [prepare(instance, base, free, candidates=cand, cuts=opts["cuts"], blossoms=opts["blossoms"],
+                        paths=opts["paths"]) for free in cells]
     jobs = [(problem, seed_cuts, deadline, cell_time_limit, opts["backend"], opts["threads"])
             for problem, seed_cuts in prepared]
     results = _run_cells(pool, jobs, stop)

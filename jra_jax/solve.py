@@ -242,6 +242,17 @@ def _bound_stage(instance: Instance, tour: Tour, ctx: SolveContext):
     return survivors, bound
 
 
+#: The bound's blossom and path-forest rows are rows of LP-PPR's whole-instance
+#: cell on instances with one kind of pair (K = 1), as of certification's MIP.
+#: n=300 experiments 1000-1009 without a limit, alternated in one process:
+#: median 6.56 → 5.70 s, whole cells 27.6 → 22.3 s in all; tray n=200 seed 1
+#: the support's whole cell 18.8 → 9.9 s (seeds 2, 3 unchanged). Not on
+#: directed instances: carry-cost n=200 at 60 s, 5/10 certified with the
+#: path-cover rows there against 7/10 without, the capped cells ending on
+#: dearer tours (history.md, "Whole-instance cells with the bound's rows").
+WHOLE_CELL_ROWS = True
+
+
 def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, proven,
                    passes: list[tuple[int, int, tuple[float, ...]]] | None = None, first: int = 1,
                    enough: Callable[[Tour, Tour], bool] | None = None) -> Tour:
@@ -274,6 +285,7 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
     if not passes:
         return tour
     rc = bound.reduced_costs(instance)
+    rows = {"blossoms": bound.blossoms, "paths": bound.paths} if WHOLE_CELL_ROWS and not instance.is_directed else {}
     # Cells of one grid share no nodes: with workers > 1 they are solved
     # side by side (jra_jax.lp_ppr._parallel_grid).
     pool = cell_pool(opt.workers, opt.parallel) if opt.workers > 1 else None
@@ -294,7 +306,7 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
                 cell_limit = min(cell_limit, DIRECTED_WHOLE_CELL_SHARE * left)
             tour, info = lp_ppr_pass(instance, tour, rc, k, per_cell, cuts=bound.cuts, stop=ctx.stop,
                                      backend=opt.backend, threads=opt.threads, pool=pool, shifts=shifts,
-                                     cell_share=CELL_SHARE_OF_LEFT, cell_time_limit=cell_limit)
+                                     cell_share=CELL_SHARE_OF_LEFT, cell_time_limit=cell_limit, **rows)
             ctx.stage(f"LP-PPR {r}", instance, tour, t0)
             ctx.stats[f"lp_ppr_{r}"] = {"k": k, "per_cell": per_cell, "shifts": list(shifts),
                                         "cells": info.regions, "improved": info.improved,

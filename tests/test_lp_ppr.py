@@ -380,3 +380,32 @@ def test_many_unsettled_nodes_are_split_into_pieces_and_only_they_are_freed(monk
     assert res.status == "optimal"
     settled = res.stats.get("lp_settled", [])
     assert settled and all(("cells" in s) == (s["free"] > 10) for s in settled)
+
+
+@pytest.mark.parametrize("carry", [None, 1.5])
+def test_a_whole_instance_cell_takes_the_bounds_rows_and_stays_exact(monkeypatch, carry):
+    # With the bound's path-cover / path-forest rows as rows of the one cell
+    # that holds every node (k = m allows every pair), the cell is the whole
+    # instance's MIP with valid rows added: it must still end at the optimum.
+    import jra_jax.ppr as ppr_module
+    from jra_jax.instance import with_carry_factor
+
+    inst = generate(16, 4)  # its LP has active path rows with and without carry costs
+    inst = with_carry_factor(inst, carry) if carry else inst
+    exact = solve(inst, "exact")
+    tour = initial_tour(inst).tour
+    b = subtour_bound(inst, tour)
+    assert b.paths is not None and len(b.paths[3]) > 0
+    rows = []
+    real = ppr_module.solve_problem
+
+    def spy(problem, **kw):
+        rows.append(len(problem.packings))
+        return real(problem, **kw)
+
+    monkeypatch.setattr(ppr_module, "solve_problem", spy)
+    new, _ = lp_ppr_pass(inst, tour, b.reduced_costs(inst), k=inst.m, per_cell=10 * inst.n,
+                         shifts=(0.0,), blossoms=b.blossoms, paths=b.paths)
+    validate(new, inst)
+    assert new.cost(inst) == pytest.approx(exact.cost, rel=1e-9)
+    assert len(rows) == 1 and rows[0] > 0
