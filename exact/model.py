@@ -254,7 +254,8 @@ def pair_mask(instance: Instance, mask: np.ndarray | None, name: str) -> np.ndar
 
 
 def reconnection_problem(instance: Instance, tour: Tour | None = None, free: np.ndarray | None = None,
-                         alpha: float | None = None, candidates: np.ndarray | None = None) -> ReconnectionProblem:
+                         alpha: float | None = None, candidates: np.ndarray | None = None,
+                         required: np.ndarray | None = None) -> ReconnectionProblem:
     """Build the reduced problem G_PPR(tour, V_S) (paper eqs. 2-3).
 
     Parameters
@@ -273,6 +274,10 @@ def reconnection_problem(instance: Instance, tour: Tour | None = None, free: np.
         Restrict new edges to these (kind, item, placeholder) pairs ((m, m)
         when K = 1); the tour's edges are always allowed so that the current
         tour stays feasible. Forbidden arcs (infinite cost) never are.
+    required : array of placeholder columns, optional
+        With spare placeholders: columns the reconnection must use (not
+        optional), e.g. :meth:`jra_jax.bounds.LowerBound.required_places`
+        for every tour cheaper than ``tour``, which uses them.
     """
     m, mp, K = instance.m, instance.mp, instance.kinds
     n = m - 1
@@ -298,6 +303,8 @@ def reconnection_problem(instance: Instance, tour: Tour | None = None, free: np.
         need[spare & ~free_mask] = 0
         optional[m:] = free_mask[m:]
         optional[m + n] = False
+        if required is not None:
+            optional[m + np.asarray(required, np.int64)] = False
         n_unused = (mp - m) - int((spare & ~free_mask).sum())
     active = np.flatnonzero(need.sum(1) > 0)
     if tour is not None and len(active) == 0:

@@ -137,6 +137,10 @@ class LowerBound:
         The final LP column set L_c, per kind.
     support, support_x : (q, 3) int and (q,) float arrays
         The (kind, item, placeholder) pairs with x > 0 at the last LP solve, and their x.
+    spare_rc : (p,) array or None
+        With spare placeholders: the reduced cost of each slack column s_v
+        (v in :attr:`~jra_jax.instance.Instance.user_columns`' order) under
+        the duals of ``value``; see :meth:`required_places`.
     rounds, priced : int
         LP solves, and pairs added by pricing.
     seconds : float
@@ -164,6 +168,7 @@ class LowerBound:
     support: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), np.int64))
     support_x: np.ndarray = field(default_factory=lambda: np.zeros(0))
     paths: tuple | None = None
+    spare_rc: np.ndarray | None = None
 
     def reduced_costs(self, instance: Instance) -> np.ndarray:
         """(K, m, mp) reduced costs of every (kind, item, placeholder) under this bound's duals."""
@@ -175,6 +180,19 @@ class LowerBound:
         """(K, m, m) bool: pairs that can lie on a tour of cost ≤ ``upper`` (reduced-cost fixing)."""
         rc = self.reduced_costs(instance)
         return rc <= (upper - self.value) + slack(upper, tol)
+
+    def required_places(self, instance: Instance, upper: float, tol: float = 1e-9) -> np.ndarray:
+        """Placeholder columns that every tour cheaper than ``upper`` uses (reduced-cost fixing of the slacks).
+
+        A tour that leaves placeholder v empty has s_v = 1, and the
+        Lagrangian's terms for the other columns are never negative, so it
+        costs at least ``value`` + max(0, rc_{s_v}): with rc_{s_v} > U − L
+        no tour cheaper than U leaves v empty. Empty without spare placeholders.
+        """
+        if self.spare_rc is None:
+            return np.zeros(0, np.int64)
+        spare = _spare_columns(instance)
+        return spare[self.spare_rc > (upper - self.value) + slack(upper, tol)]
 
 
 def _priced(costs: np.ndarray, yi: np.ndarray, yp: np.ndarray, S: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -286,19 +304,29 @@ def _lagrangian(rc: np.ndarray, y_item, y_place, w, fixed: tuple[int, int, int],
     neg = np.where(finite, np.minimum(rc, 0.0), 0.0)
     value, scale = _closed_form(K, y_item, y_place, w, float(neg.sum()), float(rc[fixed]), combs, paths)
     if spare is not None and len(spare):
-        rc_s = -(2.0 / K) * y_place[:, spare].sum(0) - mu
+        rc_s = _slack_rc(y_item.shape[1], y_place, mu, spare, logic, blossoms)
         if logic is not None and len(logic[0]):
-            at = np.zeros(y_place.shape[1])
-            np.add.at(at, logic[0][:, 2], logic[1])
-            rc_s = rc_s - at[spare]
             value += logic[1].sum()
         if blossoms is not None and len(blossoms[3]):
-            H, _, rhs, lam = blossoms
-            m = y_item.shape[1]
-            rc_s = rc_s - lam @ H[:, m + spare]
-            value += float(lam @ rhs)
+            value += float(blossoms[3] @ blossoms[2])
         value += unused * mu + np.minimum(0.0, rc_s).sum()
     return float(value - 1e-12 * scale)
+
+
+def _slack_rc(m: int, y_place: np.ndarray, mu: float, spare: np.ndarray, logic: tuple | None,
+              blossoms: tuple | None) -> np.ndarray:
+    """rc of the slack columns s_v of the ``spare`` placeholder columns: −(2/K) Σ_k y_v^k − μ, minus the
+    duals of the rows x_e + s_v ≤ 1 at v and of the blossoms whose handle holds v."""
+    K = y_place.shape[0]
+    rc_s = -(2.0 / K) * y_place[:, spare].sum(0) - mu
+    if logic is not None and len(logic[0]):
+        at = np.zeros(y_place.shape[1])
+        np.add.at(at, logic[0][:, 2], logic[1])
+        rc_s = rc_s - at[spare]
+    if blossoms is not None and len(blossoms[3]):
+        H, _, _, lam = blossoms
+        rc_s = rc_s - lam @ H[:, m + spare]
+    return rc_s
 
 
 def _closed_form(K: int, y_item, y_place, w, neg_sum: float, rc_fixed: float, combs: tuple | None,
@@ -940,7 +968,8 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
                              "path_rows": len(lp.path_rows) if warm else 0, "path_rounds": paths_done},
                       mu=mu, logic_pairs=logic[0], logic_duals=logic[1],
                       spare_value=spare_value if instance.spares else None, blossoms=blossoms, combs=comb_rows,
-                      support=lp.cand[on], support_x=x[on], paths=path_rows)
+                      support=lp.cand[on], support_x=x[on], paths=path_rows,
+                      spare_rc=_slack_rc(m, yp, mu, spare, logic, blossoms) if instance.spares else None)
 
 
 def _separate(m: int, cand: np.ndarray, x: np.ndarray, eps: float = 1e-6, mp: int | None = None,

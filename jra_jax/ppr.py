@@ -57,7 +57,7 @@ def ppr(instance: Instance, tour: Tour, free: np.ndarray, *, time_limit: float |
         alpha: float | None = None, candidates: np.ndarray | None = None,
         backend: str = "mip", threads: int = 1, tol: float = 1e-9,
         cuts: np.ndarray | None = None, blossoms: tuple | None = None, paths: tuple | None = None,
-        race: bool = False) -> PPRResult:
+        race: bool = False, required: np.ndarray | None = None) -> PPRResult:
     """Reconnect ``tour`` around the node set ``free`` (V_S) optimally.
 
     Parameters
@@ -88,13 +88,16 @@ def ppr(instance: Instance, tour: Tour, free: np.ndarray, *, time_limit: float |
         likewise.
     race : bool
         Two SCIP runs side by side (:func:`jra_jax.exact.solver.solve_reconnection`).
+    required : array of placeholder columns, optional
+        With spare placeholders: columns the reconnection must use
+        (:meth:`jra_jax.bounds.LowerBound.required_places`).
     """
     t0 = time.perf_counter()
     free = np.asarray(free, dtype=np.int64)
     if free.size == 0:
         return PPRResult(tour, False, OPTIMAL, None, 0.0)
     problem, seed_cuts = prepare(instance, tour, free, alpha=alpha, candidates=candidates, cuts=cuts,
-                                 blossoms=blossoms, paths=paths)
+                                 blossoms=blossoms, paths=paths, required=required)
     if time_limit is not None:  # building the reduced problem used part of the budget
         time_limit = max(0.0, time_limit - (time.perf_counter() - t0))
     res = solve_problem(problem, time_limit=time_limit, backend=backend, threads=threads, cuts=seed_cuts, race=race)
@@ -105,7 +108,8 @@ def prepare(instance: Instance, tour: Tour, free: np.ndarray, *, alpha: float | 
             candidates: np.ndarray | None = None,
             cuts: np.ndarray | None = None,
             blossoms: tuple | None = None,
-            paths: tuple | None = None) -> tuple[ReconnectionProblem, list[np.ndarray] | None]:
+            paths: tuple | None = None,
+            required: np.ndarray | None = None) -> tuple[ReconnectionProblem, list[np.ndarray] | None]:
     """The first half of :func:`ppr`: G_PPR(tour, V_S) and the bound's cuts restricted to it.
 
     ``blossoms`` (:attr:`jra_jax.bounds.LowerBound.blossoms`) become packing
@@ -115,7 +119,7 @@ def prepare(instance: Instance, tour: Tour, free: np.ndarray, *, alpha: float | 
     costs only).
     """
     problem = reconnection_problem(instance, tour, np.asarray(free, dtype=np.int64), alpha=alpha,
-                                   candidates=candidates)
+                                   candidates=candidates, required=required)
     whole = problem.n_nodes == instance.m + instance.mp
     if blossoms is not None and len(blossoms[3]) and whole:
         problem = replace(problem, packings=_packings(instance, problem, blossoms))

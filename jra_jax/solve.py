@@ -251,6 +251,14 @@ def _bound_stage(instance: Instance, tour: Tour, ctx: SolveContext):
 #: path-cover rows there against 7/10 without, the capped cells ending on
 #: dearer tours (history.md, "Whole-instance cells with the bound's rows").
 WHOLE_CELL_ROWS = True
+#: With spare placeholders, the slots every cheaper tour uses
+#: (:meth:`~jra_jax.bounds.LowerBound.required_places`, reduced-cost fixing
+#: of the slacks) are not optional in certification's MIP. Tray n=200 seeds
+#: 1-3, alternated in one process: 30.1 / 48.3 / 72.6 s against 29.5 / 58.2 /
+#: 84.8 s (certification 9.3 / 25.8 / 46.2 s against 15.1 / 38.7 / 59.5 s).
+#: Not in LP-PPR's whole cells: the support's took 7.7 / 14.4 / 22.4 s
+#: without and 14.5 / 17.2 / 23.6 s with (history.md, "Required slots").
+REQUIRED_PLACES = True
 
 
 def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, proven,
@@ -391,10 +399,14 @@ def _certify_stage(instance: Instance, ctx: SolveContext, tour: Tour, survivors,
 
     opt: AutoOptions = ctx.options  # type: ignore[assignment]
     t0 = time.perf_counter()
+    # Slots every cheaper tour uses are not optional in the MIP: tray n=200
+    # seeds 2 / 3, the same certification 38 / 67 s → 27 / 51 s (73 / 24 of 240 slots).
+    required = bound.required_places(instance, tour.cost(instance)) if REQUIRED_PLACES else None
+    ctx.stats["required_places"] = 0 if required is None else int(len(required))
     res = ppr(instance, tour, np.arange(instance.m + instance.mp), candidates=survivors, cuts=bound.cuts,
               blossoms=bound.blossoms, paths=bound.paths,
               time_limit=ctx.stop.time_limit(), backend=opt.backend, threads=opt.threads,
-              race=opt.workers > 1)
+              race=opt.workers > 1, required=required)
     tour = res.tour
     ctx.stats["certify_status"] = res.status
     ctx.raise_bound(res.lower_bound, tour, instance)

@@ -362,3 +362,44 @@ def test_whole_instance_passes_only_when_certification_does_not_fit(monkeypatch)
     res = solve(inst, "auto", stop=MaxRuntime(30))
     validate(res.tour, inst)
     assert any(st.name.startswith("LP-PPR") for st in res.stages) and "certify" not in [st.name for st in res.stages]
+
+
+def _tray_tours(inst):
+    """(cost, used columns) of every tour of a tiny instance with spare placeholders."""
+    n = inst.n
+    out = []
+    for order in itertools.permutations(range(n)):
+        for slots in itertools.permutations(inst.user_columns, n):
+            tour = Tour(q_I=np.array((n, *order)), q_P=np.array((n, *slots)))
+            out.append((tour.cost(inst), frozenset(int(v) for v in slots)))
+    return out
+
+
+def test_required_places_are_used_by_every_cheaper_tour():
+    # Reduced-cost fixing of the slacks: a column required against U is used
+    # by every tour cheaper than U, for every U (each tour's cost in turn).
+    found = 0
+    for seed in range(6):
+        rng = np.random.default_rng(100 + seed)
+        n, p = (3, 5) if seed % 2 else (3, 6)
+        inst = Instance(rng.random((n, 2)), rng.random((p, 2)))
+        tours = _tray_tours(inst)
+        b = subtour_bound(inst)
+        assert b.spare_rc is not None and len(b.spare_rc) == len(inst.user_columns)
+        for upper in sorted({c for c, _ in tours}):
+            required = set(int(v) for v in b.required_places(inst, upper))
+            found += len(required)
+            assert all(required <= used for c, used in tours if c < upper * (1 - 1e-9))
+    assert found > 0
+
+
+def test_certification_with_required_places_keeps_the_optimum():
+    # The certify route makes required slots mandatory in its MIP: the same
+    # optimum as the whole-instance MIP with every slot optional.
+    inst = generate_tray(40, 6, 8, seed=3)
+    exact = solve(inst, "exact")
+    res = solve(inst, route="certify", lp_ppr="")
+    validate(res.tour, inst)
+    assert exact.status == res.status == "optimal"
+    assert res.cost == pytest.approx(exact.cost, rel=1e-9)
+    assert res.stats["required_places"] > 0
