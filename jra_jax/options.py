@@ -87,6 +87,11 @@ COMBS_SECONDS_PER_ITEM = 0.06
 #: ``auto`` the K = 1 rows follow the combs' time rule (but at every size):
 #: n=300 at 1 s cannot spare the 0.3-0.6 s they add to the bound.
 PATH_ROUNDS = 30
+#: ...and in ``auto`` only from this many items: below it the MIPs are small
+#: enough without them, and their separation costs more than they save (tray
+#: n=60 with 3 types, 1000-1009: median 0.76 s without, 1.20 s with; the
+#: bound of 1004 0.2 s longer and its certifications 0.84 → 0.23 s without).
+PATHS_FROM_ITEMS = 150
 
 #: ``auto`` certifies only when the pairs that survive reduced-cost fixing, at
 #: this many seconds each, fit in the time left: certification is an LP over

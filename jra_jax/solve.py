@@ -25,7 +25,7 @@ from .merge import MergeResult, initial_tour
 from .moves import two_opt_tour
 from .options import (AUTO_MERGE_NEAR_K, CERTIFY_SECONDS_PER_PAIR, COMB_ROUNDS, COMBS_FROM_ITEMS, COMBS_SECONDS_PER_ITEM,
                       EXACT_ALWAYS_BELOW_ITEMS, EXACT_BELOW_ITEMS, EXACT_SECONDS_PER_ITEM2, JAR_MERGE_SHARE,
-                      LARGE_FROM_ITEMS, MERGE_NEAR_ABOVE_PAIRS, PATH_ROUNDS, SETTLED_FROM_ITEMS, TWO_OPT_NEAR_ABOVE_PAIRS,
+                      LARGE_FROM_ITEMS, MERGE_NEAR_ABOVE_PAIRS, PATH_ROUNDS, PATHS_FROM_ITEMS, SETTLED_FROM_ITEMS, TWO_OPT_NEAR_ABOVE_PAIRS,
                       AutoOptions, ExactOptions, MergeOptions, PaperOptions, options_for)
 from .result import Result, Stage
 from .status import FEASIBLE, INFEASIBLE, NO_SOLUTION, OPTIMAL, meets, slack
@@ -228,7 +228,7 @@ def _bound_stage(instance: Instance, tour: Tour, ctx: SolveContext):
     rounds = ctx.options.comb_rounds
     if rounds is None:
         rounds = COMB_ROUNDS if instance.n >= COMBS_FROM_ITEMS and long_enough else 0
-    path_rounds = AUTO_PATH_ROUNDS if instance.kinds == 2 or long_enough else 0
+    path_rounds = AUTO_PATH_ROUNDS if instance.n >= PATHS_FROM_ITEMS and (instance.kinds == 2 or long_enough) else 0
     bound = subtour_bound(instance, tour, solver=ctx.options.lp_solver, time_limit=left, comb_rounds=rounds,
                           odd_cut_rounds=AUTO_ODD_CUT_ROUNDS, path_rounds=path_rounds)
     upper = tour.cost(instance)

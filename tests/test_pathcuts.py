@@ -198,11 +198,19 @@ def test_forest_rows_keep_symmetric_bounds_below_the_optimum():
     assert found > 0
 
 
+def _paths_at_every_size(monkeypatch):
+    """``auto`` separates path rows from PATHS_FROM_ITEMS items on; these checks need them on small instances."""
+    import sys
+
+    monkeypatch.setattr(sys.modules["jra_jax.solve"], "PATHS_FROM_ITEMS", 0)
+
+
 @pytest.mark.parametrize("n, seed", [(12, 2), (12, 5), (12, 6), (16, 4), (16, 7)])
-def test_certification_with_path_rows_keeps_the_optimum(n, seed):
+def test_certification_with_path_rows_keeps_the_optimum(n, seed, monkeypatch):
     # The certify route puts the bound's active path rows into its MIP (as
     # packing rows with coefficients): it must end at the optimum the exact
     # method (no path rows) proves, from a tour that is not optimal yet.
+    _paths_at_every_size(monkeypatch)
     inst = with_carry_factor(generate(n, seed), 1.5)
     exact = solve(inst, "exact")
     assert exact.status == "optimal"
@@ -214,7 +222,8 @@ def test_certification_with_path_rows_keeps_the_optimum(n, seed):
 
 
 @pytest.mark.parametrize("n, seed", [(16, 4), (20, 1), (20, 3)])
-def test_certification_with_forest_rows_keeps_the_symmetric_optimum(n, seed):
+def test_certification_with_forest_rows_keeps_the_symmetric_optimum(n, seed, monkeypatch):
+    _paths_at_every_size(monkeypatch)
     inst = generate(n, seed)
     exact = solve(inst, "exact")
     res = solve(inst, route="certify", lp_ppr="")
@@ -224,9 +233,10 @@ def test_certification_with_forest_rows_keeps_the_symmetric_optimum(n, seed):
     assert res.stats["bound_path_rows"] > 0 and "certify" in [st.name for st in res.stages]
 
 
-def test_forest_rows_on_a_tray_keep_its_optimum():
+def test_forest_rows_on_a_tray_keep_its_optimum(monkeypatch):
     # A tray with a slack per slot: the rows' validity does not depend on
     # which slots the tour uses.
+    _paths_at_every_size(monkeypatch)
     inst = generate_tray(40, 6, 8, seed=2)
     exact = solve(inst, "exact")
     res = solve(inst, route="certify", lp_ppr="")
