@@ -34,6 +34,16 @@ SCIP_START_SECONDS = 0.005
 #: The least limit SCIP is given; whether a MIP starts at all is decided
 #: before (:data:`jra_jax.exact.solver.MIP_MIN_SECONDS`).
 SCIP_MIN_LIMIT = 0.001
+#: SCIP's branching priority of the slack columns s_v (spare placeholders; the
+#: edge columns keep 0): slot use first. The tray gap is the slot choice, not
+#: the route. Tray n=200 seeds 1-3, `auto` at 300 s alternated in one
+#: process: 21.4 / 40.5 / 76.2 s → 19.3 / 31.7 / 62.5 s (certification 10.0 /
+#: 25.9 / 47.6 → 8.2 / 21.1 / 37.7 s); 0 turns it off.
+SLACK_BRANCH_PRIORITY = 10
+#: ...on problems of at least this many nodes: on tray n=60 (134 nodes) the
+#: ``exact`` method's whole-instance MIP went from a median 0.77-0.80 s to
+#: 1.52-1.71 s with it (``auto`` there: no difference).
+SLACK_PRIORITY_FROM_NODES = 300
 
 
 def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: float, threads: int = 1,
@@ -93,7 +103,11 @@ def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: fl
     hints = []
     if p.hint is not None:
         hints = [mathopt.SolutionHint(variable_values={var(int(i)): float(h) for i, h in enumerate(p.column_hint())})]
-    model_params = mathopt.ModelSolveParameters(solution_hints=hints, variable_values_filter=nonzero)
+    priorities = {}
+    if SLACK_BRANCH_PRIORITY and p.n_nodes >= SLACK_PRIORITY_FROM_NODES:
+        priorities = {var(int(c)): SLACK_BRANCH_PRIORITY for c in range(E, p.n_columns)}
+    model_params = mathopt.ModelSolveParameters(solution_hints=hints, variable_values_filter=nonzero,
+                                                branching_priorities=priorities)
     registration = mathopt.CallbackRegistration(events={mathopt.Event.MIP_SOLUTION}, add_lazy_constraints=True,
                                                 mip_solution_filter=nonzero)
     # SCIP's event handler prints a harmless error line when the solve ends (OR-Tools 9.15).
