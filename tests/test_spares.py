@@ -403,3 +403,19 @@ def test_certification_with_required_places_keeps_the_optimum():
     assert exact.status == res.status == "optimal"
     assert res.cost == pytest.approx(exact.cost, rel=1e-9)
     assert res.stats["required_places"] > 0
+
+
+def test_slot_first_branching_keeps_the_optimum(monkeypatch):
+    # The slacks' branching priority (on from 300 nodes) only changes SCIP's
+    # search order: with it on every problem, the tiny trays still match the brute force.
+    import jra_jax.exact.lazy as lazy
+
+    monkeypatch.setattr(lazy, "SLACK_PRIORITY_FROM_NODES", 0)
+    for items, places, kw in CASES[:6]:
+        inst = Instance(items, places, **kw)
+        best = brute_force_spares(items, places, kw.get("item_types"), kw.get("placeholder_types"), kw["closed"])
+        res = solve(inst, "exact")
+        validate(res.tour, inst)
+        assert res.status == "optimal" and res.cost == pytest.approx(best, rel=1e-9, abs=1e-12)
+    res = solve(generate_tray(40, 6, 8, seed=4), "auto")
+    assert res.status == "optimal"
