@@ -84,7 +84,7 @@ COMBS_FROM_ITEMS = 500
 COMBS_SECONDS_PER_ITEM = 0.06
 #: Rounds of path-cover rows (:mod:`jra_jax.pathcuts`) in the bound: directed
 #: path covers with two kinds of pair, path forests of edges with one. In
-#: ``auto`` the K = 1 rows follow the combs' time rule (but at every size):
+#: ``auto`` the K = 1 rows follow the combs' time rule (not their size rule):
 #: n=300 at 1 s cannot spare the 0.3-0.6 s they add to the bound.
 PATH_ROUNDS = 30
 #: ...and in ``auto`` only from this many items: below it the MIPs are small

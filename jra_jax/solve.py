@@ -212,7 +212,8 @@ AUTO_ODD_CUT_ROUNDS = 0
 #: the active ones are rows of the certification MIP. carry200 at 60 s: 7/10
 #: certified with them, 4/10 without (median 46.9 s against 60.1 s;
 #: history.md, "Path-cover inequalities"). With one kind of pair (path
-#: forests) only when the combs' time rule allows (:data:`~jra_jax.options.PATH_ROUNDS`).
+#: forests) only when the combs' time rule allows (:data:`~jra_jax.options.PATH_ROUNDS`);
+#: none below :data:`~jra_jax.options.PATHS_FROM_ITEMS` items.
 AUTO_PATH_ROUNDS = PATH_ROUNDS
 
 
@@ -399,8 +400,7 @@ def _certify_stage(instance: Instance, ctx: SolveContext, tour: Tour, survivors,
 
     opt: AutoOptions = ctx.options  # type: ignore[assignment]
     t0 = time.perf_counter()
-    # Slots every cheaper tour uses are not optional in the MIP: tray n=200
-    # seeds 2 / 3, the same certification 38 / 67 s → 27 / 51 s (73 / 24 of 240 slots).
+    # Slots every cheaper tour uses are not optional in the MIP (REQUIRED_PLACES).
     required = bound.required_places(instance, tour.cost(instance)) if REQUIRED_PLACES else None
     ctx.stats["required_places"] = 0 if required is None else int(len(required))
     res = ppr(instance, tour, np.arange(instance.m + instance.mp), candidates=survivors, cuts=bound.cuts,

@@ -12,6 +12,22 @@ def data_dir() -> Path:
     return DATA
 
 
+def certified_like_exact(instance):
+    """``auto``'s certify route (no LP-PPR, so certification does the work) proves the ``exact`` method's optimum.
+
+    Returns the certify route's result, for the caller's checks of what it used.
+    """
+    from jra_jax.solve import solve
+    from jra_jax.tour import validate
+
+    exact = solve(instance, "exact")
+    res = solve(instance, route="certify", lp_ppr="")
+    validate(res.tour, instance)
+    assert exact.status == res.status == "optimal"
+    assert res.cost == pytest.approx(exact.cost, rel=1e-9)
+    return res
+
+
 def brute_force_optimum(instance):
     """Cheapest tour by enumerating every (q_I, q_P) with the fixed pair leading.
 

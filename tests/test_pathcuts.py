@@ -12,6 +12,8 @@ from jra_jax.pathcuts import arcs, maximal_path_covers, maximal_path_forests, se
 from jra_jax.solve import solve
 from jra_jax.tour import Tour, validate
 
+from conftest import certified_like_exact
+
 
 def _is_path_cover(arc_list, chosen):
     out, inn = {}, {}
@@ -211,25 +213,14 @@ def test_certification_with_path_rows_keeps_the_optimum(n, seed, monkeypatch):
     # packing rows with coefficients): it must end at the optimum the exact
     # method (no path rows) proves, from a tour that is not optimal yet.
     _paths_at_every_size(monkeypatch)
-    inst = with_carry_factor(generate(n, seed), 1.5)
-    exact = solve(inst, "exact")
-    assert exact.status == "optimal"
-    res = solve(inst, route="certify", lp_ppr="")
-    validate(res.tour, inst)
-    assert res.status == "optimal"
-    assert res.cost == pytest.approx(exact.cost, rel=1e-9)
+    res = certified_like_exact(with_carry_factor(generate(n, seed), 1.5))
     assert res.stats["bound_path_rows"] > 0 and "certify" in [st.name for st in res.stages]
 
 
 @pytest.mark.parametrize("n, seed", [(16, 4), (20, 1), (20, 3)])
 def test_certification_with_forest_rows_keeps_the_symmetric_optimum(n, seed, monkeypatch):
     _paths_at_every_size(monkeypatch)
-    inst = generate(n, seed)
-    exact = solve(inst, "exact")
-    res = solve(inst, route="certify", lp_ppr="")
-    validate(res.tour, inst)
-    assert exact.status == res.status == "optimal"
-    assert res.cost == pytest.approx(exact.cost, rel=1e-9)
+    res = certified_like_exact(generate(n, seed))
     assert res.stats["bound_path_rows"] > 0 and "certify" in [st.name for st in res.stages]
 
 
@@ -237,12 +228,7 @@ def test_forest_rows_on_a_tray_keep_its_optimum(monkeypatch):
     # A tray with a slack per slot: the rows' validity does not depend on
     # which slots the tour uses.
     _paths_at_every_size(monkeypatch)
-    inst = generate_tray(40, 6, 8, seed=2)
-    exact = solve(inst, "exact")
-    res = solve(inst, route="certify", lp_ppr="")
-    validate(res.tour, inst)
-    assert exact.status == res.status == "optimal"
-    assert res.cost == pytest.approx(exact.cost, rel=1e-9)
+    res = certified_like_exact(generate_tray(40, 6, 8, seed=2))
     assert res.stats["bound_path_rows"] > 0
 
 

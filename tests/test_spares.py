@@ -16,6 +16,8 @@ from jra_jax.solve import solve
 from jra_jax.spares import spare_swaps
 from jra_jax.tour import Tour, validate
 
+from conftest import certified_like_exact
+
 
 def brute_force_spares(items, places, item_types=None, place_types=None, closed=True):
     """Cheapest tour by enumeration, from the coordinates: every item order, every injective choice of slots.
@@ -396,12 +398,7 @@ def test_required_places_are_used_by_every_cheaper_tour():
 def test_certification_with_required_places_keeps_the_optimum():
     # The certify route makes required slots mandatory in its MIP: the same
     # optimum as the whole-instance MIP with every slot optional.
-    inst = generate_tray(40, 6, 8, seed=3)
-    exact = solve(inst, "exact")
-    res = solve(inst, route="certify", lp_ppr="")
-    validate(res.tour, inst)
-    assert exact.status == res.status == "optimal"
-    assert res.cost == pytest.approx(exact.cost, rel=1e-9)
+    res = certified_like_exact(generate_tray(40, 6, 8, seed=3))
     assert res.stats["required_places"] > 0
 
 
