@@ -47,7 +47,8 @@ SLACK_PRIORITY_FROM_NODES = 300
 
 
 def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: float, threads: int = 1,
-               gap: float = 1e-9, scip_cuts: bool = True, light: bool = False, interrupter=None) -> MIPOutcome:
+               gap: float = 1e-9, scip_cuts: bool = True, light: bool = False, interrupter=None,
+               random_seed: int | None = None) -> MIPOutcome:
     """Solve ``problem`` with ``cuts`` as rows and further subtour rows added lazily.
 
     ``scip_cuts=False`` turns SCIP's own cutting planes off; ``light=True``
@@ -92,6 +93,7 @@ def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: fl
     limit = float(seconds) - (time.perf_counter() - t0) - SCIP_END_SECONDS_PER_COLUMN * p.n_columns \
         - SCIP_START_SECONDS
     params = mathopt.SolveParameters(threads=1, relative_gap_tolerance=gap, absolute_gap_tolerance=0.0,
+                                     random_seed=random_seed,
                                      time_limit=datetime.timedelta(seconds=max(SCIP_MIN_LIMIT, limit)),
                                      cuts=None if scip_cuts else mathopt.Emphasis.OFF,
                                      presolve=mathopt.Emphasis.OFF if light else None,

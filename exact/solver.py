@@ -128,6 +128,9 @@ def _done(status, chosen, obj, bound, t0, *counts) -> ExactResult:
 def _race(p: ReconnectionProblem, cuts: list[np.ndarray], seconds: float, threads: int, settings: dict):
     """SCIP with ``settings`` and with its own cuts flipped, side by side in two threads; the first proof stops the other.
 
+    With optional nodes (spare placeholders) SCIP's cuts are on in both runs
+    and the second gets another random seed (:data:`SLOT_RACE_SEED`).
+
     Both runs solve the same problem, so the better tour and the higher
     bound of the two hold together. Settings decide SCIP's time on these
     problems far more than any one of them wins on average: the 15
@@ -142,6 +145,8 @@ def _race(p: ReconnectionProblem, cuts: list[np.ndarray], seconds: float, thread
     from .lazy import solve_lazy
 
     other = dict(settings, scip_cuts=not settings["scip_cuts"])
+    if p.optional is not None and SLOT_RACE_SEED is not None:
+        settings, other = dict(settings, scip_cuts=True), dict(settings, scip_cuts=True, random_seed=SLOT_RACE_SEED)
     stops = [solve_interrupter.SolveInterrupter(), solve_interrupter.SolveInterrupter()]
     outs: list = [None, None]
 
@@ -201,6 +206,15 @@ def _lazy_phase(p: ReconnectionProblem, keep: np.ndarray, cuts: list[np.ndarray]
         return _done(OPTIMAL, _lift(best, keep), best_obj, min(bound, best_obj), t0, *counts)
     return _done(FEASIBLE, _lift(best, keep), best_obj, bound, t0, *counts)
 
+
+#: The second run's SCIP seed in a race on a problem with optional nodes
+#: (:func:`_race`). There SCIP's own cuts decide: tray n=200's captured
+#: certifications took 13.1-14.4 s (seed 2) and 31.3-35.2 s (seed 3) in the
+#: run with cuts, whose rival without them never finished (60 s and over 200 s
+#: alone). Two runs with cuts, SCIP's default seed and this one, instead:
+#: whole certifications 17.5 / 16.0 → 16.6 / 16.3 s and 32.1 / 36.3 →
+#: 25.7 / 27.3 s (each run twice). None: the flipped cuts as elsewhere.
+SLOT_RACE_SEED = 1
 
 MIP_BACKENDS = ("scip", "highs")
 #: Whether an integral LP point with no subtour ends the solve as optimal,

@@ -297,6 +297,35 @@ def test_raced_scip_runs_give_the_same_optimum():
         assert not _subtours_of(p, two.x)
 
 
+def test_raced_runs_on_a_tray_differ_in_seed_and_give_the_same_optimum(monkeypatch):
+    # With optional nodes both runs keep SCIP's cuts and the second gets
+    # another seed (exact.solver.SLOT_RACE_SEED): the same optimum as one run.
+    from jra_jax.exact import lazy as lazy_module
+    from jra_jax.exact.model import reconnection_problem
+    from jra_jax.exact.solver import SLOT_RACE_SEED, _race
+    from jra_jax.instance import generate_tray
+
+    seen = []
+    real = lazy_module.solve_lazy
+
+    def spy(*args, **kwargs):
+        seen.append((kwargs.get("scip_cuts"), kwargs.get("random_seed")))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(lazy_module, "solve_lazy", spy)
+    for seed in (1, 2):
+        p = reconnection_problem(generate_tray(10, 3, 4, seed))
+        assert p.optional is not None
+        one = real(p, [], 60, light=True, scip_cuts=True)
+        seen.clear()
+        two = _race(p, [], 60, 1, {"light": True, "scip_cuts": False})
+        assert sorted(seen, key=str) == sorted([(True, None), (True, SLOT_RACE_SEED)], key=str)
+        assert one.reason == two.reason == "optimal"
+        assert two.objective == pytest.approx(one.objective, abs=1e-9)
+        assert two.bound <= two.objective + 1e-9
+        assert not _subtours_of(p, two.x)
+
+
 def _subtours_of(p, x):
     from jra_jax.exact.solver import _subtours
 
