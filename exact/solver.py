@@ -1,6 +1,7 @@
 """Solve a :class:`ReconnectionProblem` exactly on OR-Tools.
 
-1. LP phase (GLOP through model_builder): degree rows, then subtour cuts
+1. LP phase (GLOP through model_builder, or one warm HiGHS LP on larger
+   problems): degree rows, then subtour cuts
    separated on the fractional support — components first, then a
    every violated cut of a Gomory-Hu tree — until none is violated. The bipartite degree
    polytope is integral, so this LP is tight and carries most of the cuts.
@@ -119,6 +120,68 @@ class _Model:
                 out.bound = out.objective
                 out.rc = np.asarray(solver.reduced_costs(), float)
         return out
+
+
+class _WarmModel:
+    """The LP of :class:`_Model` in one highspy instance: cut rows are appended and each solve starts from the last basis.
+
+    The LP phase's model from :data:`WARM_LP_FROM_COLUMNS` columns on.
+    """
+
+    def __init__(self, problem: ReconnectionProblem, threads: int):
+        import highspy
+
+        from ..quiet import quiet_fds
+
+        self.p = problem
+        with quiet_fds(1):  # the first Highs() of a process prints a banner
+            self.h = highspy.Highs()
+        # Presolve off: it would rebuild the problem every round and lose the basis.
+        for name, value in (("output_flag", False), ("threads", int(threads)), ("solver", "simplex"),
+                            ("presolve", "off")):
+            self.h.setOptionValue(name, value)
+        self._inf = highspy.kHighsInf
+        self._ok = highspy.HighsModelStatus.kOptimal
+        self._infeasible = (highspy.HighsModelStatus.kInfeasible, highspy.HighsModelStatus.kUnboundedOrInfeasible)
+        E = problem.n_columns
+        lo = np.concatenate([problem.fixed, np.zeros(E - len(problem.edges), bool)]).astype(float)
+        self.h.addVars(E, lo, np.ones(E))
+        self.h.changeColsCost(E, np.arange(E, dtype=np.int32), problem.column_cost().astype(float))
+        A, lower, upper = problem.base_rows()
+        self._add_rows(A.tocsr(), lower, upper)
+        self._nnz = A.nnz
+
+    def _add_rows(self, A, lower, upper) -> None:
+        A.sort_indices()
+        inf = self._inf
+        lower = np.where(np.isfinite(lower), lower, -inf).astype(float)
+        upper = np.where(np.isfinite(upper), upper, inf).astype(float)
+        self.h.addRows(A.shape[0], lower, upper, A.nnz, A.indptr[:-1].astype(np.int32),
+                       A.indices.astype(np.int32), A.data.astype(float))
+
+    def add_cut(self, S: np.ndarray) -> None:
+        cols, rhs = self.p.cut_row(S)
+        cols = np.sort(np.asarray(cols, np.int32))
+        self.h.addRow(float(rhs), self._inf, len(cols), cols, np.ones(len(cols)))
+        self._nnz += len(cols)
+
+    def nonzeros(self) -> int:
+        return self._nnz
+
+    def solve(self, backend: str, seconds: float, threads: int) -> _Solution:
+        from ortools.linear_solver.python.model_builder_helper import SolveStatus
+
+        self.h.setOptionValue("time_limit", max(0.01, float(seconds)))
+        self.h.run()
+        status = self.h.getModelStatus()
+        if status in self._infeasible:
+            return _Solution(SolveStatus.INFEASIBLE)
+        if status != self._ok:
+            return _Solution(SolveStatus.NOT_SOLVED)
+        sol = self.h.getSolution()
+        obj = float(self.h.getInfo().objective_function_value)
+        return _Solution(SolveStatus.OPTIMAL, np.asarray(sol.col_value, float), obj, obj,
+                         np.asarray(sol.col_dual, float))
 
 
 def _done(status, chosen, obj, bound, t0, *counts) -> ExactResult:
@@ -261,6 +324,16 @@ SCIP_CUTS_ABOVE = 1000
 SCIP_LIGHT_UP_TO = 700
 
 
+#: From this many columns the LP phase keeps one warm HiGHS LP (:class:`_WarmModel`)
+#: instead of handing the rows to a fresh GLOP every round. Tray n=200 seed 2's
+#: certification (2,245 pairs, 31 rounds): LP phase 3.4-4.7 → 0.5-0.8 s.
+#: Alternated per instance in one process: tray n=200 seeds 1-3 19.4 / 25.6 /
+#: 55.0 → 15.3 / 25.1 / 55.6 s; n=300 1000-1009 without a limit mean 6.52 →
+#: 6.19 s (median 5.21 → 5.40 s); at 1 s +0.0221 → +0.0163 %, n=100 at 0.1 s
+#: 441.286 → 441.271 summed over two runs of ten.
+WARM_LP_FROM_COLUMNS = 1000
+
+
 @dataclass
 class _LPPhase:
     """What the cutting-plane phase leaves: the bound, reduced costs, the cuts, and whether it ended infeasible."""
@@ -279,7 +352,7 @@ def _lp_phase(p: ReconnectionProblem, cuts: list[np.ndarray], left, threads: int
     """Degree rows plus subtour cuts on fractional points until none is violated (``cuts`` grows in place)."""
     from ortools.linear_solver.python.model_builder_helper import SolveStatus
 
-    lp = _Model(p)
+    lp = _WarmModel(p, threads) if p.n_columns >= WARM_LP_FROM_COLUMNS else _Model(p)
     for S in cuts:
         lp.add_cut(S)
     out = _LPPhase()

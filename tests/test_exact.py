@@ -363,3 +363,38 @@ def test_an_integral_lp_point_is_returned_without_the_mip(monkeypatch):
         assert results[True][0] == pytest.approx(brute_force_optimum(inst)[0], rel=1e-9)
         skipped += results[True][1] < results[False][1]
     assert skipped > 0
+
+
+def _lp_phase_cases():
+    from jra_jax import Instance
+    from jra_jax.instance import generate_tray
+
+    rng = np.random.default_rng(7)
+    load, empty = rng.random((9, 9)) * 2, rng.random((9, 9))
+    load[8, 8] = 0.1
+    return [generate(12, 3), generate(10, 4, types=2), Instance.from_matrices(load, empty),
+            generate_tray(9, 3, 4, 5), generate_tray(8, 3, 4, 6, types=2)]
+
+
+@pytest.mark.parametrize("case", range(5))
+def test_warm_lp_phase_matches_the_cold_one(case, monkeypatch):
+    # exact.solver._WarmModel (one HiGHS LP, rows appended) against _Model
+    # (a fresh GLOP each round): the same LP bound on the whole instance, and
+    # the exact method's optimum unchanged with every LP phase warm.
+    from jra_jax.exact import solver as solver_module
+
+    inst = _lp_phase_cases()[case]
+    p = reconnection_problem(inst)
+    bounds = []
+    for warm_from in (10**9, 0):
+        monkeypatch.setattr(solver_module, "WARM_LP_FROM_COLUMNS", warm_from)
+        out = solver_module._lp_phase(p, [], lambda: 60.0, 1, "glop", 50)
+        assert not out.infeasible and out.rc is not None and len(out.rc) == len(p.edges)
+        bounds.append(out.bound)
+    assert bounds[1] == pytest.approx(bounds[0], rel=1e-7)
+    cold = solve(inst, "exact")
+    monkeypatch.setattr(solver_module, "WARM_LP_FROM_COLUMNS", 0)
+    warm = solve(inst, "exact")
+    validate(warm.tour, inst)
+    assert warm.status == cold.status == "optimal"
+    assert warm.cost == pytest.approx(cold.cost, rel=1e-9)
