@@ -171,7 +171,8 @@ class _WarmModel:
     def solve(self, backend: str, seconds: float, threads: int) -> _Solution:
         from ortools.linear_solver.python.model_builder_helper import SolveStatus
 
-        self.h.setOptionValue("time_limit", max(0.01, float(seconds)))
+        # HiGHS's time limit counts every run() of this instance (getRunTime), not this one alone.
+        self.h.setOptionValue("time_limit", self.h.getRunTime() + max(0.01, float(seconds)))
         self.h.run()
         status = self.h.getModelStatus()
         if status in self._infeasible:

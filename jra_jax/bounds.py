@@ -778,7 +778,9 @@ class _WarmLP:
         return idx[np.argsort(-over[idx])][:limit]
 
     def solve(self, time_limit: float | None = None):
-        self.h.setOptionValue("time_limit", float(time_limit) if time_limit is not None else self._inf)
+        # HiGHS's time limit counts every run() of this instance (getRunTime), not this one alone.
+        limit = self._inf if time_limit is None else self.h.getRunTime() + float(time_limit)
+        self.h.setOptionValue("time_limit", limit)
         self.h.run()
         status = self.h.getModelStatus()
         # Stopped by the clock, the duals are still duals: L(y, w) holds for any.

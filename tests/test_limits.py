@@ -373,3 +373,36 @@ def test_auto_skips_the_bound_when_the_limit_comes_while_the_solvers_load(monkey
     assert [s.name for s in res.stages] == ["merge", "2-opt"]
     assert res.stats["bound_skipped"] and res.status == "feasible"
     assert 5.0 <= res.seconds < 5.0 + 0.5
+
+
+def test_warm_lps_give_each_solve_its_own_time_limit():
+    # HiGHS counts its time limit over every run() of one instance. The warm
+    # LPs (the bound's, the exact layer's LP phase) solve again and again
+    # with the time left: once their runs added up to more than that, every
+    # later solve stopped at once, before this was handled. New costs before
+    # each solve make it iterate (an optimal basis returns before any check).
+    import highspy
+
+    from jra_jax.bounds import _WarmLP, initial_columns
+    from jra_jax.exact.model import reconnection_problem
+    from jra_jax.exact.solver import _WarmModel
+
+    inst = generate(60, 2)
+    rng = np.random.default_rng(0)
+    lp = _WarmLP(inst)
+    lp.add_pairs(np.argwhere(initial_columns(inst, None, 8)))
+    model = _WarmModel(reconnection_problem(inst), 1)
+
+    def new_costs(h):
+        k = h.getNumCol()
+        h.changeColsCost(k, np.arange(k, dtype=np.int32), rng.random(k))
+
+    limit, solves = 0.02, 0
+    while min(lp.h.getRunTime(), model.h.getRunTime()) < 3 * limit and solves < 2000:
+        lp.solve(limit)
+        assert lp.h.getModelStatus() == highspy.HighsModelStatus.kOptimal
+        assert model.solve("glop", limit, 1).bound is not None
+        new_costs(lp.h)
+        new_costs(model.h)
+        solves += 1
+    assert min(lp.h.getRunTime(), model.h.getRunTime()) >= 3 * limit  # the runs did add up past the limit
