@@ -1,7 +1,7 @@
 """Solve a :class:`ReconnectionProblem` exactly on OR-Tools.
 
 1. LP phase (GLOP through model_builder, or one warm HiGHS LP on larger
-   problems): degree rows, then subtour cuts
+   problems with spare slots): degree rows, then subtour cuts
    separated on the fractional support — components first, then a
    every violated cut of a Gomory-Hu tree — until none is violated. The bipartite degree
    polytope is integral, so this LP is tight and carries most of the cuts.
@@ -325,14 +325,19 @@ SCIP_CUTS_ABOVE = 1000
 SCIP_LIGHT_UP_TO = 700
 
 
-#: From this many columns the LP phase keeps one warm HiGHS LP (:class:`_WarmModel`)
-#: instead of handing the rows to a fresh GLOP every round. Tray n=200 seed 2's
-#: certification (2,245 pairs, 31 rounds): LP phase 3.4-4.7 → 0.5-0.8 s.
-#: Alternated per instance in one process: tray n=200 seeds 1-3 19.4 / 25.6 /
-#: 55.0 → 15.3 / 25.1 / 55.6 s; n=300 1000-1009 without a limit mean 6.52 →
-#: 6.19 s (median 5.21 → 5.40 s); at 1 s +0.0221 → +0.0163 %, n=100 at 0.1 s
-#: 441.286 → 441.271 summed over two runs of ten.
+#: From this many columns, on problems with optional nodes (spare slots), the
+#: LP phase keeps one warm HiGHS LP (:class:`_WarmModel`) instead of handing
+#: the rows to a fresh GLOP every round. Tray n=200 seed 2's certification
+#: (2,245 pairs, 31 rounds): LP phase 3.4-4.7 → 0.5-0.8 s; seeds 1-3
+#: alternated in one process 19.4 / 25.6 / 55.0 → 15.3 / 25.1 / 55.6 s.
+#: Not without optional nodes: generated n=1000 seed 1, three solves each
+#: way, 47.0-50.9 s cold against 59.0-66.2 s warm, its whole-instance cell
+#: 10.5-11.9 → 29.9-31.2 s (the LP's other optimal vertex and duals give
+#: SCIP another problem; certification 20.4-23.5 → 11.2-14.3 s); n=300
+#: 1000-1009 mean 6.52 → 6.19 s, at 1 s +0.0221 → +0.0163 % (noise-sized).
 WARM_LP_FROM_COLUMNS = 1000
+#: False: the warm LP phase on every problem from that size (to compare).
+WARM_LP_NEEDS_SLOTS = True
 
 
 @dataclass
@@ -353,7 +358,8 @@ def _lp_phase(p: ReconnectionProblem, cuts: list[np.ndarray], left, threads: int
     """Degree rows plus subtour cuts on fractional points until none is violated (``cuts`` grows in place)."""
     from ortools.linear_solver.python.model_builder_helper import SolveStatus
 
-    lp = _WarmModel(p, threads) if p.n_columns >= WARM_LP_FROM_COLUMNS else _Model(p)
+    warm = (p.optional is not None or not WARM_LP_NEEDS_SLOTS) and p.n_columns >= WARM_LP_FROM_COLUMNS
+    lp = _WarmModel(p, threads) if warm else _Model(p)
     for S in cuts:
         lp.add_cut(S)
     out = _LPPhase()

@@ -385,6 +385,7 @@ def test_warm_lp_phase_matches_the_cold_one(case, monkeypatch):
 
     inst = _lp_phase_cases()[case]
     p = reconnection_problem(inst)
+    monkeypatch.setattr(solver_module, "WARM_LP_NEEDS_SLOTS", False)  # every kind, not only trays
     bounds = []
     for warm_from in (10**9, 0):
         monkeypatch.setattr(solver_module, "WARM_LP_FROM_COLUMNS", warm_from)
