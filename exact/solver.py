@@ -131,16 +131,12 @@ class _WarmModel:
     def __init__(self, problem: ReconnectionProblem, threads: int):
         import highspy
 
-        from ..quiet import quiet_fds
+        from ..highs import new_highs
 
         self.p = problem
-        with quiet_fds(1):  # the first Highs() of a process prints a banner
-            self.h = highspy.Highs()
         # Presolve off: it would rebuild the problem every round and lose the basis.
-        for name, value in (("output_flag", False), ("threads", int(threads)), ("solver", "simplex"),
-                            ("presolve", "off")):
-            self.h.setOptionValue(name, value)
-        self._inf = highspy.kHighsInf
+        self.h = new_highs(threads, solver="simplex", presolve="off")
+        self._inf = highspy.kHighsInf  # = inf, so base_rows' infinite sides pass as they are
         self._ok = highspy.HighsModelStatus.kOptimal
         self._infeasible = (highspy.HighsModelStatus.kInfeasible, highspy.HighsModelStatus.kUnboundedOrInfeasible)
         E = problem.n_columns
@@ -148,16 +144,11 @@ class _WarmModel:
         self.h.addVars(E, lo, np.ones(E))
         self.h.changeColsCost(E, np.arange(E, dtype=np.int32), problem.column_cost().astype(float))
         A, lower, upper = problem.base_rows()
-        self._add_rows(A.tocsr(), lower, upper)
-        self._nnz = A.nnz
-
-    def _add_rows(self, A, lower, upper) -> None:
+        A = A.tocsr()
         A.sort_indices()
-        inf = self._inf
-        lower = np.where(np.isfinite(lower), lower, -inf).astype(float)
-        upper = np.where(np.isfinite(upper), upper, inf).astype(float)
-        self.h.addRows(A.shape[0], lower, upper, A.nnz, A.indptr[:-1].astype(np.int32),
+        self.h.addRows(A.shape[0], lower.astype(float), upper.astype(float), A.nnz, A.indptr[:-1].astype(np.int32),
                        A.indices.astype(np.int32), A.data.astype(float))
+        self._nnz = A.nnz
 
     def add_cut(self, S: np.ndarray) -> None:
         cols, rhs = self.p.cut_row(S)
@@ -171,9 +162,9 @@ class _WarmModel:
     def solve(self, backend: str, seconds: float, threads: int) -> _Solution:
         from ortools.linear_solver.python.model_builder_helper import SolveStatus
 
-        # HiGHS's time limit counts every run() of this instance (getRunTime), not this one alone.
-        self.h.setOptionValue("time_limit", self.h.getRunTime() + max(0.01, float(seconds)))
-        self.h.run()
+        from ..highs import run_for
+
+        run_for(self.h, max(0.01, float(seconds)))
         status = self.h.getModelStatus()
         if status in self._infeasible:
             return _Solution(SolveStatus.INFEASIBLE)
@@ -208,9 +199,11 @@ def _race(p: ReconnectionProblem, cuts: list[np.ndarray], seconds: float, thread
 
     from .lazy import solve_lazy
 
-    other = dict(settings, scip_cuts=not settings["scip_cuts"])
     if p.optional is not None and SLOT_RACE_SEED is not None:
-        settings, other = dict(settings, scip_cuts=True), dict(settings, scip_cuts=True, random_seed=SLOT_RACE_SEED)
+        settings = dict(settings, scip_cuts=True)
+        other = dict(settings, random_seed=SLOT_RACE_SEED)
+    else:
+        other = dict(settings, scip_cuts=not settings["scip_cuts"])
     stops = [solve_interrupter.SolveInterrupter(), solve_interrupter.SolveInterrupter()]
     outs: list = [None, None]
 

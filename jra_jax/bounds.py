@@ -78,6 +78,7 @@ from scipy.sparse import csr_matrix
 
 from .errors import InputError, SolverError
 from .exact.cuts import component_cuts, incidence, slack_block, slot_blossoms, violated_cuts
+from .highs import new_highs, run_for
 from .instance import Instance
 from .kernels import nearest_pairs
 from .options import COMB_ROUNDS, LP_SOLVERS, PATH_ROUNDS
@@ -558,15 +559,12 @@ class _WarmLP:
         self.cand = np.zeros((0, 3), np.int64)
         self.cuts: list[np.ndarray] = []
         self._inf = highspy.kHighsInf
-        with quiet_fds(1):  # the first Highs() of a process prints a banner
-            self.h = highspy.Highs()
         # Presolve off: the first solve is a 2-matching LP presolve cannot
         # shrink, and every later one is warm. Subtour bound from merge tours,
         # experiments 1000-1009 interleaved four times: n=100 44.4 -> 38.6 ms,
         # n=300 172.5 -> 155.1 ms; generated n=1000 1.36-1.55 -> 1.09-1.17 s;
         # tray n=200 and typed n=300 within noise.
-        for name, value in (("output_flag", False), ("threads", 1), ("solver", "simplex"), ("presolve", "off")):
-            self.h.setOptionValue(name, value)
+        self.h = new_highs(1, solver="simplex", presolve="off")
         self._ok = highspy.HighsModelStatus.kOptimal
         self._time_limit = highspy.HighsModelStatus.kTimeLimit
         # Rows: K·N degree rows, with spare placeholders one count row, then cuts.
@@ -778,10 +776,7 @@ class _WarmLP:
         return idx[np.argsort(-over[idx])][:limit]
 
     def solve(self, time_limit: float | None = None):
-        # HiGHS's time limit counts every run() of this instance (getRunTime), not this one alone.
-        limit = self._inf if time_limit is None else self.h.getRunTime() + float(time_limit)
-        self.h.setOptionValue("time_limit", limit)
-        self.h.run()
+        run_for(self.h, time_limit)
         status = self.h.getModelStatus()
         # Stopped by the clock, the duals are still duals: L(y, w) holds for any.
         if status not in (self._ok, self._time_limit):

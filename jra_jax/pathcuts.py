@@ -209,7 +209,7 @@ def _polar(blocks: list[tuple[np.ndarray, np.ndarray]]) -> list[tuple[float, np.
     """
     import highspy as hs
 
-    from .quiet import quiet_fds
+    from .highs import new_highs
 
     width = np.array([len(x) for x, _ in blocks])
     height = np.array([len(c) for _, c in blocks])
@@ -232,10 +232,7 @@ def _polar(blocks: list[tuple[np.ndarray, np.ndarray]]) -> list[tuple[float, np.
     lp.a_matrix_.start_ = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=k))]).astype(np.int32)
     lp.a_matrix_.index_ = rows[order].astype(np.int32)
     lp.a_matrix_.value_ = np.ones(len(rows))
-    with quiet_fds(1):  # the first Highs() of a process prints a banner
-        h = hs.Highs()
-    for name, value in (("output_flag", False), ("threads", 1), ("presolve", "off")):
-        h.setOptionValue(name, value)
+    h = new_highs(1, presolve="off")
     h.passModel(lp)
     h.run()
     if h.getModelStatus() != hs.HighsModelStatus.kOptimal:
