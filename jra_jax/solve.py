@@ -497,7 +497,9 @@ def _prove(instance: Instance, ctx: SolveContext, tour: Tour, bound, survivors=N
             ctx.stop = stop
         if reserve and not proven(tour) and not ctx.stop():
             before = tour.cost(instance)
-            tour = _three_opt_stage(instance, ctx, tour, "final 3-opt", "polish_three_opt", k=POLISH_K)
+            # A pair's cheapest reduced cost over its kinds ranks its candidates (POLISH_RC_RANK).
+            rank = np.min(bound.reduced_costs(instance), axis=0) if POLISH_RC_RANK else None
+            tour = _three_opt_stage(instance, ctx, tour, "final 3-opt", "polish_three_opt", k=POLISH_K, rank=rank)
             if tour.cost(instance) < before:
                 survivors = surviving(tour)
     if proven(tour):
@@ -525,6 +527,14 @@ POLISH_SECONDS = 0.004
 POLISH_SECONDS_PER_PAIR = 6e-5
 POLISH_SHARE = 0.2
 POLISH_K = 5
+#: The final 3-opt's candidates are each node's 5 pairs cheapest in the
+#: bound's reduced costs (as LKH ranks by α-nearness), not in cost. Mean
+#: deviation cost / rc, variants alternated per instance in one process:
+#: n=50 seeds 1-10 at 0.05 s, three rounds, +0.5345 / +0.3802 %; n=100
+#: 1000-1009 at 0.1 s, three rounds, +0.4165 / +0.3757 %; n=300 at 1 s, two
+#: rounds, +0.0510 / +0.0450 %; n=1000 seeds 1-3 at 10 s, two rounds,
+#: +0.0042, +0.0099 / +0.0076, +0.0071 % (a tie).
+POLISH_RC_RANK = True
 #: ...up to this many pairs (3-opt's arc matrices are dense).
 POLISH_UP_TO_PAIRS = 2501
 

@@ -397,8 +397,11 @@ def test_warm_lps_give_each_solve_its_own_time_limit():
         k = h.getNumCol()
         h.changeColsCost(k, np.arange(k, dtype=np.int32), rng.random(k))
 
-    limit, solves = 0.02, 0
-    while min(lp.h.getRunTime(), model.h.getRunTime()) < 3 * limit and solves < 2000:
+    # One solve takes about a millisecond: the limit leaves room for a busy
+    # machine (at 0.02 s a stalled solve once failed here), the cap on solves
+    # for a slow one.
+    limit, solves = 0.1, 0
+    while min(lp.h.getRunTime(), model.h.getRunTime()) < 3 * limit and solves < 5000:
         lp.solve(limit)
         assert lp.h.getModelStatus() == highspy.HighsModelStatus.kOptimal
         assert model.solve("glop", limit, 1).bound is not None
