@@ -240,7 +240,10 @@ def _lazy_phase(p: ReconnectionProblem, keep: np.ndarray, cuts: list[np.ndarray]
     # the subtour rows alone keep the LP tight (n=300 certification, ~600
     # nodes: 1.3-1.7x faster without them); on above, where they pay (n=2000
     # LP-PPR cells of ~1,300 nodes: two cells not proven in 30 s without them).
-    settings = dict(scip_cuts=p.n_nodes > SCIP_CUTS_ABOVE, light=p.n_nodes <= SCIP_LIGHT_UP_TO)
+    # With spare slots the gap is in the routing, which SCIP's cuts close:
+    # on from SLOT_SCIP_CUTS_ABOVE nodes.
+    cuts_above = SCIP_CUTS_ABOVE if p.optional is None else SLOT_SCIP_CUTS_ABOVE
+    settings = dict(scip_cuts=p.n_nodes > cuts_above, light=p.n_nodes <= SCIP_LIGHT_UP_TO)
     if race:
         out = _race(p, cuts, seconds, threads, settings)
     else:
@@ -272,6 +275,13 @@ def _lazy_phase(p: ReconnectionProblem, keep: np.ndarray, cuts: list[np.ndarray]
 #: whole certifications 17.5 / 16.0 → 16.6 / 16.3 s and 32.1 / 36.3 →
 #: 25.7 / 27.3 s (each run twice). None: the flipped cuts as elsewhere.
 SLOT_RACE_SEED = 1
+#: On problems with optional nodes (spare slots) SCIP's own cuts are on above
+#: this many nodes, in a single run as in a race (:func:`_race`). Tray n=200
+#: (442 nodes) with one worker, seeds 1 / 2 / 3 end to end, cuts off / on:
+#: 24.5 / 21.1 s, 76.2 / 31.1 s (certification 64.0 / 18.0 s), 300 s unproven /
+#: 59.6 s. Not on small ones: tray n=60 (134 nodes) with one worker, ten
+#: instances twice, median 0.39 / 0.64 s, max 2.1 / 5.2 s.
+SLOT_SCIP_CUTS_ABOVE = 250
 
 MIP_BACKENDS = ("scip", "highs")
 #: Whether an integral LP point with no subtour ends the solve as optimal,

@@ -326,6 +326,39 @@ def test_raced_runs_on_a_tray_differ_in_seed_and_give_the_same_optimum(monkeypat
         assert not _subtours_of(p, two.x)
 
 
+def test_a_single_scip_run_keeps_its_cuts_on_large_problems_with_optional_nodes(monkeypatch):
+    # Without a race, SCIP's own cuts are on for problems with spare slots
+    # above exact.solver.SLOT_SCIP_CUTS_ABOVE nodes (off below, as without
+    # slots below SCIP_CUTS_ABOVE); either way the optimum is the same.
+    from jra_jax.exact import lazy as lazy_module
+    from jra_jax.exact import solver as solver_module
+    from jra_jax.exact.model import reconnection_problem
+    from jra_jax.exact.solver import solve_problem
+    from jra_jax.instance import generate_tray
+
+    seen = []
+    real = lazy_module.solve_lazy
+
+    def spy(*args, **kwargs):
+        seen.append(kwargs.get("scip_cuts"))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(lazy_module, "solve_lazy", spy)
+    monkeypatch.setattr(solver_module, "INTEGRAL_LP_EXIT", False)  # the MIP always runs
+    for seed in (1, 2):
+        p = reconnection_problem(generate_tray(10, 3, 4, seed))
+        assert p.optional is not None
+        costs = []
+        for above, expect in ((p.n_nodes - 1, True), (p.n_nodes, False)):
+            monkeypatch.setattr(solver_module, "SLOT_SCIP_CUTS_ABOVE", above)
+            seen.clear()
+            res = solve_problem(p, time_limit=60, race=False)
+            assert seen == [expect]
+            assert res.status == "optimal"
+            costs.append(res.objective)
+        assert costs[0] == pytest.approx(costs[1], abs=1e-9)
+
+
 def _subtours_of(p, x):
     from jra_jax.exact.solver import _subtours
 
