@@ -101,7 +101,8 @@ def main() -> None:
     ap.add_argument("--ortools-seconds", type=float, default=10.0)
     ap.add_argument("--lkh-time-limit", type=float, default=None,
                     help="LKH-3 TIME_LIMIT in seconds (default none: its own stopping rules)")
-    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--workers", type=int, default=None,
+                    help="auto's workers (default: its own, the cores this process may use, at most two)")
     ap.add_argument("--write", type=Path, help="write every built instance as JSON v2 into this folder")
     ap.add_argument("--json-dir", type=Path, default=Path("/tmp/jra-bench/general"),
                     help="write every jra-jax result as JSON here (stages with their bounds, for plot_results.py)")
@@ -121,7 +122,7 @@ def main() -> None:
                 args.write.mkdir(parents=True, exist_ok=True)
                 write_json(args.write / f"{fam}_{inst.experiment or 0}.json", inst)
             stop = MaxRuntime(args.time_limit) if args.time_limit else None
-            opts = {"workers": args.workers} if args.workers > 1 else {}
+            opts = {"workers": args.workers} if args.workers is not None else {}
             res = solve(inst, "auto", stop=stop, **opts)
             validate(res.tour, inst)
             if args.json_dir:

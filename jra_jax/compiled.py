@@ -51,6 +51,17 @@ def is_compiled(name: str, args: tuple, static: dict) -> bool:
     return fut is not None and fut.done() and fut.exception() is None
 
 
+def wait_all() -> None:
+    """Wait for every compilation started so far (errors are raised by :func:`when_ready`, not here)."""
+    with _LOCK:
+        pending = list(_COMPILED.values())
+    for fut in pending:
+        try:
+            fut.result()
+        except Exception:  # noqa: BLE001 - the solve that asked for the kernel reports it
+            pass
+
+
 def finished(fut: Future, stop: Callable[[], bool] | None, poll: float = 0.005) -> bool:
     """Wait for ``fut`` while ``stop`` allows (no ``stop``: wait); whether it finished.
 

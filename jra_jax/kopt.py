@@ -429,15 +429,16 @@ _ASKED: dict[tuple[int, int], int] = {}
 _ASKED_LOCK = threading.Lock()
 
 
-def ready_for(m: int, k: int = K_CANDIDATES) -> bool:
-    """Whether the descent is compiled for (m, k); if not, :func:`prepare` it from the second time a solve
-    asks for this size (a loop replanning one task, a batch). A one-shot solve never compiles it: the
-    compilation (0.5-3.5 s of a core) would slow the solve more than the 3-opt gains."""
+def ready_for(m: int, k: int = K_CANDIDATES, start: bool = True) -> bool:
+    """Whether the descent is compiled for (m, k); if not, and ``start``, :func:`prepare` it from the second
+    time a solve asks for this size (a loop replanning one task, a batch). A one-shot solve never compiles it:
+    the compilation (0.5-3.5 s of a core) would slow the solve more than the 3-opt gains. ``start=False``
+    only counts the request."""
     if compiled_for(m, k):
         return True
     with _ASKED_LOCK:
         _ASKED[(m, k)] = asked = _ASKED.get((m, k), 0) + 1
-    if asked >= 2:
+    if asked >= 2 and start:
         prepare(m, k)
     return False
 

@@ -539,14 +539,24 @@ POLISH_RC_RANK = True
 POLISH_UP_TO_PAIRS = 2501
 
 
+#: The final 3-opt's kernel is compiled in the background (from the second
+#: solve of a size) only by a solve with at least this many seconds: its
+#: tracing shares the interpreter with the solve. A fresh process solving
+#: n=100 at 0.1 s: the solve that started it took 0.324 s, the two after it
+#: 0.134 and 0.176 s. Shorter solves use it once :func:`~jra_jax.warm.warm_up`
+#: (or :func:`~jra_jax.kopt.prepare`) has compiled it.
+POLISH_COMPILE_FROM_SECONDS = 2.0
+
+
 def _polish_reserve(instance: Instance, ctx: SolveContext) -> float:
     """Seconds kept from LP-PPR for the final 3-opt: 0 without a limit, with spare placeholders, or while
     the kernel is not compiled for this size (:func:`~jra_jax.kopt.ready_for` compiles it in the background
-    from the second solve of a size)."""
+    from the second solve of a size, given :data:`POLISH_COMPILE_FROM_SECONDS`)."""
     from .kopt import ready_for
 
     left = ctx.stop.time_limit()
-    if left is None or instance.spares or instance.m > POLISH_UP_TO_PAIRS or not ready_for(instance.m, POLISH_K):
+    if left is None or instance.spares or instance.m > POLISH_UP_TO_PAIRS \
+            or not ready_for(instance.m, POLISH_K, start=left >= POLISH_COMPILE_FROM_SECONDS):
         return 0.0
     return min(POLISH_SECONDS + POLISH_SECONDS_PER_PAIR * instance.m, POLISH_SHARE * left)
 

@@ -175,3 +175,17 @@ def test_the_descent_is_compiled_in_the_background_from_the_second_request_of_a_
     assert not kopt.ready_for(m)  # second request: compiling now
     kopt.prepare(m).result(timeout=120)  # the same future, not a second compilation
     assert kopt.ready_for(m)
+
+
+def test_a_short_solve_never_starts_the_descents_compilation():
+    """ready_for(start=False), as a solve under a short limit asks: counted, never compiled."""
+    import time
+
+    m = 19  # a size no other test compiles
+    for _ in range(3):
+        assert not kopt.ready_for(m, start=False)
+    time.sleep(0.05)
+    assert not kopt.compiled_for(m)
+    assert not kopt.ready_for(m)  # a longer solve, past its first request, starts it
+    kopt.prepare(m).result(timeout=120)
+    assert kopt.ready_for(m, start=False)

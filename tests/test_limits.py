@@ -409,3 +409,18 @@ def test_warm_lps_give_each_solve_its_own_time_limit():
         new_costs(model.h)
         solves += 1
     assert min(lp.h.getRunTime(), model.h.getRunTime()) >= 3 * limit  # the runs did add up past the limit
+
+
+def test_warm_up_compiles_what_short_solves_use_and_checks_its_budget():
+    """After warm_up a short solve of the size has the final 3-opt's kernel; the tours stay valid."""
+    import jra_jax
+    from jra_jax.kopt import compiled_for
+
+    inst = generate(16, 4)
+    assert jra_jax.warm_up(inst, 0.2) > 0
+    assert compiled_for(inst.m)
+    res = solve(generate(16, 5), stop=MaxRuntime(0.2))
+    validate(res.tour, generate(16, 5))
+    for bad in (0, -1.0, float("nan")):
+        with pytest.raises(InputError, match="seconds must be positive"):
+            jra_jax.warm_up(inst, bad)

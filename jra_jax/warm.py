@@ -1,0 +1,66 @@
+"""Warm-up: compile and load, ahead of time, what solves of one kind of instance take.
+
+A process's first solves pay for JIT compilation, the solvers' imports and
+kernels compiled in the background; under short limits they run over
+(a fresh process solving n=100 at 0.1 s: 0.12-0.32 s for the first seven
+solves; docs/history.md, "The final 3-opt on reduced-cost candidates").
+A robot that replans under a fixed budget calls :func:`warm_up` once with a
+representative instance; later solves of that size and kind hold the budget
+from the first one.
+"""
+
+from __future__ import annotations
+
+import time
+
+from .instance import Instance
+from .stop import MaxRuntime
+
+#: The warm-up's time-limited solves get at least this many seconds, so that
+#: they reach the bound and LP-PPR (the route short budgets take) even when
+#: the budget is shorter than the first solve's loading.
+WARM_UP_MIN_SECONDS = 1.0
+
+
+def warm_up(instance: Instance, seconds: float = 1.0, **options) -> float:
+    """Solve ``instance`` as later solves will, so that they find everything compiled and loaded.
+
+    Parameters
+    ----------
+    instance : Instance
+        A representative instance: the kernels are compiled for its size and
+        kind (types, cost matrices, spare placeholders).
+    seconds : float
+        The budget of the solves to come.
+    **options
+        ``auto`` options, as the later solves will pass them.
+
+    Returns
+    -------
+    float
+        The warm-up's wall seconds.
+
+    Notes
+    -----
+    Runs ``merge`` (the merge and 2-opt kernels), a time-limited ``auto`` solve
+    through the bound and LP-PPR (the solvers' imports, the pricing kernels,
+    the exact layer), compiles the final 3-opt's kernel for the size
+    (:func:`~jra_jax.kopt.prepare`), waits for every kernel compiling in the
+    background, and solves once more under ``seconds``.
+    """
+    from .compiled import wait_all
+    from .errors import InputError
+    from .kopt import prepare
+    from .solve import POLISH_K, POLISH_UP_TO_PAIRS, solve
+
+    if not seconds > 0:
+        raise InputError(f"warm_up: seconds must be positive, got {seconds!r}")
+    t0 = time.perf_counter()
+    solve(instance, "merge")
+    solve(instance, stop=MaxRuntime(max(float(seconds), WARM_UP_MIN_SECONDS)), **{"route": "certify", **options})
+    if not instance.spares and instance.m <= POLISH_UP_TO_PAIRS and instance.m >= 4:
+        prepare(instance.m, POLISH_K)
+    wait_all()
+    solve(instance, stop=MaxRuntime(float(seconds)), **options)
+    wait_all()
+    return time.perf_counter() - t0
