@@ -1,12 +1,13 @@
 """Warm-up: compile and load, ahead of time, what solves of one kind of instance take.
 
-A process's first solves pay for JIT compilation, the solvers' imports and
-kernels compiled in the background; under short limits they run over
-(a fresh process solving n=100 at 0.1 s: 0.12-0.32 s for the first seven
-solves; docs/history.md, "The final 3-opt on reduced-cost candidates").
-A robot that replans under a fixed budget calls :func:`warm_up` once with a
-representative instance; later solves of that size and kind hold the budget
-from the first one.
+A process's first solve pays for JIT compilation and the solvers' imports,
+and under a short limit it runs over (a fresh process solving n=100 at
+0.1 s: 0.13 s); and solves under 2 s never compile the final 3-opt's kernel
+themselves, since its tracing would slow them (up to 0.32 s at 0.1 s; see
+:data:`jra_jax.solve.POLISH_COMPILE_FROM_SECONDS`). A robot that replans
+under a fixed budget calls :func:`warm_up` once with a representative
+instance; later solves of that size and kind hold the budget from the first
+one and end with the 3-opt.
 """
 
 from __future__ import annotations
@@ -53,7 +54,11 @@ def warm_up(instance: Instance, seconds: float = 1.0, **options) -> float:
     from .kopt import prepare
     from .solve import POLISH_K, POLISH_UP_TO_PAIRS, solve
 
-    if not seconds > 0:
+    try:
+        ok = float(seconds) > 0
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
         raise InputError(f"warm_up: seconds must be positive, got {seconds!r}")
     t0 = time.perf_counter()
     solve(instance, "merge")

@@ -421,6 +421,6 @@ def test_warm_up_compiles_what_short_solves_use_and_checks_its_budget():
     assert compiled_for(inst.m)
     res = solve(generate(16, 5), stop=MaxRuntime(0.2))
     validate(res.tour, generate(16, 5))
-    for bad in (0, -1.0, float("nan")):
+    for bad in (0, -1.0, float("nan"), "soon", None):
         with pytest.raises(InputError, match="seconds must be positive"):
             jra_jax.warm_up(inst, bad)
