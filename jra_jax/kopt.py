@@ -443,6 +443,19 @@ def ready_for(m: int, k: int = K_CANDIDATES, start: bool = True) -> bool:
     return False
 
 
+def prepare_if_asked(m: int, k: int = K_CANDIDATES) -> None:
+    """Compile the descent for (m, k) and wait for it, if a solve asked for it and it is not compiled yet.
+
+    For callers between solves (a batch worker), where the wait slows no
+    solve: the next instance of the size then ends with the final 3-opt,
+    which solves under 2 s never compile themselves (:func:`ready_for`).
+    """
+    with _ASKED_LOCK:
+        asked = _ASKED.get((m, k), 0)
+    if asked and not compiled_for(m, k):
+        prepare(m, k).result()
+
+
 def compiled_for(m: int, k: int = K_CANDIDATES) -> bool:
     """Whether :func:`three_opt`'s descent is compiled, in this process, for tours of m pairs and k candidates."""
     return is_compiled("local", *_descent(m, k))

@@ -88,3 +88,21 @@ def test_side_by_side_auto_solves_get_one_cell_worker_each():
     assert per_instance_options("auto", {"workers": 2}, side_by_side=True) == {"workers": 2}
     assert per_instance_options("auto", {"route": "exact"}, side_by_side=False) == {"route": "exact"}
     assert per_instance_options("exact", {}, side_by_side=True) == {}  # no cells, no workers option
+
+
+def test_a_batch_of_short_solves_compiles_the_final_three_opt_between_instances(tmp_path):
+    """After a time-limited auto solve asked for the final 3-opt, the worker compiles it before the next
+    instance (never inside a solve under 2 s); the rows stay solved."""
+    from jra_jax import kopt
+    from jra_jax.batch import Task, solve_task
+    from jra_jax.kopt import compiled_for
+
+    path = tmp_path / "n53.json"
+    write_json(path, generate(53, 2))  # m = 54, a size no other test compiles; 0.3 s: the certify route
+    assert not compiled_for(54)
+    for _ in range(6):  # the first solves of a process may stop before the bound, which asks for the 3-opt
+        row = solve_task(Task(str(path), None, None, None), "auto", time_limit=0.3)
+        assert row["status"] in ("optimal", "feasible") and not row["error"]
+        if kopt._ASKED.get((54, kopt.K_CANDIDATES)):
+            break
+    assert kopt._ASKED.get((54, kopt.K_CANDIDATES)) and compiled_for(54)
