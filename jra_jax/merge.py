@@ -79,7 +79,16 @@ def label_cycles(ei: np.ndarray, ep: np.ndarray, m: int) -> np.ndarray:
     return comp[ei]
 
 
-def initial_tour(instance: Instance, near: int | None = None) -> MergeResult:
+#: Under a stop criterion, a size whose merge kernel is not compiled yet is
+#: merged by :func:`greedy_merge_numpy` (the same exchanges) while the kernel
+#: compiles in the background, up to this many pairs; above, the kernel is
+#: waited for (numpy's loop grows with the number of cycles times E). After
+#: ``warm_up`` at n=100, first solves of n=97 / 103 / 111 at 0.1 s took
+#: 0.557 / 0.475 / 0.693 s, nearly all of it compiling the merge.
+NUMPY_MERGE_UP_TO_PAIRS = 1000
+
+
+def initial_tour(instance: Instance, near: int | None = None, stop=None) -> MergeResult:
     """Two-way assignment followed by greedy cycle merging (paper Algorithm 1).
 
     Directed instances (typed or asymmetric, K = 2) take
@@ -90,6 +99,9 @@ def initial_tour(instance: Instance, near: int | None = None) -> MergeResult:
     K nearest edges (by item position), with a full-evaluation fallback; by
     default it is used only above :data:`~jra_jax.options.MERGE_NEAR_ABOVE_PAIRS` pairs, where the (E, E)
     evaluation per merge dominates (n=1000: 19 s). ``near=0`` forces the exact greedy.
+    With ``stop`` (a stopping criterion: the solve has a clock) a kernel not
+    compiled yet is compiled in the background and :func:`greedy_merge_numpy`
+    merges meanwhile (:data:`NUMPY_MERGE_UP_TO_PAIRS`): the same tour.
     """
     if instance.is_directed:
         return directed_initial_tour(instance)
@@ -104,17 +116,65 @@ def initial_tour(instance: Instance, near: int | None = None) -> MergeResult:
     movable[m - 1] = False  # forward edge of the goal: the fixed pair
     if near is None and m > MERGE_NEAR_ABOVE_PAIRS:
         near = MERGE_NEAR_K
+    args = (np.asarray(costs, np.float64), ei, ep, label, movable)
     if near:
-        ei2, ep2, log, k = greedy_merge_near(costs, ei, ep, label, movable,
-                                             jnp.asarray(_near_slots(instance, ei, ep, int(near))))
+        args += (np.asarray(_near_slots(instance, ei, ep, int(near)), np.int64),)
+    kernel = greedy_merge_near if near else greedy_merge
+    if stop is not None and m <= NUMPY_MERGE_UP_TO_PAIRS:
+        from .compiled import compiled
+
+        fut = compiled("greedy_merge_near" if near else "greedy_merge", kernel, args, {})
+        if fut.done() and fut.exception() is None:
+            ei2, ep2, log, k = fut.result()(*args)
+        else:
+            ei2, ep2, log, k = greedy_merge_numpy(*args)
     else:
-        ei2, ep2, log, k = greedy_merge(costs, ei, ep, label, movable)
+        ei2, ep2, log, k = kernel(*(jnp.asarray(a) for a in args))
     log = np.asarray(log)[: int(k)]
     n_clc = np.unique(np.concatenate([log[:, [0, 2]].ravel(), log[:, [1, 3]].ravel() + m]))
     tour = Tour.from_edges(m, np.stack([np.asarray(ei2), np.asarray(ep2)], 1))
     rows, cols = linear_sum_assignment(costs)
     bound = float(costs[np.arange(m), forward].sum() + costs[rows, cols].sum())
     return MergeResult(tour=tour, n_clc=n_clc.astype(np.int64), n_cycles=n_cycles, lower_bound=bound)
+
+
+def greedy_merge_numpy(costs: np.ndarray, ei: np.ndarray, ep: np.ndarray, label: np.ndarray,
+                       movable: np.ndarray, near: np.ndarray | None = None):
+    """:func:`~jra_jax.kernels.greedy_merge` (or ``_near`` with ``near``) in numpy: the same exchanges.
+
+    Each step takes the first cheapest exchange in the same flat order as the
+    kernels, so the merged cycle and the log are theirs. For a solve whose
+    clock runs while the kernel compiles.
+    """
+    costs = np.asarray(costs)
+    ei, ep, lab = np.array(ei), np.array(ep), np.array(label)
+    movable = np.asarray(movable)
+    E = len(ei)
+    log = np.full((E // 2, 4), -1, dtype=ei.dtype)
+    k = 0
+
+    def full(own):
+        cross = costs[ei[:, None], ep[None, :]]
+        delta = cross + cross.T - own[:, None] - own[None, :]
+        allowed = (lab[:, None] != lab[None, :]) & movable[:, None] & movable[None, :]
+        flat = int(np.argmin(np.where(allowed, delta, np.inf)))
+        return flat // E, flat % E
+
+    while (lab != lab[0]).any():
+        own = costs[ei, ep]
+        if near is None:
+            a, b = full(own)
+        else:
+            d = costs[ei[:, None], ep[near]] + costs[ei[near], ep[:, None]] - own[:, None] - own[near]
+            d = np.where((lab[:, None] != lab[near]) & movable[:, None] & movable[near], d, np.inf)
+            flat = int(np.argmin(d))
+            a, b = (flat // near.shape[1], int(near[flat // near.shape[1], flat % near.shape[1]])) \
+                if np.isfinite(d.ravel()[flat]) else full(own)
+        log[k] = (ei[a], ep[a], ei[b], ep[b])
+        ep[a], ep[b] = ep[b], ep[a]
+        lab = np.where(lab == lab[b], lab[a], lab)
+        k += 1
+    return ei, ep, log, k
 
 
 def _near_slots(instance: Instance, ei: np.ndarray, ep: np.ndarray, k: int) -> np.ndarray:

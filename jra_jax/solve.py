@@ -64,7 +64,8 @@ def _merge_stages(instance: Instance, ctx: SolveContext, near: int | None = None
     ``near`` is :func:`~jra_jax.merge.initial_tour`'s (default: by size).
     """
     t0 = time.perf_counter()
-    merged = initial_tour(instance, near=near)
+    # With a clock, a merge kernel still compiling is not waited for (merge.NUMPY_MERGE_UP_TO_PAIRS).
+    merged = initial_tour(instance, near=near, stop=ctx.stop if ctx.stop.time_limit() is not None else None)
     ctx.lower_bound = merged.lower_bound
     ctx.stage("merge", instance, merged.tour, t0)
     ctx.stats.update(n_cycles=merged.n_cycles, n_clc=int(len(merged.n_clc)))

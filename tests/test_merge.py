@@ -204,3 +204,49 @@ def test_merge_reproduces_the_papers_merge_costs(data_dir, experiment):
     validate(res.tour, inst)
     # Half a unit in the fourth decimal, plus room for the last bit of the paper's rounding.
     assert abs(res.tour.cost(inst) - PAPER_L_MERGE[experiment]) <= 5.5e-5
+
+
+@pytest.mark.parametrize("near", [0, 16])
+def test_the_numpy_merge_makes_the_kernels_exchanges(near):
+    """greedy_merge_numpy (used while a kernel compiles under a clock) gives the JAX kernels' cycle and log."""
+    import jax.numpy as jnp
+
+    from jra_jax.kernels import greedy_merge, greedy_merge_near
+    from jra_jax.merge import _near_slots, greedy_merge_numpy, label_cycles, two_way_assignment
+
+    for seed in range(4):
+        inst = generate(40 + 7 * seed, seed)
+        m, costs = inst.m, np.asarray(inst.costs)
+        forward, backward = two_way_assignment(costs)
+        ei = np.concatenate([np.arange(m), backward])
+        ep = np.concatenate([forward, np.arange(m)])
+        label = label_cycles(ei, ep, m)
+        movable = np.ones(2 * m, bool)
+        movable[m - 1] = False
+        args = (costs, ei, ep, label, movable)
+        if near:
+            nb = np.asarray(_near_slots(inst, ei, ep, near), np.int64)
+            want = greedy_merge_near(*(jnp.asarray(a) for a in args), jnp.asarray(nb))
+            got = greedy_merge_numpy(*args, near=nb)
+        else:
+            want = greedy_merge(*(jnp.asarray(a) for a in args))
+            got = greedy_merge_numpy(*args)
+        assert int(got[3]) == int(want[3])
+        for a, b in zip(got[:3], want[:3]):
+            assert np.array_equal(np.asarray(a), np.asarray(b))
+
+
+def test_a_merge_under_a_clock_gives_the_same_tour_while_its_kernel_compiles():
+    from jra_jax.compiled import wait_all
+    from jra_jax.merge import initial_tour
+    from jra_jax.stop import MaxRuntime
+
+    inst = generate(57, 8)  # a size no other test compiles
+    ref = initial_tour(inst, near=16)
+    stop = MaxRuntime(60.0)
+    stop.start()
+    for _ in range(2):  # the numpy merge first, then (once compiled) the kernel
+        res = initial_tour(inst, near=16, stop=stop)
+        assert np.array_equal(res.tour.q_I, ref.tour.q_I) and np.array_equal(res.tour.q_P, ref.tour.q_P)
+        assert np.array_equal(res.n_clc, ref.n_clc) and res.n_cycles == ref.n_cycles
+        wait_all()
