@@ -121,13 +121,16 @@ def initial_tour(instance: Instance, near: int | None = None, stop=None) -> Merg
         args += (np.asarray(_near_slots(instance, ei, ep, int(near)), np.int64),)
     kernel = greedy_merge_near if near else greedy_merge
     if stop is not None and m <= NUMPY_MERGE_UP_TO_PAIRS:
-        from .compiled import compiled
+        from .compiled import compiled, is_compiled
 
-        fut = compiled("greedy_merge_near" if near else "greedy_merge", kernel, args, {})
-        if fut.done() and fut.exception() is None:
-            ei2, ep2, log, k = fut.result()(*args)
+        name = "greedy_merge_near" if near else "greedy_merge"
+        if is_compiled(name, args, {}):
+            ei2, ep2, log, k = compiled(name, kernel, args, {}).result()(*args)
         else:
             ei2, ep2, log, k = greedy_merge_numpy(*args)
+            # Started after the numpy merge: its tracing holds the interpreter,
+            # and the numpy loop took 65 ms instead of 5 ms beside it (n=116).
+            compiled(name, kernel, args, {})
     else:
         ei2, ep2, log, k = kernel(*(jnp.asarray(a) for a in args))
     log = np.asarray(log)[: int(k)]
