@@ -170,9 +170,8 @@ def greedy_merge_numpy(costs: np.ndarray, ei: np.ndarray, ep: np.ndarray, label:
         else:
             d = costs[ei[:, None], ep[near]] + costs[ei[near], ep[:, None]] - own[:, None] - own[near]
             d = np.where((lab[:, None] != lab[near]) & movable[:, None] & movable[near], d, np.inf)
-            flat = int(np.argmin(d))
-            a, b = (flat // near.shape[1], int(near[flat // near.shape[1], flat % near.shape[1]])) \
-                if np.isfinite(d.ravel()[flat]) else full(own)
+            a, j = divmod(int(np.argmin(d)), near.shape[1])
+            a, b = (a, int(near[a, j])) if np.isfinite(d[a, j]) else full(own)
         log[k] = (ei[a], ep[a], ei[b], ep[b])
         ep[a], ep[b] = ep[b], ep[a]
         lab = np.where(lab == lab[b], lab[a], lab)

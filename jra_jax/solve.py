@@ -549,6 +549,11 @@ POLISH_UP_TO_PAIRS = 2501
 POLISH_COMPILE_FROM_SECONDS = 2.0
 
 
+def polishes(instance: Instance) -> bool:
+    """Whether the final 3-opt applies to ``instance``: no spare placeholders, at most :data:`POLISH_UP_TO_PAIRS` pairs."""
+    return not instance.spares and instance.m <= POLISH_UP_TO_PAIRS
+
+
 def _polish_reserve(instance: Instance, ctx: SolveContext) -> float:
     """Seconds kept from LP-PPR for the final 3-opt: 0 without a limit, with spare placeholders, or while
     the kernel is not compiled for this size (:func:`~jra_jax.kopt.ready_for` compiles it in the background
@@ -556,7 +561,7 @@ def _polish_reserve(instance: Instance, ctx: SolveContext) -> float:
     from .kopt import ready_for
 
     left = ctx.stop.time_limit()
-    if left is None or instance.spares or instance.m > POLISH_UP_TO_PAIRS \
+    if left is None or not polishes(instance) \
             or not ready_for(instance.m, POLISH_K, start=left >= POLISH_COMPILE_FROM_SECONDS):
         return 0.0
     return min(POLISH_SECONDS + POLISH_SECONDS_PER_PAIR * instance.m, POLISH_SHARE * left)

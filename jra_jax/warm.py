@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import time
 
+from .errors import InputError
 from .instance import Instance
 from .stop import MaxRuntime
 
@@ -50,9 +51,8 @@ def warm_up(instance: Instance, seconds: float = 1.0, **options) -> float:
     background, and solves once more under ``seconds``.
     """
     from .compiled import wait_all
-    from .errors import InputError
     from .kopt import prepare
-    from .solve import POLISH_K, POLISH_UP_TO_PAIRS, solve
+    from .solve import POLISH_K, polishes, solve
 
     try:
         ok = float(seconds) > 0
@@ -63,7 +63,7 @@ def warm_up(instance: Instance, seconds: float = 1.0, **options) -> float:
     t0 = time.perf_counter()
     solve(instance, "merge")
     solve(instance, stop=MaxRuntime(max(float(seconds), WARM_UP_MIN_SECONDS)), **{"route": "certify", **options})
-    if not instance.spares and instance.m <= POLISH_UP_TO_PAIRS and instance.m >= 4:
+    if polishes(instance) and instance.m >= 4:  # (3-opt leaves smaller tours alone)
         prepare(instance.m, POLISH_K)
     wait_all()
     solve(instance, stop=MaxRuntime(float(seconds)), **options)

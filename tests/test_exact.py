@@ -291,59 +291,38 @@ def test_raced_scip_runs_give_the_same_optimum():
         p = reconnection_problem(generate(12, seed))  # the whole instance, no hint: SCIP has work
         one = solve_lazy(p, [], 60, light=True, scip_cuts=False)
         two = _race(p, [], 60, 1, {"light": True, "scip_cuts": False})
-        assert one.reason == two.reason == "optimal"
-        assert two.objective == pytest.approx(one.objective, abs=1e-9)
-        assert two.bound <= two.objective + 1e-9
-        assert not _subtours_of(p, two.x)
+        _assert_race_matches_one_run(p, one, two)
 
 
 def test_raced_runs_on_a_tray_differ_in_seed_and_give_the_same_optimum(monkeypatch):
     # With optional nodes both runs keep SCIP's cuts and the second gets
     # another seed (exact.solver.SLOT_RACE_SEED): the same optimum as one run.
-    from jra_jax.exact import lazy as lazy_module
     from jra_jax.exact.model import reconnection_problem
     from jra_jax.exact.solver import SLOT_RACE_SEED, _race
     from jra_jax.instance import generate_tray
 
-    seen = []
-    real = lazy_module.solve_lazy
-
-    def spy(*args, **kwargs):
-        seen.append((kwargs.get("scip_cuts"), kwargs.get("random_seed")))
-        return real(*args, **kwargs)
-
-    monkeypatch.setattr(lazy_module, "solve_lazy", spy)
+    seen, real = _spy_on_scip(monkeypatch)
     for seed in (1, 2):
         p = reconnection_problem(generate_tray(10, 3, 4, seed))
         assert p.optional is not None
         one = real(p, [], 60, light=True, scip_cuts=True)
         seen.clear()
         two = _race(p, [], 60, 1, {"light": True, "scip_cuts": False})
-        assert sorted(seen, key=str) == sorted([(True, None), (True, SLOT_RACE_SEED)], key=str)
-        assert one.reason == two.reason == "optimal"
-        assert two.objective == pytest.approx(one.objective, abs=1e-9)
-        assert two.bound <= two.objective + 1e-9
-        assert not _subtours_of(p, two.x)
+        runs = [(kw.get("scip_cuts"), kw.get("random_seed")) for kw in seen]
+        assert sorted(runs, key=str) == sorted([(True, None), (True, SLOT_RACE_SEED)], key=str)
+        _assert_race_matches_one_run(p, one, two)
 
 
 def test_a_single_scip_run_keeps_its_cuts_on_large_problems_with_optional_nodes(monkeypatch):
     # Without a race, SCIP's own cuts are on for problems with spare slots
     # above exact.solver.SLOT_SCIP_CUTS_ABOVE nodes (off below, as without
     # slots below SCIP_CUTS_ABOVE); either way the optimum is the same.
-    from jra_jax.exact import lazy as lazy_module
     from jra_jax.exact import solver as solver_module
     from jra_jax.exact.model import reconnection_problem
     from jra_jax.exact.solver import solve_problem
     from jra_jax.instance import generate_tray
 
-    seen = []
-    real = lazy_module.solve_lazy
-
-    def spy(*args, **kwargs):
-        seen.append(kwargs.get("scip_cuts"))
-        return real(*args, **kwargs)
-
-    monkeypatch.setattr(lazy_module, "solve_lazy", spy)
+    seen, _ = _spy_on_scip(monkeypatch)
     monkeypatch.setattr(solver_module, "INTEGRAL_LP_EXIT", False)  # the MIP always runs
     for seed in (1, 2):
         p = reconnection_problem(generate_tray(10, 3, 4, seed))
@@ -353,10 +332,32 @@ def test_a_single_scip_run_keeps_its_cuts_on_large_problems_with_optional_nodes(
             monkeypatch.setattr(solver_module, "SLOT_SCIP_CUTS_ABOVE", above)
             seen.clear()
             res = solve_problem(p, time_limit=60, race=False)
-            assert seen == [expect]
+            assert [kw.get("scip_cuts") for kw in seen] == [expect]
             assert res.status == "optimal"
             costs.append(res.objective)
         assert costs[0] == pytest.approx(costs[1], abs=1e-9)
+
+
+def _spy_on_scip(monkeypatch):
+    """Record the keyword arguments of every SCIP run (exact.lazy.solve_lazy); returns (calls, the real function)."""
+    from jra_jax.exact import lazy as lazy_module
+
+    seen: list[dict] = []
+    real = lazy_module.solve_lazy
+
+    def spy(*args, **kwargs):
+        seen.append(kwargs)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(lazy_module, "solve_lazy", spy)
+    return seen, real
+
+
+def _assert_race_matches_one_run(p, one, two):
+    assert one.reason == two.reason == "optimal"
+    assert two.objective == pytest.approx(one.objective, abs=1e-9)
+    assert two.bound <= two.objective + 1e-9
+    assert not _subtours_of(p, two.x)
 
 
 def _subtours_of(p, x):
@@ -367,17 +368,9 @@ def _subtours_of(p, x):
 
 def test_an_integral_lp_point_is_returned_without_the_mip(monkeypatch):
     """When the LP phase ends on an integral tour it is optimal: no SCIP run, the same optimum as with one."""
-    import jra_jax.exact.lazy as lazy_module
     import jra_jax.exact.solver as solver_module
 
-    real = lazy_module.solve_lazy
-    mip_runs = []
-
-    def counting(*args, **kwargs):
-        mip_runs.append(1)
-        return real(*args, **kwargs)
-
-    monkeypatch.setattr(lazy_module, "solve_lazy", counting)
+    mip_runs, _ = _spy_on_scip(monkeypatch)
     skipped = 0
     for seed in range(12):
         inst = generate(int(3 + seed % 3), 300 + seed)  # 3-5 items: the brute force stays quick
