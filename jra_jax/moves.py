@@ -34,47 +34,88 @@ def two_opt_tour(instance: Instance, tour: Tour, max_moves: int = 100_000,
     """Best-improvement 2-opt to a local optimum; returns the tour and the move count.
 
     ``near`` = K restricts the moves to those adding an edge between a node
-    and one of its K nearest of the other side; by default it is used above
-    :data:`~jra_jax.options.TWO_OPT_NEAR_ABOVE_PAIRS` pairs. ``near=0`` forces the full neighbourhood.
-    ``stop`` (a stopping criterion) is asked every :data:`CHUNK_MOVES`
-    moves, so a time limit holds inside a long descent.
+    and one of its K nearest of the other side (the JAX kernel
+    :func:`~jra_jax.kernels.two_opt_near`); by default it is used above
+    :data:`~jra_jax.options.TWO_OPT_NEAR_ABOVE_PAIRS` pairs. ``near=0``
+    forces the full neighbourhood, which :func:`two_opt_full` evaluates in
+    numpy. ``stop`` (a stopping criterion) is asked before every move (full
+    neighbourhood) or every :data:`CHUNK_MOVES` moves (kernel), so a time
+    limit holds inside a long descent.
     """
     if instance.m < 3:  # no two movable edges of opposite parity exist
         return tour, 0
     if near is None and instance.m > TWO_OPT_NEAR_ABOVE_PAIRS:
         near = TWO_OPT_NEAR_K
     costs = instance.costs
-    nbr = jnp.asarray(nearest_lists(costs, int(near))) if near else None
-
-    def descend(seq, cap):
-        if nbr is not None:
-            return two_opt_near(costs, seq, nbr, max_moves=cap)
-        return two_opt(costs, seq, max_moves=cap)
-
+    if not near:
+        seq, total = two_opt_full(costs, interleave(tour), max_moves=max_moves, stop=stop)
+        return Tour.from_sequences(seq[0::2], seq[1::2]), total
+    nbr = jnp.asarray(nearest_lists(costs, int(near)))
     if stop is None:
-        seq, total = descend(interleave(tour), max_moves)
+        seq, total = two_opt_near(costs, interleave(tour), nbr, max_moves=max_moves)
         total = int(total)
     else:
         seq, total, chunk = interleave(tour).astype(np.int64), 0, max(2, min(max_moves, CHUNK_MOVES))
         # Compiled (or loaded from the persistent cache) in a thread: the
-        # stop criterion may fire first (n=100 at 0.2 s: loading took
-        # 0.07-0.1 s after a 0.19 s merge), and the tour then comes back as it was.
-        args = (jax.device_put(np.asarray(costs, np.float64)), jax.device_put(np.asarray(seq, np.int64)))
-        args += (nbr,) if nbr is not None else ()
-        kernel = when_ready(compiled("two_opt_near" if nbr is not None else "two_opt",
-                                     two_opt_near if nbr is not None else two_opt, args, {"max_moves": chunk}), stop)
+        # stop criterion may fire first, and the tour then comes back as it was.
+        args = (jax.device_put(np.asarray(costs, np.float64)), jax.device_put(np.asarray(seq, np.int64)), nbr)
+        kernel = when_ready(compiled("two_opt_near", two_opt_near, args, {"max_moves": chunk}), stop)
         if kernel is None:
             return tour, 0
         while True:
-            seq, moves = kernel(args[0], seq, *args[2:])  # (costs, tour[, neighbour lists])
+            seq, moves = kernel(args[0], seq, nbr)
             total += int(moves)
-            # The kernels report one move fewer when they stop at the move cap
-            # (their count includes the final, non-improving evaluation), so a
+            # The kernel reports one move fewer when it stops at the move cap
+            # (its count includes the final, non-improving evaluation), so a
             # full chunk reads chunk - 1: only fewer means a local optimum.
             if int(moves) < chunk - 1 or total >= max_moves or stop():
                 break
     seq = np.asarray(seq)
     return Tour.from_sequences(seq[0::2], seq[1::2]), total
+
+
+def two_opt_full(costs: np.ndarray, seq: np.ndarray, max_moves: int = 100_000, tol: float = 1e-12,
+                 stop: Callable[[], bool] | None = None) -> tuple[np.ndarray, int]:
+    """:func:`~jra_jax.kernels.two_opt` in numpy: the same moves in the same order, half the work.
+
+    The kernel evaluates all (2m)² position pairs; a valid move joins
+    positions of opposite parity, so two (m, m) blocks hold every one. With
+    ``M[i, j]`` the cost between the item at position 2i and the placeholder
+    at 2j+1, and ``R`` = M with its rows shifted by one (the item after each
+    placeholder):
+
+    - a = 2i, b = 2j+1 (1 <= i <= j): Δ = M[i, j] + R[j, i] − M[i, i] − R[j, j];
+    - a = 2i+1, b = 2j (i < j): Δ = M[j, i] + R[i, j] − R[i, i] − M[j, j].
+
+    Sums are taken in the kernel's order and ties go to the first move in
+    its flat order, so the tours agree move for move (tested). One move took
+    about half the kernel's time from n=50 to n=500 (n=300 from merged
+    tours: 34-75 ms against 75-113 ms), with nothing to compile.
+    """
+    costs = np.asarray(costs)
+    seq = np.array(seq, dtype=np.int64)
+    L, m = len(seq), len(seq) // 2
+    i, j = np.arange(m)[:, None], np.arange(m)[None, :]
+    even_ok = (i >= 1) & (i <= j)  # a = 2i >= 1: edge 0 is the fixed pair
+    odd_ok = i < j
+    moves = 0
+    while moves < max_moves and not (stop is not None and stop()):
+        M = costs[seq[0::2][:, None], seq[1::2][None, :]]
+        R = np.roll(M, -1, axis=0)
+        own, after = np.diagonal(M), np.diagonal(R)  # edge 2i (item i, place i), edge 2i+1 (place i, next item)
+        d_even = np.where(even_ok, (M + R.T) - own[:, None] - after[None, :], np.inf)
+        d_odd = np.where(odd_ok, (M.T + R) - after[:, None] - own[None, :], np.inf)
+        ie, je = divmod(int(np.argmin(d_even)), m)
+        io, jo = divmod(int(np.argmin(d_odd)), m)
+        (a, b), (a2, b2) = (2 * ie, 2 * je + 1), (2 * io + 1, 2 * jo)
+        gain = d_even[ie, je]
+        if d_odd[io, jo] < gain or (d_odd[io, jo] == gain and a2 * L + b2 < a * L + b):
+            gain, a, b = d_odd[io, jo], a2, b2
+        if not gain < -tol:
+            break
+        seq[a + 1:b + 1] = seq[a + 1:b + 1][::-1].copy()
+        moves += 1
+    return seq, moves
 
 
 def bucket(m: int, smallest: int = 16) -> int:

@@ -109,15 +109,16 @@ def test_local_searches_stop_between_chunks_and_reach_the_same_optimum_without_a
 
     inst = generate(400, 2)
     start = initial_tour(inst).tour
-    whole, moves = two_opt_tour(inst, start)
-    chunked, moves_chunked = two_opt_tour(inst, start, stop=NoLimit())
-    assert np.array_equal(whole.q_I, chunked.q_I) and np.array_equal(whole.q_P, chunked.q_P)
-    assert moves > 40  # more than one chunk of 32
-    expired = MaxRuntime(0.0)
-    expired.start()
-    early, k = two_opt_tour(inst, start, stop=expired)
-    assert k <= 32 and early.cost(inst) <= start.cost(inst)  # one chunk, then the clock
-    assert two_opt_tour(inst, start, max_moves=1)[1] <= 1  # a cap of one move ends
+    for near in (16, 0):  # the kernel's chunks; numpy's full neighbourhood, asked before every move
+        whole, moves = two_opt_tour(inst, start, near=near)
+        chunked, moves_chunked = two_opt_tour(inst, start, near=near, stop=NoLimit())
+        assert np.array_equal(whole.q_I, chunked.q_I) and np.array_equal(whole.q_P, chunked.q_P)
+        assert moves > 40  # more than one chunk of 32
+        expired = MaxRuntime(0.0)
+        expired.start()
+        early, k = two_opt_tour(inst, start, near=near, stop=expired)
+        assert k <= (32 if near else 0) and early.cost(inst) <= start.cost(inst)  # one chunk at most, then the clock
+        assert two_opt_tour(inst, start, near=near, max_moves=1)[1] <= 1  # a cap of one move ends
     typed = generate(120, 2, types=3, carry_factor=1.5)
     t0 = initial_tour(typed).tour
     a, _ = local_search(typed, t0)
@@ -345,14 +346,14 @@ def test_two_opt_gives_up_while_its_kernel_compiles_and_finds_the_same_tour_once
     from jra_jax.moves import two_opt_tour
     from jra_jax.stop import Flag
 
-    inst = generate(83, 2)  # a size no other test compiles the chunked 2-opt for
+    inst = generate(83, 2)  # a size no other test compiles the chunked near 2-opt for
     tour = solve(inst, "merge", two_opt=False).tour
     fired = Flag()
     fired.set()
-    same, moves = two_opt_tour(inst, tour, stop=fired)
+    same, moves = two_opt_tour(inst, tour, near=8, stop=fired)
     assert moves == 0 and same.cost(inst) == tour.cost(inst)
-    plain, plain_moves = two_opt_tour(inst, tour)
-    limited, limited_moves = two_opt_tour(inst, tour, stop=MaxRuntime(60.0))
+    plain, plain_moves = two_opt_tour(inst, tour, near=8)
+    limited, limited_moves = two_opt_tour(inst, tour, near=8, stop=MaxRuntime(60.0))
     validate(limited, inst)
     assert limited_moves == plain_moves > 0
     assert limited.cost(inst) == pytest.approx(plain.cost(inst), abs=1e-9)

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from jra_jax import Instance, generate, validate
+from jra_jax import Instance, Tour, generate, validate
 from jra_jax.io import read_dataset
 from jra_jax.kernels import merge_deltas, two_opt_deltas
 from jra_jax.merge import initial_tour, label_cycles, two_way_assignment
@@ -105,6 +105,31 @@ def test_two_opt_never_worsens():
         tour, moves = two_opt_tour(inst, res.tour)
         validate(tour, inst)
         assert tour.cost(inst) <= res.tour.cost(inst) + 1e-12
+
+
+def test_numpy_two_opt_makes_the_kernels_moves():
+    """moves.two_opt_full (numpy, two (m, m) blocks) against kernels.two_opt ((2m)² deltas): the same
+    tours and move counts, from merged and from random starts, Euclidean, Chebyshev and Manhattan."""
+    import jax.numpy as jnp
+    from jra_jax.kernels import two_opt
+    from jra_jax.moves import two_opt_full
+
+    rng = np.random.default_rng(7)
+    cases = [generate(n, s) for n, s in ((3, 1), (4, 2), (12, 3), (57, 4), (130, 5))]
+    cases += [generate(40, 6, metric="chebyshev"), generate(36, 7, metric="manhattan")]
+    for inst in cases:
+        starts = [initial_tour(inst).tour]
+        n = inst.m - 1
+        starts.append(Tour.from_sequences(np.append(n, rng.permutation(n)), np.append(n, rng.permutation(n))))
+        for start in starts:
+            seq = interleave(start)
+            want, k = two_opt(jnp.asarray(inst.costs), jnp.asarray(seq))
+            got, moves = two_opt_full(inst.costs, seq)
+            assert np.array_equal(np.asarray(want), got)
+            assert moves == int(k)
+            tour = Tour.from_sequences(got[0::2], got[1::2])
+            validate(tour, inst)
+            assert tour.cost(inst) <= start.cost(inst) + 1e-12
 
 
 def test_near_two_opt_deltas_equal_full_deltas():
