@@ -88,7 +88,7 @@ def label_cycles(ei: np.ndarray, ep: np.ndarray, m: int) -> np.ndarray:
 NUMPY_MERGE_UP_TO_PAIRS = 1000
 
 
-def initial_tour(instance: Instance, near: int | None = None, stop=None) -> MergeResult:
+def initial_tour(instance: Instance, near: int | None = None, stop=None, compile: bool = True) -> MergeResult:
     """Two-way assignment followed by greedy cycle merging (paper Algorithm 1).
 
     Directed instances (typed or asymmetric, K = 2) take
@@ -100,37 +100,28 @@ def initial_tour(instance: Instance, near: int | None = None, stop=None) -> Merg
     default it is used only above :data:`~jra_jax.options.MERGE_NEAR_ABOVE_PAIRS` pairs, where the (E, E)
     evaluation per merge dominates (n=1000: 19 s). ``near=0`` forces the exact greedy.
     With ``stop`` (a stopping criterion: the solve has a clock) a kernel not
-    compiled yet is compiled in the background and :func:`greedy_merge_numpy`
-    merges meanwhile (:data:`NUMPY_MERGE_UP_TO_PAIRS`): the same tour.
+    compiled yet is not waited for: :func:`greedy_merge_numpy` merges
+    (:data:`NUMPY_MERGE_UP_TO_PAIRS`), the same tour, and the kernel is
+    compiled in the background if ``compile`` (a short solve passes False:
+    the tracing would slow it; :func:`prepare` compiles ahead).
     """
     if instance.is_directed:
         return directed_initial_tour(instance)
     m = instance.m
     costs = instance.costs
-    forward, backward = two_way_assignment(costs)
-    ei = np.concatenate([np.arange(m), backward])
-    ep = np.concatenate([forward, np.arange(m)])
-    label = label_cycles(ei, ep, m)
+    forward, _, label, name, kernel, args = _merge_inputs(instance, near)
     n_cycles = len(np.unique(label))
-    movable = np.ones(2 * m, dtype=bool)
-    movable[m - 1] = False  # forward edge of the goal: the fixed pair
-    if near is None and m > MERGE_NEAR_ABOVE_PAIRS:
-        near = MERGE_NEAR_K
-    args = (np.asarray(costs, np.float64), ei, ep, label, movable)
-    if near:
-        args += (np.asarray(_near_slots(instance, ei, ep, int(near)), np.int64),)
-    kernel = greedy_merge_near if near else greedy_merge
     if stop is not None and m <= NUMPY_MERGE_UP_TO_PAIRS:
         from .compiled import compiled, is_compiled
 
-        name = "greedy_merge_near" if near else "greedy_merge"
         if is_compiled(name, args, {}):
             ei2, ep2, log, k = compiled(name, kernel, args, {}).result()(*args)
         else:
             ei2, ep2, log, k = greedy_merge_numpy(*args)
-            # Started after the numpy merge: its tracing holds the interpreter,
-            # and the numpy loop took 65 ms instead of 5 ms beside it (n=116).
-            compiled(name, kernel, args, {})
+            if compile:
+                # Started after the numpy merge: its tracing holds the interpreter,
+                # and the numpy loop took 65 ms instead of 5 ms beside it (n=116).
+                compiled(name, kernel, args, {})
     else:
         ei2, ep2, log, k = kernel(*(jnp.asarray(a) for a in args))
     log = np.asarray(log)[: int(k)]
@@ -139,6 +130,38 @@ def initial_tour(instance: Instance, near: int | None = None, stop=None) -> Merg
     rows, cols = linear_sum_assignment(costs)
     bound = float(costs[np.arange(m), forward].sum() + costs[rows, cols].sum())
     return MergeResult(tour=tour, n_clc=n_clc.astype(np.int64), n_cycles=n_cycles, lower_bound=bound)
+
+
+def _merge_inputs(instance: Instance, near: int | None):
+    """Two-way assignment, cycle labels, and the merge kernel's name, function and arguments."""
+    m = instance.m
+    forward, backward = two_way_assignment(instance.costs)
+    ei = np.concatenate([np.arange(m), backward])
+    ep = np.concatenate([forward, np.arange(m)])
+    label = label_cycles(ei, ep, m)
+    movable = np.ones(2 * m, dtype=bool)
+    movable[m - 1] = False  # forward edge of the goal: the fixed pair
+    if near is None and m > MERGE_NEAR_ABOVE_PAIRS:
+        near = MERGE_NEAR_K
+    args = (np.asarray(instance.costs, np.float64), ei, ep, label, movable)
+    if near:
+        args += (np.asarray(_near_slots(instance, ei, ep, int(near)), np.int64),)
+    name, kernel = ("greedy_merge_near", greedy_merge_near) if near else ("greedy_merge", greedy_merge)
+    return forward, backward, label, name, kernel, args
+
+
+def prepare(instance: Instance, near: int | None = None):
+    """Start compiling the merge kernel that :func:`initial_tour` under a clock uses for ``instance``'s size.
+
+    Returns its future, or None where a clocked merge calls the kernel
+    directly (directed instances, more than :data:`NUMPY_MERGE_UP_TO_PAIRS` pairs).
+    """
+    from .compiled import compiled
+
+    if instance.is_directed or instance.m > NUMPY_MERGE_UP_TO_PAIRS:
+        return None
+    *_, name, kernel, args = _merge_inputs(instance, near)
+    return compiled(name, kernel, args, {})
 
 
 def greedy_merge_numpy(costs: np.ndarray, ei: np.ndarray, ep: np.ndarray, label: np.ndarray,

@@ -64,8 +64,11 @@ def _merge_stages(instance: Instance, ctx: SolveContext, near: int | None = None
     ``near`` is :func:`~jra_jax.merge.initial_tour`'s (default: by size).
     """
     t0 = time.perf_counter()
-    # With a clock, a merge kernel still compiling is not waited for (merge.NUMPY_MERGE_UP_TO_PAIRS).
-    merged = initial_tour(instance, near=near, stop=ctx.stop if ctx.stop.time_limit() is not None else None)
+    # With a clock, a merge kernel still compiling is not waited for
+    # (merge.NUMPY_MERGE_UP_TO_PAIRS), and only longer solves start compiling one (COMPILE_FROM_SECONDS).
+    left = ctx.stop.time_limit()
+    merged = initial_tour(instance, near=near, stop=ctx.stop if left is not None else None,
+                          compile=left is None or left >= COMPILE_FROM_SECONDS)
     ctx.lower_bound = merged.lower_bound
     ctx.stage("merge", instance, merged.tour, t0)
     ctx.stats.update(n_cycles=merged.n_cycles, n_clc=int(len(merged.n_clc)))
@@ -435,12 +438,16 @@ def _auto_method(instance: Instance, ctx: SolveContext) -> Tour:
     if route == "exact":
         return _exact_method(instance, ctx)
     # JAR-merge gets a share of the time only: the later stages use it better (see JAR_MERGE_SHARE).
-    tour = _paper_method(instance, ctx, near=AUTO_MERGE_NEAR_K if instance.m <= MERGE_NEAR_ABOVE_PAIRS else None,
-                         jar_share=JAR_MERGE_SHARE)
+    tour = _paper_method(instance, ctx, near=auto_merge_near(instance), jar_share=JAR_MERGE_SHARE)
     if ctx.stop() or not _exact_layer_ready(ctx):
         return tour
     survivors, bound = _bound_stage(instance, tour, ctx)
     return _prove(instance, ctx, tour, bound, survivors)
+
+
+def auto_merge_near(instance: Instance) -> int | None:
+    """The merge neighbourhood of ``auto``'s certify route (AUTO_MERGE_NEAR_K nearest edges; None: the merge's default)."""
+    return AUTO_MERGE_NEAR_K if instance.m <= MERGE_NEAR_ABOVE_PAIRS else None
 
 
 def _exact_layer_ready(ctx: SolveContext) -> bool:
@@ -540,13 +547,16 @@ POLISH_RC_RANK = True
 POLISH_UP_TO_PAIRS = 2501
 
 
-#: The final 3-opt's kernel is compiled in the background (from the second
-#: solve of a size) only by a solve with at least this many seconds: its
-#: tracing shares the interpreter with the solve. A fresh process solving
-#: n=100 at 0.1 s: the solve that started it took 0.324 s, the two after it
-#: 0.134 and 0.176 s. Shorter solves use it once :func:`~jra_jax.warm.warm_up`
-#: (or :func:`~jra_jax.kopt.prepare`) has compiled it.
-POLISH_COMPILE_FROM_SECONDS = 2.0
+#: Kernels are compiled in the background only by a solve with at least this
+#: many seconds (the final 3-opt's from the second solve of a size, the
+#: merge's at once): their tracing shares the interpreter with the solve. A
+#: fresh process solving n=100 at 0.1 s: the solve that started the 3-opt's
+#: took 0.324 s, the two after it 0.134 and 0.176 s; after ``warm_up`` at
+#: n=100, new sizes (97, 103, 111, 89) at 0.1 s spent 45-62 ms in a numpy
+#: merge of 3-4 ms and 35-59 ms in a numpy 2-opt of 2 ms beside the merge
+#: kernel's compilation, and ended before the bound. Shorter solves use the
+#: kernels once :func:`~jra_jax.warm.warm_up` (or ``prepare``) compiled them.
+COMPILE_FROM_SECONDS = 2.0
 
 
 def polishes(instance: Instance) -> bool:
@@ -557,12 +567,12 @@ def polishes(instance: Instance) -> bool:
 def _polish_reserve(instance: Instance, ctx: SolveContext) -> float:
     """Seconds kept from LP-PPR for the final 3-opt: 0 without a limit, with spare placeholders, or while
     the kernel is not compiled for this size (:func:`~jra_jax.kopt.ready_for` compiles it in the background
-    from the second solve of a size, given :data:`POLISH_COMPILE_FROM_SECONDS`)."""
+    from the second solve of a size, given :data:`COMPILE_FROM_SECONDS`)."""
     from .kopt import ready_for
 
     left = ctx.stop.time_limit()
     if left is None or not polishes(instance) \
-            or not ready_for(instance.m, POLISH_K, start=left >= POLISH_COMPILE_FROM_SECONDS):
+            or not ready_for(instance.m, POLISH_K, start=left >= COMPILE_FROM_SECONDS):
         return 0.0
     return min(POLISH_SECONDS + POLISH_SECONDS_PER_PAIR * instance.m, POLISH_SHARE * left)
 

@@ -2,9 +2,10 @@
 
 A process's first solve pays for JIT compilation and the solvers' imports,
 and under a short limit it runs over (a fresh process solving n=100 at
-0.1 s: 0.13 s); and solves under 2 s never compile the final 3-opt's kernel
-themselves, since its tracing would slow them (up to 0.32 s at 0.1 s; see
-:data:`jra_jax.solve.POLISH_COMPILE_FROM_SECONDS`). A robot that replans
+0.1 s: 0.13 s); and solves under 2 s never compile the merge's or the final
+3-opt's kernel themselves, since the tracing would slow them (up to 0.32 s at
+0.1 s; see :data:`jra_jax.solve.COMPILE_FROM_SECONDS`): they merge in numpy
+and skip the 3-opt. A robot that replans
 under a fixed budget calls :func:`warm_up` once with a representative
 instance; later solves of that size and kind hold the budget from the first
 one and end with the 3-opt.
@@ -44,15 +45,17 @@ def warm_up(instance: Instance, seconds: float = 1.0, **options) -> float:
 
     Notes
     -----
-    Runs ``merge`` (the merge and 2-opt kernels), a time-limited ``auto`` solve
-    through the bound and LP-PPR (the solvers' imports, the pricing kernels,
-    the exact layer), compiles the final 3-opt's kernel for the size
-    (:func:`~jra_jax.kopt.prepare`), waits for every kernel compiling in the
-    background, and solves once more under ``seconds``.
+    Runs ``merge`` (its kernels without a clock), a time-limited ``auto``
+    solve through the bound and LP-PPR (the solvers' imports, the exact
+    layer), compiles the merge kernel of ``auto`` under a clock
+    (:func:`~jra_jax.merge.prepare`) and the final 3-opt's kernel for the
+    size (:func:`~jra_jax.kopt.prepare`), waits for every kernel compiling in
+    the background, and solves once more under ``seconds``.
     """
+    from . import merge
     from .compiled import wait_all
     from .kopt import prepare
-    from .solve import POLISH_K, polishes, solve
+    from .solve import POLISH_K, auto_merge_near, polishes, solve
 
     try:
         ok = float(seconds) > 0
@@ -63,6 +66,7 @@ def warm_up(instance: Instance, seconds: float = 1.0, **options) -> float:
     t0 = time.perf_counter()
     solve(instance, "merge")
     solve(instance, stop=MaxRuntime(max(float(seconds), WARM_UP_MIN_SECONDS)), **{"route": "certify", **options})
+    merge.prepare(instance, near=auto_merge_near(instance))
     if polishes(instance) and instance.m >= 4:  # (3-opt leaves smaller tours alone)
         prepare(instance.m, POLISH_K)
     wait_all()

@@ -30,6 +30,21 @@ def test_metric_matrices_equal_loops():
     assert np.allclose(generate(9, 2, metric="chebyshev").costs, che, rtol=0, atol=1e-14)
 
 
+def test_instance_distances_equal_the_jax_kernels():
+    """Instances compute their costs in numpy (instance.metric_distances); the batch kernels in JAX."""
+    from jra_jax.instance import metric_distances
+    from jra_jax.kernels import metric_matrix
+
+    rng = np.random.default_rng(3)
+    for p, q in ((1, 1), (7, 9), (101, 101), (230, 260)):
+        A, B = rng.random((p, 2)) * 10 - 3, rng.random((q, 2))
+        for metric in ("manhattan", "chebyshev"):
+            assert np.array_equal(metric_distances(A, B, metric), np.asarray(metric_matrix(A, B, metric)))
+        # XLA may fuse the Euclidean multiply-add, which rounds once less: an ulp at most.
+        for got in (metric_distances(A, B), metric_distances(A, B, "euclidean")):
+            assert np.allclose(got, np.asarray(distance_matrix(A, B)), rtol=2.3e-16, atol=0)
+
+
 def test_numpy_nearest_sets_equal_the_jitted_kernels():
     # nearest_pairs and nearest_lists (argpartition, in blocks) replace
     # lax.top_k outside jit; without ties they must pick the same pairs,
