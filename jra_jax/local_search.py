@@ -18,8 +18,10 @@ reverses a segment and turns its carry arcs into empty moves):
   and the two empty moves *into* the items.
 
 Every candidate move of a step is evaluated at once as (m, m) matrices built
-from two gathers of the cost matrices; the best is applied (best
-improvement) inside one ``lax.while_loop``.
+from two gathers of the cost matrices, and the best is applied (best
+improvement): in numpy for a solve (:func:`oriented_search_numpy`, no
+compilation per size), or inside one ``lax.while_loop`` (:func:`oriented_search`,
+the same moves, for ``jit``/``vmap`` callers).
 """
 
 from __future__ import annotations
@@ -39,36 +41,37 @@ from .tour import Tour
 MAX_RUN = 3
 
 
-def _move_deltas(L: jax.Array, E: jax.Array, I: jax.Array, P: jax.Array, max_len: int):
+def _move_deltas(L: jax.Array, E: jax.Array, I: jax.Array, P: jax.Array, max_len: int, xp=jnp):
     """Cost change of every move: (max_len + 2, m, m), or-opt runs first, then the two swaps.
 
     Or-opt entry ``[l-1, s, t]`` moves the run of l pairs starting at s to
     after pair t; swap entries ``[a, b]`` exchange the placeholders (or
-    items) of pairs a and b. Invalid moves are ``+inf``.
+    items) of pairs a and b. Invalid moves are ``+inf``. ``xp`` is the array
+    module: ``jax.numpy`` inside the kernel, ``numpy`` for :func:`oriented_search_numpy`.
     """
     m = I.shape[0]
     M = E[P[:, None], I[None, :]]          # M[t, s] = E[P[t], I[s]]
-    M2 = jnp.roll(M, -1, axis=1)           # M2[e, t] = E[P[e], I[t+1]]
-    d = jnp.diagonal(M2)                   # empty move after pair k
-    idx = jnp.arange(m)
+    M2 = xp.roll(M, -1, axis=1)           # M2[e, t] = E[P[e], I[t+1]]
+    d = xp.diagonal(M2)                   # empty move after pair k
+    idx = xp.arange(m)
     out = []
     s, t = idx[:, None], idx[None, :]
     for run in range(1, max_len + 1):
-        e = jnp.minimum(idx + run - 1, m - 1)   # last pair of the run starting at s (clipped; masked below)
+        e = xp.minimum(idx + run - 1, m - 1)   # last pair of the run starting at s (clipped; masked below)
         before = (idx - 1) % m
         delta = (M2[before, e] - d[before] - d[e])[:, None] + M.T + M2[e, :] - d[None, :]
         valid = (s >= 1) & (s + run - 1 <= m - 1) & ((t < s - 1) | (t > s + run - 1))
-        out.append(jnp.where(valid, delta, jnp.inf))
+        out.append(xp.where(valid, delta, xp.inf))
     LP = L[I[:, None], P[None, :]]         # LP[a, b] = L[I[a], P[b]]
-    c = jnp.diagonal(LP)
+    c = xp.diagonal(LP)
     carry = LP + LP.T - c[:, None] - c[None, :]
     both = (idx[:, None] >= 1) & (idx[None, :] >= 1) & (idx[:, None] < idx[None, :])
     place = carry + M2 + M2.T - d[:, None] - d[None, :]
-    Mp = jnp.roll(M, 1, axis=0)            # Mp[a, b] = E[P[a-1], I[b]]
-    dp = jnp.roll(d, 1)                    # empty move into pair k
+    Mp = xp.roll(M, 1, axis=0)            # Mp[a, b] = E[P[a-1], I[b]]
+    dp = xp.roll(d, 1)                    # empty move into pair k
     item = carry + Mp + Mp.T - dp[:, None] - dp[None, :]
-    out += [jnp.where(both, place, jnp.inf), jnp.where(both, item, jnp.inf)]
-    return jnp.stack(out)
+    out += [xp.where(both, place, xp.inf), xp.where(both, item, xp.inf)]
+    return xp.stack(out)
 
 
 def _apply(I: jax.Array, P: jax.Array, kind: jax.Array, a: jax.Array, b: jax.Array, max_len: int):
@@ -128,24 +131,59 @@ def oriented_search(L: jax.Array, E: jax.Array, q_I: jax.Array, q_P: jax.Array,
     return I, P, k
 
 
+def oriented_search_numpy(L: np.ndarray, E: np.ndarray, q_I: np.ndarray, q_P: np.ndarray,
+                          max_moves: int = 100_000, max_len: int = MAX_RUN, tol: float = 1e-12,
+                          stop: Callable[[], bool] | None = None) -> tuple[np.ndarray, np.ndarray, int]:
+    """:func:`oriented_search` in numpy: the same moves in the same order, with nothing to compile.
+
+    The kernel evaluates the best move twice per step (in its loop's
+    condition and body); here once. From merged tours of generated
+    instances (`/tmp/s/np_oropt_t.py`, kernel compiled before): typed n=300
+    58 ms against 66 ms, carry-cost n=200 101 / 143 ms, typed n=1000 1.47 /
+    1.54 s. A kernel compiled per size made a 0.2 s solve of a new size take
+    1.5-1.6 s. ``stop`` is asked before every move.
+    """
+    L, E = np.asarray(L), np.asarray(E)
+    I, P = np.array(q_I, dtype=np.int64), np.array(q_P, dtype=np.int64)
+    m = len(I)
+    scale = np.sum(np.where(np.isfinite(L), L, 0.0)) / m + 1.0
+    idx = np.arange(m)
+    moves = 0
+    while moves < max_moves and not (stop is not None and stop()):
+        D = _move_deltas(L, E, I, P, max_len, xp=np)
+        kind, a, b = np.unravel_index(int(np.argmin(D)), D.shape)
+        if not D[kind, a, b] < -tol * scale:
+            break
+        if kind < max_len:  # the run of kind + 1 pairs from a goes right after pair b
+            inside = (idx >= a) & (idx < a + kind + 1)
+            order = np.argsort(np.where(inside, b + 0.5 + (idx - a) / (2.0 * m), idx.astype(np.float64)), kind="stable")
+            I, P = I[order], P[order]
+        elif kind == max_len:
+            P[a], P[b] = P[b], P[a]
+        else:
+            I[a], I[b] = I[b], I[a]
+        moves += 1
+    return I, P, moves
+
+
 def local_search(instance: Instance, tour: Tour, max_moves: int = 100_000,
                  max_len: int = MAX_RUN, stop: Callable[[], bool] | None = None,
                  chunk: int = 32) -> tuple[Tour, int]:
-    """:func:`oriented_search` on ``instance``; returns the improved tour and the move count.
+    """:func:`oriented_search_numpy` on ``instance``; returns the improved tour and the move count.
 
     Works on every instance (it never reverses a segment); on symmetric
     instances 2-opt (:func:`jra_jax.moves.two_opt_tour`) adds the reversals.
     ``stop`` is asked every ``chunk`` moves, so a time limit holds inside a
-    long descent.
+    long descent (the search itself asks before every move; ``chunk`` only
+    groups the calls).
     """
     if instance.m < 3:
         return tour, 0
-    L, E = jnp.asarray(instance.load), jnp.asarray(instance.empty)
-    I, P, total = jnp.asarray(tour.q_I), jnp.asarray(tour.q_P), 0
+    I, P, total = tour.q_I, tour.q_P, 0
     step = max_moves if stop is None else min(max_moves, chunk)
     while True:
-        I, P, k = oriented_search(L, E, I, P, max_moves=step, max_len=max_len)
-        total += int(k)
-        if int(k) < step or total >= max_moves or (stop is not None and stop()):
+        I, P, k = oriented_search_numpy(instance.load, instance.empty, I, P, max_moves=step, max_len=max_len, stop=stop)
+        total += k
+        if k < step or total >= max_moves or (stop is not None and stop()):
             break
-    return Tour.from_sequences(np.asarray(I), np.asarray(P)), total
+    return Tour.from_sequences(I, P), total

@@ -278,26 +278,43 @@ def directed_initial_tour(instance: Instance) -> MergeResult:
     same = instance.compatible[:, forward]  # same[a, b]: item a may take b's placeholder
     movable = np.ones(m, bool)
     movable[n] = False  # the goal's carry arc is the fixed pair
+    # Placeholder swaps keep to one type, so `same` (and where carry swaps are
+    # allowed) never changes. A step changes σ, and f on a carry swap, at a
+    # and b only: the (m, m) change matrices are updated in their rows and
+    # columns a, b, the same values as recomputed whole (n=200 carry-cost:
+    # 0.17-0.23 s → see docs/history.md).
+    carry_ok = same & same.T & movable[:, None] & movable[None, :]
+    idx = np.arange(m)
+    own_e, own_l = E[forward, sigma], L[idx, forward]
+    d_empty = E[forward[:, None], sigma[None, :]] + E[forward[None, :], sigma[:, None]] \
+        - own_e[:, None] - own_e[None, :]
+    d_carry = np.where(carry_ok, L[idx[:, None], forward[None, :]] + L[idx[None, :], forward[:, None]]
+                       - own_l[:, None] - own_l[None, :], np.inf)
+    delta = np.where(label[:, None] == label[None, :], np.inf, np.minimum(d_empty, d_carry))
     for _ in range(n_cycles - 1):
-        f, s_ = forward, sigma
-        own_e = E[f, s_]
-        d_empty = E[f[:, None], s_[None, :]] + E[f[None, :], s_[:, None]] - own_e[:, None] - own_e[None, :]
-        own_l = L[np.arange(m), f]
-        d_carry = L[np.arange(m)[:, None], f[None, :]] + L[np.arange(m)[None, :], f[:, None]] \
-            - own_l[:, None] - own_l[None, :]
-        d_carry = np.where(same & same.T & movable[:, None] & movable[None, :], d_carry, np.inf)
-        delta = np.minimum(d_empty, d_carry)
-        delta[label[:, None] == label[None, :]] = np.inf
         a, b = np.unravel_index(int(np.argmin(delta)), delta.shape)
         if not np.isfinite(delta[a, b]):
             raise NoTourFound("no exchange joins the cycles without a forbidden arc: the instance may have no tour")
+        touched.append(np.array([a, b, sigma[a], sigma[b], m + forward[a], m + forward[b]]))
         if d_carry[a, b] < d_empty[a, b]:
-            forward = forward.copy()
             forward[a], forward[b] = forward[b], forward[a]
-        touched.append(np.array([a, b, s_[a], s_[b], m + f[a], m + f[b]]))
-        sigma = sigma.copy()
         sigma[a], sigma[b] = sigma[b], sigma[a]
-        label[label == label[b]] = label[a]
+        joined = label == label[b]
+        delta[np.ix_(joined, label == label[a])] = np.inf  # the two cycles are one now
+        delta[np.ix_(label == label[a], joined)] = np.inf
+        label[joined] = label[a]
+        for x in (a, b):
+            own_e[x], own_l[x] = E[forward[x], sigma[x]], L[x, forward[x]]
+        for x in (a, b):
+            # Row x and column x, each summed in the order of the whole-matrix expression.
+            d_empty[x, :] = E[forward[x], sigma] + E[forward, sigma[x]] - own_e[x] - own_e
+            d_empty[:, x] = E[forward, sigma[x]] + E[forward[x], sigma] - own_e - own_e[x]
+            d_carry[x, :] = np.where(carry_ok[x, :], L[x, forward] + L[idx, forward[x]] - own_l[x] - own_l, np.inf)
+            d_carry[:, x] = np.where(carry_ok[:, x], L[idx, forward[x]] + L[x, forward] - own_l - own_l[x], np.inf)
+        for x in (a, b):
+            other = label != label[x]
+            delta[x, :] = np.where(other, np.minimum(d_empty[x, :], d_carry[x, :]), np.inf)
+            delta[:, x] = np.where(other, np.minimum(d_empty[:, x], d_carry[:, x]), np.inf)
     q_I = np.empty(m, np.int64)
     q_I[0] = n
     for k in range(1, m):

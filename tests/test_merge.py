@@ -275,3 +275,58 @@ def test_a_merge_under_a_clock_gives_the_same_tour_while_its_kernel_compiles():
         assert np.array_equal(res.tour.q_I, ref.tour.q_I) and np.array_equal(res.tour.q_P, ref.tour.q_P)
         assert np.array_equal(res.n_clc, ref.n_clc) and res.n_cycles == ref.n_cycles
         wait_all()
+
+
+def _directed_merge_reference(instance):
+    """directed_initial_tour's greedy with every change matrix recomputed whole each step: (tour, touched)."""
+    from jra_jax.merge import _cycle_labels, assign
+
+    m, n = instance.m, instance.n
+    L, E = instance.load, instance.empty
+    forward = assign(L, "carry")
+    sigma = assign(E, "empty")[forward]
+    label = _cycle_labels(sigma)
+    same = instance.compatible[:, forward]
+    movable = np.ones(m, bool)
+    movable[n] = False
+    touched = []
+    for _ in range(int(label.max())):
+        f, s_ = forward, sigma
+        own_e = E[f, s_]
+        d_empty = E[f[:, None], s_[None, :]] + E[f[None, :], s_[:, None]] - own_e[:, None] - own_e[None, :]
+        own_l = L[np.arange(m), f]
+        d_carry = L[np.arange(m)[:, None], f[None, :]] + L[np.arange(m)[None, :], f[:, None]] \
+            - own_l[:, None] - own_l[None, :]
+        d_carry = np.where(same & same.T & movable[:, None] & movable[None, :], d_carry, np.inf)
+        delta = np.minimum(d_empty, d_carry)
+        delta[label[:, None] == label[None, :]] = np.inf
+        a, b = np.unravel_index(int(np.argmin(delta)), delta.shape)
+        if d_carry[a, b] < d_empty[a, b]:
+            forward = forward.copy()
+            forward[a], forward[b] = forward[b], forward[a]
+        touched.append(np.array([a, b, s_[a], s_[b], m + f[a], m + f[b]]))
+        sigma = sigma.copy()
+        sigma[a], sigma[b] = sigma[b], sigma[a]
+        label[label == label[b]] = label[a]
+    q_I = np.empty(m, np.int64)
+    q_I[0] = n
+    for k in range(1, m):
+        q_I[k] = sigma[q_I[k - 1]]
+    return Tour.from_sequences(q_I, forward[q_I]), np.unique(np.concatenate(touched)) if touched else np.zeros(0)
+
+
+def test_directed_merge_updates_equal_whole_recomputation():
+    """The directed merge updates its change matrices in the two rows and columns a step touches; the
+    greedy must stay the one that recomputes them whole: the same tour and the same touched nodes."""
+    rng = np.random.default_rng(11)
+    cases = [generate(n, s, types=k) for n, s, k in ((6, 1, 2), (40, 2, 3), (120, 3, 5), (200, 4, 4))]
+    cases += [generate(n, s, carry_factor=c) for n, s, c in ((30, 5, 1.5), (150, 6, 2.0))]
+    cases += [generate(60, 7, types=2, closed=False)]
+    cases += [Instance.from_matrices(rng.random((n + 1, n + 1)), rng.random((n + 1, n + 1))) for n in (9, 70)]
+    for inst in cases:
+        got = initial_tour(inst)
+        want, touched = _directed_merge_reference(inst)
+        assert np.array_equal(got.tour.q_I, want.q_I) and np.array_equal(got.tour.q_P, want.q_P)
+        assert np.array_equal(got.n_clc, touched)
+        validate(got.tour, inst)
+

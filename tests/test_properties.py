@@ -125,3 +125,23 @@ def test_local_search_keeps_tours_valid_and_never_worse(inst, seed):
         better, _ = local_search(inst, tour)
         validate(better, inst)
         assert better.cost(inst) <= tour.cost(inst) + 1e-12
+
+
+@SLOW
+@given(general_instances(), st.integers(min_value=0, max_value=2**31 - 1))
+def test_numpy_oriented_search_makes_the_kernels_moves(inst, seed):
+    """local_search runs oriented_search_numpy; the jitted oriented_search must make the same moves."""
+    import jax.numpy as jnp
+
+    from jra_jax.local_search import oriented_search, oriented_search_numpy
+    from jra_jax.merge import initial_tour
+    from jra_jax.tour import Tour
+
+    start = initial_tour(inst).tour
+    rng = np.random.default_rng(seed)
+    order = np.concatenate([[0], 1 + rng.permutation(inst.n)])
+    for tour in (start, Tour.from_sequences(start.q_I[order], start.q_P[order])):
+        I, P, k = oriented_search(jnp.asarray(inst.load), jnp.asarray(inst.empty), jnp.asarray(tour.q_I),
+                                  jnp.asarray(tour.q_P))
+        I2, P2, k2 = oriented_search_numpy(inst.load, inst.empty, tour.q_I, tour.q_P)
+        assert np.array_equal(np.asarray(I), I2) and np.array_equal(np.asarray(P), P2) and int(k) == k2
