@@ -61,6 +61,11 @@ MAX_COVERS = 4000
 #: about 2x per arc, and most violated rows have fewer (carry-cost n=100,
 #: first round: 90 of 94 violated sets had at most 15 arcs).
 MAX_ARCS = 16
+#: Seconds the polar LP (:func:`_polar`) takes per block, which
+#: :func:`separate` keeps in hand before its deadline: 261 / 1075 / 1114
+#: blocks took 30 / 148 / 177 ms (carry-cost n=200), past a 1 s solve's
+#: deadline by up to 0.18 s when only the enumeration watched the clock.
+POLAR_SECONDS_PER_BLOCK = 1.6e-4
 
 
 class PathCut(NamedTuple):
@@ -199,13 +204,14 @@ def maximal_path_covers(arc_list: list[tuple[int, int]], forced: frozenset = fro
     return _maximal_acyclic(arc_list, forced, 1, _cycles(arc_list), limit)
 
 
-def _polar(blocks: list[tuple[np.ndarray, np.ndarray]]) -> list[tuple[float, np.ndarray]]:
+def _polar(blocks: list[tuple[np.ndarray, np.ndarray]], seconds: float | None = None) -> list[tuple[float, np.ndarray]]:
     """The polar LP max x*·a s.t. Σ_{e ∈ F} a_e ≤ 1, a ≥ 0 of each (x*, covers) block, as (value, a).
 
     All blocks go into one block-diagonal highspy LP: one solve of 2,000
     blocks takes a fraction of the 0.7-1 ms that HiGHS spends setting up each
     tiny LP on its own. The simplex ends on a vertex of every block, and each
     block is bounded (every arc is in some maximal cover, so a_e ≤ 1).
+    Within ``seconds`` (None: no limit); cut short, no block gives a row.
     """
     import highspy as hs
 
@@ -232,9 +238,11 @@ def _polar(blocks: list[tuple[np.ndarray, np.ndarray]]) -> list[tuple[float, np.
     lp.a_matrix_.start_ = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=k))]).astype(np.int32)
     lp.a_matrix_.index_ = rows[order].astype(np.int32)
     lp.a_matrix_.value_ = np.ones(len(rows))
+    from .highs import run_for
+
     h = new_highs(1, presolve="off")
     h.passModel(lp)
-    h.run()
+    run_for(h, seconds)
     if h.getModelStatus() != hs.HighsModelStatus.kOptimal:
         return [(0.0, np.zeros(len(x))) for x, _ in blocks]
     a = np.asarray(h.getSolution().col_value, float)
@@ -305,7 +313,7 @@ def separate(n_nodes: int, tail: np.ndarray, head: np.ndarray, x: np.ndarray, fi
     inside = np.zeros(n_nodes, bool)
     blocks, columns = [], []
     for S in _balls(n_nodes, t, h, seeds, sizes):
-        if deadline is not None and time.perf_counter() > deadline:
+        if deadline is not None and time.perf_counter() + POLAR_SECONDS_PER_BLOCK * len(blocks) > deadline:
             break
         if np.count_nonzero(S < required) == required:
             continue
@@ -327,7 +335,8 @@ def separate(n_nodes: int, tail: np.ndarray, head: np.ndarray, x: np.ndarray, fi
         blocks.append((xv[local][used], covers[:, used]))
         columns.append(on[local][used])
     cuts = []
-    for cols, (value, a) in zip(columns, _polar(blocks) if blocks else []):
+    left = None if deadline is None else max(0.0, deadline - time.perf_counter())
+    for cols, (value, a) in zip(columns, _polar(blocks, left) if blocks else []):
         if value > 1 + 1e-6:
             nz = a > 1e-9
             cuts.append(PathCut(cols[nz], a[nz], value - 1))

@@ -125,6 +125,28 @@ def test_path_rows_raise_the_carry_bound_to_the_optimum():
     assert keep.sum() < plain.surviving_edges(inst, res.cost).sum()
 
 
+def test_path_separation_keeps_its_deadline():
+    """separate() stops trying sets while the polar LP of those it has still fits before the deadline,
+    and the polar LP itself gets only the time left (cut short, it gives no row)."""
+    import time
+
+    from jra_jax.pathcuts import _polar
+
+    inst = with_carry_factor(generate(40, 3), 1.5)
+    pairs = np.argwhere(np.isfinite(inst.arc_costs))
+    tail, head = arcs(pairs, inst.m)
+    fixed = int(np.flatnonzero((pairs == [0, inst.m - 1, inst.mp - 1]).all(1))[0])
+    rng = np.random.default_rng(1)
+    x = np.where(rng.random(len(pairs)) < 0.3, rng.choice([0.25, 0.5, 0.75], len(pairs)), 0.0)
+    x[fixed] = 1.0
+    assert separate(inst.m + inst.mp, tail, head, x, fixed)  # rows exist without a deadline
+    assert separate(inst.m + inst.mp, tail, head, x, fixed, deadline=time.perf_counter() - 1.0) == []
+    blocks = [(np.array([0.5, 0.5, 0.5]), np.array([[1, 1, 0], [0, 1, 1]], bool))]
+    value, a = _polar(blocks)[0]
+    assert value == pytest.approx(1.0) and a.sum() > 0
+    assert _polar(blocks, 0.0)[0][0] == 0.0  # no time: no row from any block
+
+
 def _rows_hold(inst, tours, seed, density, **options):
     """Rows separated (``options`` to :func:`separate`) from 15 random points over every pair hold for
     every tour in ``tours`` ((T, K, m, mp) bool) and cut the point they came from; returns their number."""
