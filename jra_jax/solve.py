@@ -681,7 +681,9 @@ def _with_spares(instance: Instance, ctx: SolveContext, method: str, support: bo
         if method == "exact" and not ctx.stop():
             best = _exact_stage(instance, ctx, best)
         return best
-    best = first_tour(instance)
+    left = ctx.stop.time_limit()
+    best = first_tour(instance, stop=ctx.stop if left is not None else None,
+                      compile=left is None or left >= COMPILE_FROM_SECONDS)
     ctx.stage("merge (all placeholders)", instance, best, t0)
     _, bound = _bound_stage(instance, best, ctx)
     if ctx.stop():

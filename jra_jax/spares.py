@@ -19,6 +19,8 @@ every tour, so only it gives a bound.
 
 from __future__ import annotations
 
+from functools import partial
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -64,20 +66,25 @@ def matching_bound(instance: Instance) -> float:
     return float(carry + A[0, n, n] + empty[np.arange(instance.m), heads].sum())
 
 
-@jax.jit
-def _swap_gains(carry: jnp.ndarray, empty: jnp.ndarray, before: jnp.ndarray, after: jnp.ndarray,
-                used: jnp.ndarray, spare: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
+def swap_gains(carry, empty, before, after, used, spare, xp=np):
     """Best (position, spare) exchange: the placeholder at tour position k (between items
     ``before[k]`` and ``after[k]``) replaced by spare column ``spare[s]``.
 
     Returns the flat index of the best move in the (n, S) table and its
-    cost change (negative: the tour gets cheaper).
+    cost change (negative: the tour gets cheaper). ``xp`` is the array
+    module: numpy in :func:`spare_swaps`, ``jax.numpy`` in :data:`swap_gains_kernel`.
     """
     now = carry[before, used] + empty[after, used]
     new = carry[before][:, spare] + empty[after][:, spare]
     delta = new - now[:, None]
-    k = jnp.argmin(delta)
+    k = xp.argmin(delta)
     return k, delta.ravel()[k]
+
+
+#: :func:`swap_gains` jitted, for ``jit``/``vmap`` callers (the same moves;
+#: tested). Solves use the numpy form: the kernel compiled for every (n, S)
+#: shape, and a 0.2 s tray solve of a new size took 0.33-0.72 s.
+swap_gains_kernel = jax.jit(partial(swap_gains, xp=jnp))
 
 
 def spare_swaps(instance: Instance, tour: Tour, stop: StoppingCriterion | None = None,
@@ -94,17 +101,17 @@ def spare_swaps(instance: Instance, tour: Tour, stop: StoppingCriterion | None =
     if mp == instance.m:
         return tour, 0
     A = instance.arc_costs  # forbidden arcs are inf: their gains are inf, never chosen
-    carry, empty = jnp.asarray(A[0]), jnp.asarray(A[K - 1])
+    carry, empty = np.asarray(A[0]), np.asarray(A[K - 1])
     q_I = np.asarray(tour.q_I)
     q_P = np.array(tour.q_P)
-    before = jnp.asarray(q_I[1:])
-    after = jnp.asarray(np.roll(q_I, -1)[1:])
+    before = q_I[1:]
+    after = np.roll(q_I, -1)[1:]
     spare = tour.spare_columns(mp)
     cost = tour.cost(instance)
     moves = 0
     limit = max_moves if max_moves is not None else 4 * n
     while moves < limit and not stop():
-        k, gain = _swap_gains(carry, empty, before, after, jnp.asarray(q_P[1:]), jnp.asarray(spare))
+        k, gain = swap_gains(carry, empty, before, after, q_P[1:], spare)
         gain = float(gain)
         if gain >= -1e-12 * max(1.0, abs(cost)):
             break
@@ -119,13 +126,17 @@ def spare_swaps(instance: Instance, tour: Tour, stop: StoppingCriterion | None =
     return tour, moves
 
 
-def first_tour(instance: Instance) -> Tour:
-    """A tour without search: the merge on the placeholders of :func:`choose_columns`, then spare swaps."""
+def first_tour(instance: Instance, stop: StoppingCriterion | None = None, compile: bool = True) -> Tour:
+    """A tour without search: the merge on the placeholders of :func:`choose_columns`, then spare swaps.
+
+    ``stop`` and ``compile`` go to :func:`~jra_jax.merge.initial_tour`: under
+    a clock a merge kernel not compiled for the size is not waited for.
+    """
     from .merge import initial_tour
     from .tour import lift
 
     columns = choose_columns(instance)
-    tour = lift(initial_tour(instance.square(columns)).tour, columns, instance.mp)
+    tour = lift(initial_tour(instance.square(columns), stop=stop, compile=compile).tour, columns, instance.mp)
     return spare_swaps(instance, tour)[0]
 
 

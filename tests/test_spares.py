@@ -175,6 +175,15 @@ def test_spare_swaps_keep_tours_valid_and_never_cost_more():
         validate(better, inst)
         assert better.cost(inst) <= tour.cost(inst) + 1e-12
         assert (moves > 0) == (better.cost(inst) < tour.cost(inst))
+        # spare_swaps evaluates in numpy; the jitted form picks the same move.
+        from jra_jax.spares import swap_gains, swap_gains_kernel
+
+        A = inst.arc_costs
+        args = (A[0], A[inst.kinds - 1], tour.q_I[1:], np.roll(tour.q_I, -1)[1:], tour.q_P[1:],
+                tour.spare_columns(inst.mp))
+        k, gain = swap_gains(*args)
+        k_jax, gain_jax = swap_gains_kernel(*(np.asarray(a) for a in args))
+        assert int(k) == int(k_jax) and float(gain) == float(gain_jax)
 
 
 def test_spare_input_errors(tmp_path):
