@@ -10,7 +10,7 @@ The LP (x on item-placeholder pairs, the fixed pair at 1)::
 is solved on a sparse candidate set L_c (k nearest of the other side plus
 the current tour). Its duals give, for *every* pair, the reduced cost
 rc_e = c_e − y_i − y_p − Σ_S w_S [e ∈ δ(S)] (dense node terms plus a sparse
-term for pairs inside a cut; :func:`reduced_costs` is the dense JAX form), and
+term for pairs inside a cut; :func:`jra_jax.kernels.reduced_costs` is the dense JAX form), and
 the Lagrangian value
 
     L(y, w) = 2 Σ_v y_v + 2 Σ_S w_S + rc_fixed + Σ_{e ≠ fixed} min(0, rc_e)
@@ -72,7 +72,6 @@ import time
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
-import jax
 import numpy as np
 from scipy.sparse import csr_matrix
 
@@ -80,7 +79,7 @@ from .errors import InputError, SolverError
 from .exact.cuts import component_cuts, incidence, slack_block, slot_blossoms, violated_cuts
 from .highs import new_highs, run_for
 from .instance import Instance
-from .kernels import nearest_pairs
+from .nearest import nearest_pairs
 from .options import COMB_ROUNDS, LP_SOLVERS, PATH_ROUNDS
 from .quiet import quiet_fds
 from .status import slack
@@ -95,22 +94,6 @@ PATH_MIN_SECONDS = 5.0
 
 # One thread: the machine has two cores and batch runs use both.
 _SOLVER_OPTIONS = {"HIGHS": {"threads": 1, "output_flag": False}, "CLARABEL": {"max_threads": 1}}
-
-
-@jax.jit
-def reduced_costs(costs: jax.Array, y_item: jax.Array, y_place: jax.Array,
-                  cut_items: jax.Array, cut_places: jax.Array, w: jax.Array) -> jax.Array:
-    """rc of every pair (m, m): c_ij − y_i − y_j − Σ_S w_S [exactly one of i, j in S].
-
-    ``cut_items`` (s, m) and ``cut_places`` (s, m) say which nodes each cut
-    set holds; [i ∈ S] xor [j ∈ S] = a + b − 2ab, so the cut term is two
-    matrix-vector products and one matrix product. The tests' reference:
-    the bound itself prices block by block (:func:`_price_blocks`).
-    """
-    a = cut_items.astype(costs.dtype)
-    b = cut_places.astype(costs.dtype)
-    cross = (w @ a)[:, None] + (w @ b)[None, :] - 2.0 * (a.T * w) @ b
-    return costs - y_item[:, None] - y_place[None, :] - cross
 
 
 @dataclass(frozen=True)
@@ -197,7 +180,7 @@ class LowerBound:
 
 
 def _priced(costs: np.ndarray, yi: np.ndarray, yp: np.ndarray, S: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """:func:`reduced_costs` for every kind, without its (m, s) @ (s, m) product.
+    """:func:`jra_jax.kernels.reduced_costs` for every kind, without its (m, s) @ (s, m) product.
 
     ``costs`` (K, m, m), ``yi`` and ``yp`` (K, m). [i ∈ S] xor [j ∈ S] =
     a + b − 2ab. The a + b part is two dense vectors (the dual weight of the

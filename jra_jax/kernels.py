@@ -42,6 +42,8 @@ _persistent_cache()
 
 import jax.numpy as jnp  # noqa: E402  (x64 must be set before arrays exist)
 
+from .nearest import k_smallest, nearest_lists, nearest_pairs  # noqa: E402,F401  (numpy; kept importable from here)
+
 
 @jax.jit
 def distance_matrix(a: jax.Array, b: jax.Array) -> jax.Array:
@@ -337,64 +339,81 @@ def nearest_candidates(costs: jax.Array, k: int) -> jax.Array:
     return mask.at[cols, jnp.arange(m)[:, None]].set(True)
 
 
-def nearest_pairs(costs, k: int):
-    """(K, m, mp) bool: pair (i, j) is among the k cheapest of item i's row or of column j, per kind of
-    ``costs`` (K, m, mp) or (m, mp); the rule of :func:`nearest_candidates`.
+# --- subtour-LP reduced costs (the bound prices in numpy, block by block: jra_jax.bounds) ---
 
-    Forbidden pairs (``inf``) never qualify, even where a row has fewer than
-    k allowed ones. Computed with numpy's ``argpartition`` block by block
-    (:func:`k_smallest`) rather than the jitted kernel: ``lax.top_k`` on CPU
-    took 10.0 s for one 5001 × 5001 matrix, argpartition 0.56 s, with the
-    same result.
+@jax.jit
+def reduced_costs(costs: jax.Array, y_item: jax.Array, y_place: jax.Array,
+                  cut_items: jax.Array, cut_places: jax.Array, w: jax.Array) -> jax.Array:
+    """rc of every pair (m, m): c_ij − y_i − y_j − Σ_S w_S [exactly one of i, j in S].
+
+    ``cut_items`` (s, m) and ``cut_places`` (s, m) say which nodes each cut
+    set holds; [i ∈ S] xor [j ∈ S] = a + b − 2ab, so the cut term is two
+    matrix-vector products and one matrix product. The tests' reference:
+    the bound itself prices block by block (:func:`jra_jax.bounds._price_blocks`).
     """
-    import numpy as np
-
-    costs = np.asarray(costs)
-    if costs.ndim == 2:
-        costs = costs[None]
-    K, m, mp = costs.shape
-    mask = np.zeros((K, m, mp), bool)
-    for kind, c in enumerate(costs):
-        rows = k_smallest(c, min(int(k), mp), ordered=False)
-        mask[kind, np.arange(m)[:, None], rows] = True
-        cols = k_smallest(c.T, min(int(k), m), ordered=False)
-        mask[kind, cols, np.arange(mp)[:, None]] = True
-    return mask & np.isfinite(costs)
+    a = cut_items.astype(costs.dtype)
+    b = cut_places.astype(costs.dtype)
+    cross = (w @ a)[:, None] + (w @ b)[None, :] - 2.0 * (a.T * w) @ b
+    return costs - y_item[:, None] - y_place[None, :] - cross
 
 
-def nearest_lists(costs, k: int):
-    """numpy (2m, k) node ids, as :func:`neighbour_lists` (items first, each list cheapest first).
+# --- orientation-keeping local search (the numpy form runs in solves: jra_jax.local_search) ---
 
-    The form the local searches take outside ``jit``; argpartition is about
-    18 times faster than ``lax.top_k`` on CPU at this size (see
-    :func:`nearest_pairs`). Ties may be broken differently.
+from .local_search import MAX_RUN, _move_deltas  # noqa: E402
+
+
+def _apply(I: jax.Array, P: jax.Array, kind: jax.Array, a: jax.Array, b: jax.Array, max_len: int):
+    """The sequence after move (kind, a, b) of :func:`_move_deltas`."""
+    m = I.shape[0]
+    idx = jnp.arange(m)
+
+    def oropt(_):
+        run = kind + 1
+        inside = (idx >= a) & (idx < a + run)
+        # Pairs of the run sort right after pair b, in their order.
+        key = jnp.where(inside, b + 0.5 + (idx - a) / (2.0 * m), idx.astype(jnp.float64))
+        order = jnp.argsort(key)
+        return I[order], P[order]
+
+    def swap_place(_):
+        return I, P.at[a].set(P[b]).at[b].set(P[a])
+
+    def swap_item(_):
+        return I.at[a].set(I[b]).at[b].set(I[a]), P
+
+    branch = jnp.where(kind < max_len, 0, jnp.where(kind == max_len, 1, 2))
+    return jax.lax.switch(branch, (oropt, swap_place, swap_item), None)
+
+
+@partial(jax.jit, static_argnames=("max_moves", "max_len"))
+def oriented_search(L: jax.Array, E: jax.Array, q_I: jax.Array, q_P: jax.Array,
+                    max_moves: int = 100_000, max_len: int = MAX_RUN, tol: float = 1e-12):
+    """Best-improvement or-opt and same-type swaps to a local optimum.
+
+    ``L`` (m, m) carry costs ``L[i, j]``, ``E`` (m, m) empty costs ``E[j, i]``
+    (``inf`` forbids); ``q_I``, ``q_P`` the canonical tour. Returns the new
+    sequences and the number of moves applied.
     """
-    import numpy as np
+    m = q_I.shape[0]
+    scale = jnp.sum(jnp.where(jnp.isfinite(L), L, 0.0)) / m + 1.0
 
-    costs = np.asarray(costs)
-    m = costs.shape[0]
-    k = min(int(k), m)
-    return np.concatenate([k_smallest(costs, k) + m, k_smallest(costs.T, k)])
+    def best(state):
+        I, P, _ = state
+        D = _move_deltas(L, E, I, P, max_len, xp=jnp)
+        flat = jnp.argmin(D)
+        kind, a, b = jnp.unravel_index(flat, D.shape)
+        return D[kind, a, b], kind, a, b
 
+    def cond(state):
+        I, P, k = state
+        delta, *_ = best(state)
+        return (delta < -tol * scale) & (k < max_moves)
 
-#: k_smallest works on row blocks of about this many entries.
-_BLOCK = 1 << 22
+    def body(state):
+        I, P, k = state
+        _, kind, a, b = best(state)
+        I, P = _apply(I, P, kind, a, b, max_len)
+        return I, P, k + 1
 
-
-def k_smallest(a, k: int, ordered: bool = True):
-    """(r, min(k, c)) int64: the column indices of the k smallest entries of each row of ``a`` (r, c),
-    cheapest first when ``ordered``; ``inf`` entries come last. Row blocks bound the scratch memory.
-    """
-    import numpy as np
-
-    r, c = a.shape
-    k = min(int(k), c)
-    out = np.empty((r, k), np.int64)
-    step = max(1, _BLOCK // max(1, c))
-    for r0 in range(0, r, step):
-        blk = np.ascontiguousarray(a[r0:r0 + step])
-        idx = np.argpartition(blk, k - 1, axis=1)[:, :k] if k < c else np.broadcast_to(np.arange(c), blk.shape)
-        if ordered:
-            idx = np.take_along_axis(idx, np.argsort(np.take_along_axis(blk, idx, 1), axis=1, kind="stable"), 1)
-        out[r0:r0 + step] = idx
-    return out
+    I, P, k = jax.lax.while_loop(cond, body, (q_I, q_P, jnp.int64(0)))
+    return I, P, k

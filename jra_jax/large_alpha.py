@@ -15,13 +15,13 @@ import numpy as np
 
 from .errors import InputError
 from .instance import Instance
-from .kernels import nearest_pairs
+from .nearest import nearest_pairs
 from .ppr import PPRResult, ppr
 from .tour import Tour
 
 
 def candidate_edges(instance: Instance, k: int) -> np.ndarray:
-    """(K, m, m) bool: the k-nearest candidate set per kind (see :func:`jra_jax.kernels.nearest_pairs`).
+    """(K, m, m) bool: the k-nearest candidate set per kind (see :func:`jra_jax.nearest.nearest_pairs`).
 
     "Nearest" is by cost, not by position, so it holds for instances given
     by matrices and for asymmetric costs.

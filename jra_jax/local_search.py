@@ -20,34 +20,31 @@ reverses a segment and turns its carry arcs into empty moves):
 Every candidate move of a step is evaluated at once as (m, m) matrices built
 from two gathers of the cost matrices, and the best is applied (best
 improvement): in numpy for a solve (:func:`oriented_search_numpy`, no
-compilation per size), or inside one ``lax.while_loop`` (:func:`oriented_search`,
-the same moves, for ``jit``/``vmap`` callers).
+compilation per size and no JAX import), or inside one ``lax.while_loop``
+(:func:`jra_jax.kernels.oriented_search`, the same moves, for ``jit``/``vmap`` callers).
 """
 
 from __future__ import annotations
 
-from functools import partial
 from typing import Callable
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 
 from .instance import Instance
-from . import kernels  # noqa: F401  (switches JAX to 64-bit floats first)
 from .tour import Tour
 
 #: Or-opt run lengths tried, in pairs.
 MAX_RUN = 3
 
 
-def _move_deltas(L: jax.Array, E: jax.Array, I: jax.Array, P: jax.Array, max_len: int, xp=jnp):
+def _move_deltas(L, E, I, P, max_len: int, xp=np):
     """Cost change of every move: (max_len + 2, m, m), or-opt runs first, then the two swaps.
 
     Or-opt entry ``[l-1, s, t]`` moves the run of l pairs starting at s to
     after pair t; swap entries ``[a, b]`` exchange the placeholders (or
     items) of pairs a and b. Invalid moves are ``+inf``. ``xp`` is the array
-    module: ``jax.numpy`` inside the kernel, ``numpy`` for :func:`oriented_search_numpy`.
+    module: ``numpy`` for :func:`oriented_search_numpy`, ``jax.numpy`` inside
+    :func:`jra_jax.kernels.oriented_search`.
     """
     m = I.shape[0]
     M = E[P[:, None], I[None, :]]          # M[t, s] = E[P[t], I[s]]
@@ -74,67 +71,10 @@ def _move_deltas(L: jax.Array, E: jax.Array, I: jax.Array, P: jax.Array, max_len
     return xp.stack(out)
 
 
-def _apply(I: jax.Array, P: jax.Array, kind: jax.Array, a: jax.Array, b: jax.Array, max_len: int):
-    """The sequence after move (kind, a, b) of :func:`_move_deltas`."""
-    m = I.shape[0]
-    idx = jnp.arange(m)
-
-    def oropt(_):
-        run = kind + 1
-        inside = (idx >= a) & (idx < a + run)
-        # Pairs of the run sort right after pair b, in their order.
-        key = jnp.where(inside, b + 0.5 + (idx - a) / (2.0 * m), idx.astype(jnp.float64))
-        order = jnp.argsort(key)
-        return I[order], P[order]
-
-    def swap_place(_):
-        return I, P.at[a].set(P[b]).at[b].set(P[a])
-
-    def swap_item(_):
-        return I.at[a].set(I[b]).at[b].set(I[a]), P
-
-    branch = jnp.where(kind < max_len, 0, jnp.where(kind == max_len, 1, 2))
-    return jax.lax.switch(branch, (oropt, swap_place, swap_item), None)
-
-
-@partial(jax.jit, static_argnames=("max_moves", "max_len"))
-def oriented_search(L: jax.Array, E: jax.Array, q_I: jax.Array, q_P: jax.Array,
-                    max_moves: int = 100_000, max_len: int = MAX_RUN, tol: float = 1e-12):
-    """Best-improvement or-opt and same-type swaps to a local optimum.
-
-    ``L`` (m, m) carry costs ``L[i, j]``, ``E`` (m, m) empty costs ``E[j, i]``
-    (``inf`` forbids); ``q_I``, ``q_P`` the canonical tour. Returns the new
-    sequences and the number of moves applied.
-    """
-    m = q_I.shape[0]
-    scale = jnp.sum(jnp.where(jnp.isfinite(L), L, 0.0)) / m + 1.0
-
-    def best(state):
-        I, P, _ = state
-        D = _move_deltas(L, E, I, P, max_len)
-        flat = jnp.argmin(D)
-        kind, a, b = jnp.unravel_index(flat, D.shape)
-        return D[kind, a, b], kind, a, b
-
-    def cond(state):
-        I, P, k = state
-        delta, *_ = best(state)
-        return (delta < -tol * scale) & (k < max_moves)
-
-    def body(state):
-        I, P, k = state
-        _, kind, a, b = best(state)
-        I, P = _apply(I, P, kind, a, b, max_len)
-        return I, P, k + 1
-
-    I, P, k = jax.lax.while_loop(cond, body, (q_I, q_P, jnp.int64(0)))
-    return I, P, k
-
-
 def oriented_search_numpy(L: np.ndarray, E: np.ndarray, q_I: np.ndarray, q_P: np.ndarray,
                           max_moves: int = 100_000, max_len: int = MAX_RUN, tol: float = 1e-12,
                           stop: Callable[[], bool] | None = None) -> tuple[np.ndarray, np.ndarray, int]:
-    """:func:`oriented_search` in numpy: the same moves in the same order, with nothing to compile.
+    """:func:`jra_jax.kernels.oriented_search` in numpy: the same moves in the same order, with nothing to compile.
 
     The kernel evaluates the best move twice per step (in its loop's
     condition and body); here once. From merged tours of generated

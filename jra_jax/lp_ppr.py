@@ -27,7 +27,7 @@ import numpy as np
 from .errors import InputError, TourError
 from .exact.solver import solve_problem
 from .instance import Instance
-from .kernels import nearest_pairs
+from .nearest import nearest_pairs
 from .ppr import RegionTally, finish, ppr, prepare, reconnect_regions
 from .stop import NoLimit, StoppingCriterion
 from .status import OPTIMAL

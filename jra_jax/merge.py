@@ -14,11 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-import jax.numpy as jnp
-
 from .errors import InputError, NoTourFound
 from .instance import Instance
-from .kernels import greedy_merge, greedy_merge_near
 from .options import MERGE_NEAR_ABOVE_PAIRS, MERGE_NEAR_K
 from .tour import Tour
 
@@ -115,15 +112,18 @@ def initial_tour(instance: Instance, near: int | None = None, stop=None, compile
         from .compiled import compiled, is_compiled
 
         if is_compiled(name, args, {}):
-            ei2, ep2, log, k = compiled(name, kernel, args, {}).result()(*args)
+            ei2, ep2, log, k = compiled(name, kernel(), args, {}).result()(*args)
         else:
             ei2, ep2, log, k = greedy_merge_numpy(*args)
             if compile:
                 # Started after the numpy merge: its tracing holds the interpreter,
                 # and the numpy loop took 65 ms instead of 5 ms beside it (n=116).
-                compiled(name, kernel, args, {})
+                compiled(name, kernel(), args, {})
     else:
-        ei2, ep2, log, k = kernel(*(jnp.asarray(a) for a in args))
+        fn = kernel()  # imports the kernels, which switch JAX to 64-bit floats before any array exists
+        import jax.numpy as jnp
+
+        ei2, ep2, log, k = fn(*(jnp.asarray(a) for a in args))
     log = np.asarray(log)[: int(k)]
     n_clc = np.unique(np.concatenate([log[:, [0, 2]].ravel(), log[:, [1, 3]].ravel() + m]))
     tour = Tour.from_edges(m, np.stack([np.asarray(ei2), np.asarray(ep2)], 1))
@@ -133,7 +133,7 @@ def initial_tour(instance: Instance, near: int | None = None, stop=None, compile
 
 
 def _merge_inputs(instance: Instance, near: int | None):
-    """Two-way assignment, cycle labels, and the merge kernel's name, function and arguments."""
+    """Two-way assignment, cycle labels, and the merge kernel's name, a function returning it, and its arguments."""
     m = instance.m
     forward, backward = two_way_assignment(instance.costs)
     ei = np.concatenate([np.arange(m), backward])
@@ -146,7 +146,13 @@ def _merge_inputs(instance: Instance, near: int | None):
     args = (np.asarray(instance.costs, np.float64), ei, ep, label, movable)
     if near:
         args += (np.asarray(_near_slots(instance, ei, ep, int(near)), np.int64),)
-    name, kernel = ("greedy_merge_near", greedy_merge_near) if near else ("greedy_merge", greedy_merge)
+    name = "greedy_merge_near" if near else "greedy_merge"
+
+    def kernel():  # the jitted function, imported (with JAX) only when it runs or compiles
+        from . import kernels
+
+        return getattr(kernels, name)
+
     return forward, backward, label, name, kernel, args
 
 
@@ -161,7 +167,7 @@ def prepare(instance: Instance, near: int | None = None):
     if instance.is_directed or instance.m > NUMPY_MERGE_UP_TO_PAIRS:
         return None
     *_, name, kernel, args = _merge_inputs(instance, near)
-    return compiled(name, kernel, args, {})
+    return compiled(name, kernel(), args, {})
 
 
 def greedy_merge_numpy(costs: np.ndarray, ei: np.ndarray, ep: np.ndarray, label: np.ndarray,

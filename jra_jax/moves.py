@@ -8,15 +8,16 @@ from __future__ import annotations
 
 from typing import Callable
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 
 from .compiled import compiled, when_ready
 from .instance import Instance
-from .kernels import nearest_lists, two_opt, two_opt_near
+from .nearest import nearest_lists
 from .options import TWO_OPT_NEAR_ABOVE_PAIRS, TWO_OPT_NEAR_K
 from .tour import Tour
+
+# JAX is imported where a kernel runs (the near 2-opt, batches): a solve that
+# needs none does not pay its 1.2 s import.
 
 
 def interleave(tour: Tour) -> np.ndarray:
@@ -50,6 +51,11 @@ def two_opt_tour(instance: Instance, tour: Tour, max_moves: int = 100_000,
     if not near:
         seq, total = two_opt_full(costs, interleave(tour), max_moves=max_moves, stop=stop)
         return Tour.from_sequences(seq[0::2], seq[1::2]), total
+    from .kernels import two_opt_near  # first: it switches JAX to 64-bit floats
+
+    import jax
+    import jax.numpy as jnp
+
     nbr = jnp.asarray(nearest_lists(costs, int(near)))
     if stop is None:
         seq, total = two_opt_near(costs, interleave(tour), nbr, max_moves=max_moves)
@@ -170,7 +176,10 @@ def two_opt_batch(instances: list[Instance], tours: list[Tour], max_moves: int =
     padded instance; should a move ever split the dummy chain oddly, that
     instance is redone on its own).
     """
+    from .kernels import two_opt  # first: it switches JAX to 64-bit floats
+
     import jax
+    import jax.numpy as jnp
 
     if len(instances) != len(tours):
         raise ValueError(f"{len(instances)} instances but {len(tours)} tours")

@@ -144,11 +144,13 @@ def _jar_merge_stage(instance: Instance, ctx: SolveContext, merged: MergeResult,
 
 def _polish_stages(instance: Instance, ctx: SolveContext, tour: Tour) -> Tour:
     """SLPPR passes (paper 2.5): PPR in circles along the tour."""
-    from .polish import PolishMemo, adaptive_radius, slppr_pass
-
     opt: PaperOptions = ctx.options  # type: ignore[assignment]
     rounds = opt.polish_rounds
-    if rounds and not instance.has_coordinates:
+    if not rounds:  # (auto's default): nothing to import, JAX's circle kernel included
+        return tour
+    from .polish import PolishMemo, adaptive_radius, slppr_pass
+
+    if not instance.has_coordinates:
         ctx.stats["polish"] = "skipped: SLPPR circles need coordinates"
         return tour
     radius = opt.radius if opt.n_in is None else adaptive_radius(instance.n, float(opt.n_in))

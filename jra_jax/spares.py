@@ -19,10 +19,8 @@ every tour, so only it gives a bound.
 
 from __future__ import annotations
 
-from functools import partial
+from functools import lru_cache, partial
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 
 from .instance import Instance
@@ -72,7 +70,7 @@ def swap_gains(carry, empty, before, after, used, spare, xp=np):
 
     Returns the flat index of the best move in the (n, S) table and its
     cost change (negative: the tour gets cheaper). ``xp`` is the array
-    module: numpy in :func:`spare_swaps`, ``jax.numpy`` in :data:`swap_gains_kernel`.
+    module: numpy in :func:`spare_swaps`, ``jax.numpy`` in :func:`swap_gains_kernel`.
     """
     now = carry[before, used] + empty[after, used]
     new = carry[before][:, spare] + empty[after][:, spare]
@@ -81,10 +79,23 @@ def swap_gains(carry, empty, before, after, used, spare, xp=np):
     return k, delta.ravel()[k]
 
 
-#: :func:`swap_gains` jitted, for ``jit``/``vmap`` callers (the same moves;
-#: tested). Solves use the numpy form: the kernel compiled for every (n, S)
-#: shape, and a 0.2 s tray solve of a new size took 0.33-0.72 s.
-swap_gains_kernel = jax.jit(partial(swap_gains, xp=jnp))
+def swap_gains_kernel(carry, empty, before, after, used, spare):
+    """:func:`swap_gains` jitted, for ``jit``/``vmap`` callers (the same move; tested).
+
+    Solves use the numpy form: the kernel compiled for every (n, S) shape,
+    and a 0.2 s tray solve of a new size took 0.33-0.72 s.
+    """
+    return _swap_kernel()(carry, empty, before, after, used, spare)
+
+
+@lru_cache(maxsize=1)
+def _swap_kernel():
+    from . import kernels  # noqa: F401  (64-bit floats first)
+
+    import jax
+    import jax.numpy as jnp
+
+    return jax.jit(partial(swap_gains, xp=jnp))
 
 
 def spare_swaps(instance: Instance, tour: Tour, stop: StoppingCriterion | None = None,

@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 
 from jra_jax import generate
-from jra_jax.bounds import reduced_costs, subtour_bound
+from jra_jax.bounds import subtour_bound
+from jra_jax.kernels import reduced_costs
 from jra_jax.errors import InputError
 from jra_jax.io import check_optimum, read_dataset, read_optimal
 from jra_jax.solve import solve

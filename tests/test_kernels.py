@@ -51,15 +51,16 @@ def test_numpy_nearest_sets_equal_the_jitted_kernels():
     # and forbidden (inf) pairs never.
     import jax.numpy as jnp
 
-    from jra_jax import kernels
-    from jra_jax.kernels import nearest_candidates, nearest_lists, nearest_pairs, neighbour_lists
+    from jra_jax import nearest
+    from jra_jax.kernels import nearest_candidates, neighbour_lists
+    from jra_jax.nearest import nearest_lists, nearest_pairs
 
     rng = np.random.default_rng(7)
     for m, k in ((1, 1), (5, 3), (40, 8), (40, 40)):
         c = rng.random((m, m))
         assert np.array_equal(nearest_pairs(c, k)[0], np.asarray(nearest_candidates(jnp.asarray(c), k)))
         assert np.array_equal(nearest_lists(c, k), np.asarray(neighbour_lists(jnp.asarray(c), k)))
-    kernels._BLOCK, old = 37, kernels._BLOCK  # several row blocks
+    nearest._BLOCK, old = 37, nearest._BLOCK  # several row blocks
     try:
         c = rng.random((2, 30, 34))
         c[rng.random(c.shape) < 0.3] = np.inf
@@ -74,4 +75,4 @@ def test_numpy_nearest_sets_equal_the_jitted_kernels():
                 assert got[kind, col[np.isfinite(c[kind, col, j])], j].all()
             assert got[kind].sum() <= 4 * (30 + 34)
     finally:
-        kernels._BLOCK = old
+        nearest._BLOCK = old

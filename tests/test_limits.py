@@ -425,3 +425,22 @@ def test_warm_up_compiles_what_short_solves_use_and_checks_its_budget():
     for bad in (0, -1.0, float("nan"), "soon", None):
         with pytest.raises(InputError, match="seconds must be positive"):
             jra_jax.warm_up(inst, bad)
+
+
+def test_short_solves_do_not_import_jax():
+    """A solve under 2 s needs no kernel (numpy merge, 2-opt and or-opt; the 3-opt only once compiled),
+    so a fresh process never pays JAX's 1.2 s import for it: symmetric, typed, and a tray."""
+    import subprocess
+    import sys
+
+    code = ("import sys\n"
+            "from jra_jax import generate\n"
+            "from jra_jax.instance import generate_tray\n"
+            "from jra_jax.solve import solve\n"
+            "from jra_jax.stop import MaxRuntime\n"
+            "for inst in (generate(60, 1), generate(40, 2, types=3), generate_tray(20, 4, 6, 3)):\n"
+            "    solve(inst, stop=MaxRuntime(0.5))\n"
+            "print('jax' in sys.modules)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().splitlines()[-1] == "False"

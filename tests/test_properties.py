@@ -133,7 +133,8 @@ def test_numpy_oriented_search_makes_the_kernels_moves(inst, seed):
     """local_search runs oriented_search_numpy; the jitted oriented_search must make the same moves."""
     import jax.numpy as jnp
 
-    from jra_jax.local_search import oriented_search, oriented_search_numpy
+    from jra_jax.kernels import oriented_search
+    from jra_jax.local_search import oriented_search_numpy
     from jra_jax.merge import initial_tour
     from jra_jax.tour import Tour
 
