@@ -42,7 +42,6 @@ _persistent_cache()
 
 import jax.numpy as jnp  # noqa: E402  (x64 must be set before arrays exist)
 
-from .nearest import k_smallest, nearest_lists, nearest_pairs  # noqa: E402,F401  (numpy; kept importable from here)
 
 
 @jax.jit

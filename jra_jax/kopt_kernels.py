@@ -15,7 +15,7 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .kopt import KICK_PAIRS, STEPS_PER_CALL, _TYPES  # noqa: E402
+from .kopt import KICK_PAIRS, _TYPES, descent_key  # noqa: E402
 from .nearest import nearest_lists  # noqa: E402
 
 
@@ -332,7 +332,5 @@ def iterated(L, E, cand, s, key, goal: int, start: int, kicks: int, kick_pairs: 
 
 def descent_shapes(m: int, k: int) -> tuple[tuple, dict]:
     """:func:`jra_jax.kopt.descent_key`'s shapes as ``jax.ShapeDtypeStruct`` (what compiling needs)."""
-    from .kopt import descent_key
-
     shapes, static = descent_key(m, k)
     return tuple(jax.ShapeDtypeStruct(a.shape, a.dtype) for a in shapes), static

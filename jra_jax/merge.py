@@ -106,7 +106,7 @@ def initial_tour(instance: Instance, near: int | None = None, stop=None, compile
         return directed_initial_tour(instance)
     m = instance.m
     costs = instance.costs
-    forward, _, label, name, kernel, args = _merge_inputs(instance, near)
+    forward, label, name, kernel, args = _merge_inputs(instance, near)
     n_cycles = len(np.unique(label))
     if stop is not None and m <= NUMPY_MERGE_UP_TO_PAIRS:
         from .compiled import compiled, is_compiled
@@ -133,7 +133,7 @@ def initial_tour(instance: Instance, near: int | None = None, stop=None, compile
 
 
 def _merge_inputs(instance: Instance, near: int | None):
-    """Two-way assignment, cycle labels, and the merge kernel's name, a function returning it, and its arguments."""
+    """The forward assignment, cycle labels, and the merge kernel's name, a function returning it, and its arguments."""
     m = instance.m
     forward, backward = two_way_assignment(instance.costs)
     ei = np.concatenate([np.arange(m), backward])
@@ -153,7 +153,7 @@ def _merge_inputs(instance: Instance, near: int | None):
 
         return getattr(kernels, name)
 
-    return forward, backward, label, name, kernel, args
+    return forward, label, name, kernel, args
 
 
 def prepare(instance: Instance, near: int | None = None):

@@ -64,11 +64,7 @@ def _merge_stages(instance: Instance, ctx: SolveContext, near: int | None = None
     ``near`` is :func:`~jra_jax.merge.initial_tour`'s (default: by size).
     """
     t0 = time.perf_counter()
-    # With a clock, a merge kernel still compiling is not waited for
-    # (merge.NUMPY_MERGE_UP_TO_PAIRS), and only longer solves start compiling one (COMPILE_FROM_SECONDS).
-    left = ctx.stop.time_limit()
-    merged = initial_tour(instance, near=near, stop=ctx.stop if left is not None else None,
-                          compile=left is None or left >= COMPILE_FROM_SECONDS)
+    merged = initial_tour(instance, near=near, **_merge_clock(ctx))
     ctx.lower_bound = merged.lower_bound
     ctx.stage("merge", instance, merged.tour, t0)
     ctx.stats.update(n_cycles=merged.n_cycles, n_clc=int(len(merged.n_clc)))
@@ -561,6 +557,14 @@ POLISH_UP_TO_PAIRS = 2501
 COMPILE_FROM_SECONDS = 2.0
 
 
+def _merge_clock(ctx: SolveContext) -> dict:
+    """``stop`` and ``compile`` for :func:`~jra_jax.merge.initial_tour`: with a clock a merge kernel still
+    compiling is not waited for (merge.NUMPY_MERGE_UP_TO_PAIRS), and only solves of
+    :data:`COMPILE_FROM_SECONDS` or more (or without a limit) start compiling one."""
+    left = ctx.stop.time_limit()
+    return {"stop": ctx.stop if left is not None else None, "compile": left is None or left >= COMPILE_FROM_SECONDS}
+
+
 def polishes(instance: Instance) -> bool:
     """Whether the final 3-opt applies to ``instance``: no spare placeholders, at most :data:`POLISH_UP_TO_PAIRS` pairs."""
     return not instance.spares and instance.m <= POLISH_UP_TO_PAIRS
@@ -683,9 +687,7 @@ def _with_spares(instance: Instance, ctx: SolveContext, method: str, support: bo
         if method == "exact" and not ctx.stop():
             best = _exact_stage(instance, ctx, best)
         return best
-    left = ctx.stop.time_limit()
-    best = first_tour(instance, stop=ctx.stop if left is not None else None,
-                      compile=left is None or left >= COMPILE_FROM_SECONDS)
+    best = first_tour(instance, **_merge_clock(ctx))
     ctx.stage("merge (all placeholders)", instance, best, t0)
     _, bound = _bound_stage(instance, best, ctx)
     if ctx.stop():

@@ -109,19 +109,22 @@ def general_instances(draw, max_n=6):
     return Instance.from_matrices(rng.random((n + 1, n + 1)), rng.random((n + 1, n + 1)))
 
 
-@SLOW
-@given(general_instances(), st.integers(min_value=0, max_value=2**31 - 1))
-def test_local_search_keeps_tours_valid_and_never_worse(inst, seed):
-    from jra_jax.local_search import local_search
+def _merged_and_shuffled(inst, seed):
+    """The merged tour, and a random valid start: a random order of its pairs."""
     from jra_jax.merge import initial_tour
     from jra_jax.tour import Tour
 
     start = initial_tour(inst).tour
-    # Also from a random valid start: a random order of the merged pairs.
-    rng = np.random.default_rng(seed)
-    order = np.concatenate([[0], 1 + rng.permutation(inst.n)])
-    shuffled = Tour.from_sequences(start.q_I[order], start.q_P[order])
-    for tour in (start, shuffled):
+    order = np.concatenate([[0], 1 + np.random.default_rng(seed).permutation(inst.n)])
+    return start, Tour.from_sequences(start.q_I[order], start.q_P[order])
+
+
+@SLOW
+@given(general_instances(), st.integers(min_value=0, max_value=2**31 - 1))
+def test_local_search_keeps_tours_valid_and_never_worse(inst, seed):
+    from jra_jax.local_search import local_search
+
+    for tour in _merged_and_shuffled(inst, seed):
         better, _ = local_search(inst, tour)
         validate(better, inst)
         assert better.cost(inst) <= tour.cost(inst) + 1e-12
@@ -135,13 +138,8 @@ def test_numpy_oriented_search_makes_the_kernels_moves(inst, seed):
 
     from jra_jax.kernels import oriented_search
     from jra_jax.local_search import oriented_search_numpy
-    from jra_jax.merge import initial_tour
-    from jra_jax.tour import Tour
 
-    start = initial_tour(inst).tour
-    rng = np.random.default_rng(seed)
-    order = np.concatenate([[0], 1 + rng.permutation(inst.n)])
-    for tour in (start, Tour.from_sequences(start.q_I[order], start.q_P[order])):
+    for tour in _merged_and_shuffled(inst, seed):
         I, P, k = oriented_search(jnp.asarray(inst.load), jnp.asarray(inst.empty), jnp.asarray(tour.q_I),
                                   jnp.asarray(tour.q_P))
         I2, P2, k2 = oriented_search_numpy(inst.load, inst.empty, tour.q_I, tour.q_P)
