@@ -69,6 +69,11 @@ import numpy as np
 from .errors import InputError
 
 METRICS = ("euclidean", "manhattan", "chebyshev")
+#: Instances whose :meth:`Instance.cost_scale` lies in this range are solved
+#: as given; others on a copy scaled by a power of two
+#: (:meth:`Instance.normalising_factor`). The shared dataset (unit square)
+#: and coordinates up to 1000 solve unchanged either way.
+NORMAL_COST_SCALE = (1.0 / 64.0, 64.0)
 
 
 def column_placeholders(n: int, p: int) -> np.ndarray:
@@ -426,6 +431,58 @@ class Instance:
         if self.load_costs is not None:
             L, E = self._local_matrices
             changes.update(load_costs=np.array(L[:, full]), empty_costs=np.array(E[full, :]))
+        return dataclasses.replace(self, **changes)
+
+    def cost_scale(self) -> float:
+        """The size of a typical cost: the coordinates' extent, or the median finite matrix entry.
+
+        The extent is the largest spread of any axis over all points
+        (start and goal included); the median is taken over at most
+        65,536 entries, evenly strided, of both matrices. 0 when every cost is 0.
+        """
+        if self.load_costs is None:
+            pts = np.vstack([self.items, self.placeholders, self.start[None, :], self.goal[None, :]])
+            return float(np.max(np.ptp(pts, axis=0)))
+        flat = np.concatenate([self.load_costs.ravel(), self.empty_costs.ravel()])
+        sample = flat[::max(1, len(flat) // 65536)]
+        sample = sample[np.isfinite(sample)]
+        return float(np.median(sample)) if len(sample) else 0.0
+
+    def normalising_factor(self) -> float:
+        """A power of two that brings :meth:`cost_scale` near 1, or 1.0 when it lies in :data:`NORMAL_COST_SCALE`.
+
+        :func:`jra_jax.solve.solve` solves a copy scaled by it
+        (:meth:`scaled`): the LP and MIP solvers' tolerances and the local
+        searches' "improving" test are partly absolute, so costs far from 1
+        misbehaved (a uniform n=100 instance in micrometres, coordinates up
+        to 1e5, spent 15.6 s in a 2-opt that takes 0.02 s in the unit
+        square, cycling on moves whose gain was rounding noise).
+        Multiplying by a power of two is exact in floating point, so the
+        tour's cost on the original instance is exactly the scaled one's
+        divided by the factor.
+        """
+        scale = self.cost_scale()
+        lo, hi = NORMAL_COST_SCALE
+        if not np.isfinite(scale) or scale <= 0 or lo <= scale <= hi:
+            return 1.0
+        return float(2.0 ** -round(np.log2(scale)))
+
+    def scaled(self, factor: float) -> "Instance":
+        """The same instance with every cost multiplied by ``factor`` > 0 (coordinates and matrices alike).
+
+        Every metric is homogeneous, so scaled coordinates scale the
+        distances; forbidden arcs stay forbidden.
+        """
+        import dataclasses
+
+        if not (np.isfinite(factor) and factor > 0):
+            raise InputError(f"{self.label()}: scaled() needs a positive finite factor, got {factor!r}")
+        changes: dict = {"directed": self.directed}
+        if self.has_coordinates:
+            changes.update(items=self.items * factor, placeholders=self.placeholders * factor,
+                           start=self.start * factor, goal=self.goal * factor)
+        if self.load_costs is not None:
+            changes.update(load_costs=self.load_costs * factor, empty_costs=self.empty_costs * factor)
         return dataclasses.replace(self, **changes)
 
     def label(self) -> str:

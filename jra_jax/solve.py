@@ -12,6 +12,7 @@ tour. (There is no ``seed``: no stage makes a random choice.)
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 from typing import Callable
@@ -827,6 +828,12 @@ def solve(instance: Instance, method: str = "auto", stop: StoppingCriterion | No
     """
     if method not in METHODS:
         raise InputError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+    factor = instance.normalising_factor()
+    if factor != 1.0:
+        # Costs far from 1 are solved on an exactly scaled copy (the solvers' tolerances are partly absolute).
+        if "radius" in options and isinstance(options["radius"], (int, float)):
+            options = {**options, "radius": options["radius"] * factor}  # SLPPR's radius is in coordinate units
+        return _unscaled(solve(instance.scaled(factor), method, stop, **options), instance, factor)
     ctx = SolveContext(stop=stop if stop is not None else NoLimit(), options=options_for(method, options))
     if ctx.options.ils and ctx.stop.time_limit() is None:
         raise InputError("ils kicks until the time limit: give a stop criterion with one (MaxRuntime, --time-limit)")
@@ -858,3 +865,17 @@ def solve(instance: Instance, method: str = "auto", stop: StoppingCriterion | No
     return Result(instance=instance, method=method, tour=tour, cost=cost, seconds=seconds,
                   stages=tuple(ctx.stages), lower_bound=ctx.lower_bound, status=ctx.status,
                   stats=dict(ctx.stats))
+
+
+def _unscaled(res: Result, instance: Instance, factor: float) -> Result:
+    """``res``, a solve of ``instance.scaled(factor)``, stated for ``instance``: costs and bounds divided by ``factor``."""
+    inv = 1.0 / factor
+    back = lambda v: None if v is None else v * inv  # noqa: E731
+    stages = tuple(dataclasses.replace(st, cost=st.cost * inv, bound=back(st.bound)) for st in res.stages)
+    stats = {**res.stats, "cost_factor": factor}
+    for key in ("bound", "radius"):
+        if isinstance(stats.get(key), (int, float)):
+            stats[key] = stats[key] * inv
+    cost = res.tour.cost(instance) if res.tour is not None else res.cost
+    return dataclasses.replace(res, instance=instance, cost=cost, stages=stages, lower_bound=back(res.lower_bound),
+                               stats=stats)
