@@ -30,7 +30,7 @@ from .options import (AUTO_MERGE_NEAR_K, CERTIFY_SECONDS_PER_PAIR, COMB_ROUNDS, 
                       AutoOptions, ExactOptions, MergeOptions, PaperOptions, options_for)
 from .result import Result, Stage
 from .status import FEASIBLE, INFEASIBLE, NO_SOLUTION, OPTIMAL, meets, slack
-from .stop import Earlier, NoLimit, StoppingCriterion
+from .stop import AnyOf, Earlier, MaxRuntime, NoLimit, StoppingCriterion
 from .tour import Tour, validate
 
 
@@ -59,10 +59,13 @@ class SolveContext:
 Method = Callable[[Instance, SolveContext], Tour]
 
 
-def _merge_stages(instance: Instance, ctx: SolveContext, near: int | None = None) -> tuple[MergeResult, Tour]:
+def _merge_stages(instance: Instance, ctx: SolveContext, near: int | None = None,
+                  or_opt: bool = False) -> tuple[MergeResult, Tour]:
     """Algorithm 1 (stage "merge", with the two-matching bound), then the local search.
 
     ``near`` is :func:`~jra_jax.merge.initial_tour`'s (default: by size).
+    ``or_opt``: on symmetric instances, or-opt alternates with the 2-opt
+    (:data:`SYMMETRIC_OR_OPT_UP_TO_PAIRS`).
     """
     t0 = time.perf_counter()
     merged = initial_tour(instance, near=near, **_merge_clock(ctx))
@@ -80,6 +83,8 @@ def _merge_stages(instance: Instance, ctx: SolveContext, near: int | None = None
             ctx.stats["or_opt_moves"] = moves
         else:
             tour, moves = two_opt_tour(instance, tour, stop=ctx.stop)
+            if or_opt and instance.m <= SYMMETRIC_OR_OPT_UP_TO_PAIRS:
+                tour, moves, ctx.stats["or_opt_moves"] = _with_or_opt(instance, tour, moves, ctx.stop)
             ctx.stage("2-opt", instance, tour, t0)
             ctx.stats["two_opt_moves"] = moves
     if (ctx.options.three_opt or ctx.options.ils) and not ctx.stop():
@@ -88,12 +93,40 @@ def _merge_stages(instance: Instance, ctx: SolveContext, near: int | None = None
     return merged, tour
 
 
+#: Up to this many pairs, the 2-opt stage of a symmetric instance alternates
+#: with or-opt (:func:`~jra_jax.local_search.local_search`, runs of pairs
+#: moved without reversal) until neither improves. 2-opt cannot move a pair
+#: as a unit: where items sit on placeholders (a tray rearranged among its
+#: own slots) it found no move from a merged tour 13 % above LKH-3's, and
+#: or-opt then gained 6.6 %.
+SYMMETRIC_OR_OPT_UP_TO_PAIRS = 501
+#: ...for at most this many or-opt rounds.
+SYMMETRIC_OR_OPT_ROUNDS = 8
+
+
+def _with_or_opt(instance: Instance, tour: Tour, moves: int, stop) -> tuple[Tour, int, int]:
+    """Or-opt and 2-opt in turn from a 2-opt optimum; returns the tour, the 2-opt moves and the or-opt moves."""
+    or_moves = 0
+    for _ in range(SYMMETRIC_OR_OPT_ROUNDS):
+        if stop():
+            break
+        tour, k = local_search(instance, tour, stop=stop)
+        or_moves += k
+        if k == 0 or stop():
+            break
+        tour, k = two_opt_tour(instance, tour, stop=stop)
+        moves += k
+        if k == 0:
+            break
+    return tour, moves, or_moves
+
+
 def _merge_method(instance: Instance, ctx: SolveContext) -> Tour:
     return _merge_stages(instance, ctx)[1]
 
 
 def _exact_method(instance: Instance, ctx: SolveContext) -> Tour:
-    return _exact_stage(instance, ctx, _merge_method(instance, ctx))
+    return _exact_stage(instance, ctx, _merge_stages(instance, ctx, or_opt=True)[1])
 
 
 def _exact_stage(instance: Instance, ctx: SolveContext, tour: Tour) -> Tour:
@@ -435,11 +468,44 @@ def _auto_method(instance: Instance, ctx: SolveContext) -> Tour:
     route = opt.route if opt.route != "size" else _size_route(instance, ctx.stop.time_limit())
     ctx.stats["route"] = route
     if route == "exact":
-        return _exact_method(instance, ctx)
+        return _exact_route(instance, ctx)
     # JAR-merge gets a share of the time only: the later stages use it better (see JAR_MERGE_SHARE).
     tour = _paper_method(instance, ctx, near=auto_merge_near(instance), jar_share=JAR_MERGE_SHARE)
     if ctx.stop() or not _exact_layer_ready(ctx):
         return tour
+    survivors, bound = _bound_stage(instance, tour, ctx)
+    return _prove(instance, ctx, tour, bound, survivors)
+
+
+#: ``auto``'s exact route gives the whole-instance MIP this many times
+#: :data:`~jra_jax.options.EXACT_SECONDS_PER_ITEM2` · n² seconds (at least
+#: :data:`EXACT_SLICE_MIN_SECONDS`); unproven by then, and with time left, the
+#: bound, LP-PPR and certification follow from its best tour. Uniform
+#: instances are proven well inside the slice (n=100 1000-1039: median 0.69 s,
+#: the slowest 3.5 s; the slice is 9.6 s), so it only changes the outcome of
+#: MIPs that stall: where items sit on placeholders (a tray rearranged among
+#: its own slots) the MIP's bound stays at the root LP and a generated n=120
+#: kept a 10.8 % gap after 60 s.
+EXACT_SLICE_PER_ITEM2 = 8.0
+EXACT_SLICE_MIN_SECONDS = 2.0
+
+
+def _exact_route(instance: Instance, ctx: SolveContext) -> Tour:
+    """The ``exact`` method within its slice (:data:`EXACT_SLICE_PER_ITEM2`), then the certify route's proof if unproven."""
+    stop = ctx.stop
+    n = instance.n
+    slice_ = max(EXACT_SLICE_MIN_SECONDS, EXACT_SLICE_PER_ITEM2 * EXACT_SECONDS_PER_ITEM2 * n * n)
+    left = stop.time_limit()
+    if left is not None and left <= slice_:
+        return _exact_method(instance, ctx)
+    ctx.stop = AnyOf((stop, MaxRuntime(slice_)))  # a MaxRuntime's clock starts when it is made
+    try:
+        tour = _exact_method(instance, ctx)
+    finally:
+        ctx.stop = stop
+    if ctx.status == OPTIMAL or stop() or not _exact_layer_ready(ctx):
+        return tour
+    ctx.stats["exact_slice"] = f"not proven in {slice_:.1f} s; bound, LP-PPR and certification followed"
     survivors, bound = _bound_stage(instance, tour, ctx)
     return _prove(instance, ctx, tour, bound, survivors)
 

@@ -1,12 +1,14 @@
 """Time limits, solver faults and degenerate geometry."""
 
+import sys
+
 import numpy as np
 import pytest
 
 from jra_jax import Instance, InputError, SolverError, generate, validate
 from jra_jax.instance import check_dense_fits
 from jra_jax.solve import METHODS, solve
-from jra_jax.stop import MaxRuntime
+from jra_jax.stop import MaxRuntime, NoLimit
 
 from conftest import brute_force_optimum
 
@@ -444,3 +446,43 @@ def test_short_solves_do_not_import_jax():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip().splitlines()[-1] == "False"
+
+
+def _items_on_places(n, seed):
+    """Items sitting on the placeholders' points (a tray rearranged among its own slots)."""
+    rng = np.random.default_rng(seed)
+    P = rng.random((n, 2))
+    return Instance(P[rng.permutation(n)].copy(), P)
+
+
+def test_or_opt_moves_pairs_that_two_opt_cannot_and_never_worsens_the_tour():
+    from jra_jax.merge import initial_tour
+    from jra_jax.moves import two_opt_tour
+    from jra_jax.solve import _with_or_opt
+
+    stuck = 0
+    for inst in (_items_on_places(40, 1), _items_on_places(40, 2), generate(40, 3), generate(40, 3, metric="chebyshev")):
+        start, _ = two_opt_tour(inst, initial_tour(inst).tour)
+        tour, two, orr = _with_or_opt(inst, start, 0, NoLimit())
+        validate(tour, inst)
+        assert tour.cost(inst) <= start.cost(inst) + 1e-12
+        assert two_opt_tour(inst, tour)[1] == 0 or orr > 0  # ends at a 2-opt optimum unless the rounds ran out
+        stuck += orr > 0 and tour.cost(inst) < start.cost(inst) - 1e-9
+    assert stuck >= 1
+
+
+def test_the_exact_route_hands_an_unproven_mip_to_the_certify_route(monkeypatch):
+    S = sys.modules["jra_jax.solve"]  # the module (jra_jax.solve the name is the function)
+    monkeypatch.setattr(S, "EXACT_SLICE_MIN_SECONDS", 0.0)
+    monkeypatch.setattr(S, "EXACT_SLICE_PER_ITEM2", 0.0)  # the MIP gets no time at all
+    inst = generate(5, 4)
+    best, _ = brute_force_optimum(inst)
+    res = solve(inst, "auto")
+    assert res.stats["route"] == "exact" and "exact_slice" in res.stats
+    assert "bound" in [s.name for s in res.stages]
+    assert res.status == "optimal" and res.cost == pytest.approx(best, rel=1e-9)
+    # with the time, the slice changes nothing
+    monkeypatch.setattr(S, "EXACT_SLICE_MIN_SECONDS", 2.0)
+    monkeypatch.setattr(S, "EXACT_SLICE_PER_ITEM2", 8.0)
+    res = solve(inst, "auto")
+    assert "exact_slice" not in res.stats and res.status == "optimal"
