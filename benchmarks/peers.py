@@ -23,10 +23,23 @@ from jra_jax.tour import Tour
 SCALE = 1_000_000  # integer costs in micro-units: ties below 1e-6 are lost
 
 
+def _unit(instance: Instance) -> float:
+    """Integer units per cost unit: SCALE on the scale ``solve`` works at (``Instance.normalising_factor``),
+    less where the largest finite cost would overflow LKH-3's integers.
+
+    With SCALE alone, costs up to 1000 (a 1000 x 1 strip) or 13 (points on
+    a 10 x 10 integer grid) made them overflow: LKH-3's assertion
+    ``Gain % Precision == 0`` failed and killed the process.
+    """
+    C = instance.arc_costs
+    top = float(np.max(C[np.isfinite(C)], initial=1.0))
+    return min(SCALE * instance.normalising_factor(), 2e6 / max(top, 1e-12))
+
+
 def tsp_matrix(instance: Instance) -> np.ndarray:
     """Integer (2n+1, 2n+1) TSP matrix: node 0 the depot, 1..n items, n+1..2n placeholders."""
     n = instance.n
-    C = instance.costs
+    C = instance.costs * _unit(instance) / SCALE
     N = 2 * n + 1
     # Large enough that no tour takes a same-side edge, small enough that LKH,
     # which multiplies costs by its PRECISION (100), stays inside 32-bit ints.
@@ -59,7 +72,7 @@ def tour_from_tsp(instance: Instance, order: list[int]) -> Tour:
 def atsp_matrix(instance: Instance) -> np.ndarray:
     """Integer (2n+1, 2n+1) ATSP matrix of a directed instance (see the module docstring)."""
     n = instance.n
-    L, E = instance.load, instance.empty
+    L, E = (a * (_unit(instance) / SCALE) for a in (instance.load, instance.empty))
     finite = np.concatenate([L[np.isfinite(L)], E[np.isfinite(E)]])
     big = int(3 * SCALE * (finite.max() + 1e-3))
     N = 2 * n + 1
