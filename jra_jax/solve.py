@@ -343,6 +343,10 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
                 if ctx.stop() or proven(tour):
                     break
             t0, before = time.perf_counter(), tour
+            wide = WIDE_GAP_FIRST if r == first else WIDE_GAP
+            if ctx.lower_bound is not None and tour.cost(instance) - ctx.lower_bound > wide * tour.cost(instance):
+                k = max(k, WIDE_K)  # the LP is far from the tour: the edges it needs are dearer in reduced cost
+                ctx.stats.setdefault("lp_ppr_wide", []).append(r)
             cell_limit, left = CELL_TIME_LIMIT, ctx.stop.time_limit()
             # Measured below LARGE_FROM_ITEMS only (carry-cost n=200, typed n=300); at
             # n=1000 capping the whole-instance cell cost quality (see CELL_SHARE_OF_LEFT).
@@ -365,6 +369,22 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
         if pool is not None:
             pool.close()
     return tour
+
+
+#: An LP-PPR pass uses at least WIDE_K priced pairs per node while the tour
+#: is more than WIDE_GAP above the bound (WIDE_GAP_FIRST for the first pass,
+#: which starts from the local search's tour). The known families start the
+#: passes within 3 % of it (carry 1.5x n=200 1000-1009 1.15-2.97 %,
+#: Chebyshev n=300 1000-1009 0.78-1.56 %, generated typed n=300 0.24 %, open
+#: n=300 0.85 %, uniform n=300 0.94 %) and end the first within 0.5 %. Where items sit on placeholders the
+#: subtour LP is weaker: n=300 (seed 7 of ``_items_on_places`` in the tests)
+#: starts 24 % above it and leaves the first pass 9 % above (14.434 against
+#: 13.206); after 30 s, with 4 pairs the passes ended at 13.848410, with 8
+#: from the second pass at 13.577058, with 8 throughout at 13.489300 (LKH-3:
+#: 13.512 with one run in 5.4 s, 13.429 with five in 24.8 s).
+WIDE_GAP_FIRST = 0.05
+WIDE_GAP = 0.03
+WIDE_K = 8
 
 
 def _settled_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, rc: np.ndarray, proven,

@@ -486,3 +486,14 @@ def test_the_exact_route_hands_an_unproven_mip_to_the_certify_route(monkeypatch)
     monkeypatch.setattr(S, "EXACT_SLICE_PER_ITEM2", 8.0)
     res = solve(inst, "auto")
     assert "exact_slice" not in res.stats and res.status == "optimal"
+
+
+def test_lp_ppr_widens_its_candidates_only_while_the_tour_is_far_above_the_bound():
+    far = _items_on_places(160, 7)
+    res = solve(far, stop=MaxRuntime(4.0), route="certify")
+    validate(res.tour, far)
+    assert res.stats.get("lp_ppr_wide")  # starts about 20 % above its bound
+    assert res.lower_bound <= res.cost
+    near = generate(160, 7)
+    res = solve(near, stop=MaxRuntime(4.0), route="certify")
+    assert "lp_ppr_wide" not in res.stats
