@@ -127,3 +127,61 @@ def local_search(instance: Instance, tour: Tour, max_moves: int = 100_000,
         if k < step or total >= max_moves or (stop is not None and stop()):
             break
     return Tour.from_sequences(I, P), total
+
+
+def pair_reversal_deltas(E: np.ndarray, I: np.ndarray, P: np.ndarray) -> np.ndarray:
+    """(m, m) cost change of reversing the order of pairs a..b (1 ≤ a < b), each pair kept item first.
+
+    Carry arcs stay; inside the block the empty move from pair k to k+1
+    becomes the one from k+1 to k, and the block's two ends join new
+    neighbours: ``E[P[a-1], I[b]] + E[P[a], I[b+1]] − E[P[a-1], I[a]] −
+    E[P[b], I[b+1]]`` plus the block's reversed-minus-forward empty moves
+    (prefix sums). Where items sit on their placeholders this is 2-opt on
+    the points, which the alternating sequence's own 2-opt cannot do (it
+    re-pairs the items of the stretch it reverses). Invalid moves (pair 0,
+    forbidden arcs) are ``inf``.
+    """
+    m = len(I)
+    k = np.arange(m)
+    M = E[P[:, None], I[None, :]]                      # M[t, s] = E[P[t], I[s]]
+    nxt, prev = (k + 1) % m, (k - 1) % m
+    fwd, rev = M[k, nxt], M[nxt, k]                    # pair k to k+1, and back
+    d = rev - fwd if np.isfinite(M).all() else np.where(np.isfinite(rev) & np.isfinite(fwd), rev - fwd, 0.0)
+    S = np.concatenate([[0.0], np.cumsum(d)])          # S[j] = sum of d[k] over k < j
+    a, b = k[:, None], k[None, :]
+    with np.errstate(invalid="ignore"):
+        delta = M[prev][:, k] + M[:, nxt] - fwd[prev][:, None] - fwd[None, :] + (S[None, :m] - S[:m, None])
+    valid = (a >= 1) & (b > a) & np.isfinite(delta)
+    if not np.isfinite(rev).all():
+        bad = np.concatenate([[0], np.cumsum(~np.isfinite(rev))])  # a forbidden reversed move inside the block
+        valid &= (bad[None, :m] - bad[:m, None]) == 0
+    return np.where(valid, delta, np.inf)
+
+
+def pair_reversal_search(E: np.ndarray, q_I: np.ndarray, q_P: np.ndarray, max_moves: int = 100_000,
+                         tol: float = 1e-12, stop: Callable[[], bool] | None = None) -> tuple[np.ndarray, np.ndarray, int]:
+    """Best-improvement :func:`pair_reversal_deltas` moves until none gains; returns (q_I, q_P, moves).
+
+    ``stop`` is asked before every move.
+    """
+    E = np.asarray(E)
+    I, P = np.array(q_I, dtype=np.int64), np.array(q_P, dtype=np.int64)
+    m = len(I)
+    scale = np.sum(np.where(np.isfinite(E), E, 0.0)) / max(1, E.size) + 1e-300
+    moves = 0
+    while moves < max_moves and m >= 3 and not (stop is not None and stop()):
+        D = pair_reversal_deltas(E, I, P)
+        a, b = divmod(int(np.argmin(D)), m)
+        if not D[a, b] < -tol * scale:
+            break
+        I[a:b + 1], P[a:b + 1] = I[a:b + 1][::-1].copy(), P[a:b + 1][::-1].copy()
+        moves += 1
+    return I, P, moves
+
+
+def pair_reversals(instance: Instance, tour: Tour, stop: Callable[[], bool] | None = None) -> tuple[Tour, int]:
+    """:func:`pair_reversal_search` on ``instance``; returns the improved tour and the move count."""
+    if instance.m < 3:
+        return tour, 0
+    I, P, moves = pair_reversal_search(instance.empty, tour.q_I, tour.q_P, stop=stop)
+    return Tour.from_sequences(I, P), moves

@@ -21,7 +21,7 @@ import numpy as np
 
 from .errors import InputError, NoTourFound, SolverError, TourError
 from .instance import Instance
-from .local_search import local_search
+from .local_search import local_search, pair_reversals
 from .merge import MergeResult, initial_tour
 from .moves import two_opt_tour
 from .options import (AUTO_MERGE_NEAR_K, CERTIFY_SECONDS_PER_PAIR, COMB_ROUNDS, COMBS_FROM_ITEMS, COMBS_SECONDS_PER_ITEM,
@@ -102,15 +102,25 @@ def _merge_stages(instance: Instance, ctx: SolveContext, near: int | None = None
 SYMMETRIC_OR_OPT_UP_TO_PAIRS = 501
 #: ...for at most this many or-opt rounds.
 SYMMETRIC_OR_OPT_ROUNDS = 8
+#: Whether those rounds also reverse blocks of pairs (each pair kept item
+#: first; :func:`~jra_jax.local_search.pair_reversals`).
+PAIR_REVERSALS = True
 
 
 def _with_or_opt(instance: Instance, tour: Tour, moves: int, stop) -> tuple[Tour, int, int]:
-    """Or-opt and 2-opt in turn from a 2-opt optimum; returns the tour, the 2-opt moves and the or-opt moves."""
+    """Or-opt, pair-block reversals and 2-opt in turn from a 2-opt optimum.
+
+    Returns the tour, the 2-opt moves and the others' (or-opt and
+    :func:`~jra_jax.local_search.pair_reversals`) moves.
+    """
     or_moves = 0
     for _ in range(SYMMETRIC_OR_OPT_ROUNDS):
         if stop():
             break
         tour, k = local_search(instance, tour, stop=stop)
+        if PAIR_REVERSALS and not stop():
+            tour, k2 = pair_reversals(instance, tour, stop=stop)
+            k += k2
         or_moves += k
         if k == 0 or stop():
             break

@@ -497,3 +497,31 @@ def test_lp_ppr_widens_its_candidates_only_while_the_tour_is_far_above_the_bound
     near = generate(160, 7)
     res = solve(near, stop=MaxRuntime(4.0), route="certify")
     assert "lp_ppr_wide" not in res.stats
+
+
+def test_pair_reversal_deltas_match_the_recomputed_cost_and_the_search_never_worsens():
+    from jra_jax.instance import with_carry_factor
+    from jra_jax.local_search import pair_reversal_deltas, pair_reversals
+    from jra_jax.merge import initial_tour
+    from jra_jax.tour import Tour
+
+    rng = np.random.default_rng(0)
+    for inst in (generate(9, 1), with_carry_factor(generate(9, 2), 1.5), generate(9, 3, types=3),
+                 generate(9, 4, closed=False), _items_on_places(9, 5)):
+        m = inst.m
+        base = initial_tour(inst).tour
+        order = np.concatenate([[0], 1 + rng.permutation(m - 1)])  # pairs shuffled: still type-valid
+        I, P = base.q_I[order], base.q_P[order]
+        c0 = Tour.from_sequences(I, P).cost(inst)
+        D = pair_reversal_deltas(inst.empty, I, P)
+        for a in range(m):
+            for b in range(m):
+                I2, P2 = I.copy(), P.copy()
+                I2[a:b + 1], P2[a:b + 1] = I2[a:b + 1][::-1], P2[a:b + 1][::-1]
+                if np.isfinite(D[a, b]):
+                    assert Tour.from_sequences(I2, P2).cost(inst) - c0 == pytest.approx(D[a, b], abs=1e-9)
+                else:
+                    assert a < 1 or b <= a
+        tour, moves = pair_reversals(inst, Tour.from_sequences(I, P))
+        validate(tour, inst)
+        assert tour.cost(inst) <= c0 + 1e-12 and (moves == 0 or tour.cost(inst) < c0)
