@@ -814,7 +814,13 @@ def _with_spares(instance: Instance, ctx: SolveContext, method: str, support: bo
     # would not (tray n=200 seeds 1-3, certified in 37.4 / 113.9 / 114.1 s
     # with them, 22.6 / 107.6 / 75.5 s without), so they run only when
     # certification does not fit in the time left.
-    lp_ppr = instance.n >= EXACT_BELOW_ITEMS and not (survivors is not None and _certifiable(ctx, survivors))
+    # ...unless the tour is still far above the bound (WIDE_GAP): items sitting
+    # in the slots of a tray of n=100, 10x12 slots, left the support stage
+    # 10.7 % above it, and certification alone kept that gap for 29 s; with
+    # LP-PPR first it was certified in 11.9 s.
+    far = ctx.lower_bound is not None and best.cost(instance) - ctx.lower_bound > WIDE_GAP * best.cost(instance)
+    lp_ppr = (instance.n >= EXACT_BELOW_ITEMS or far) and not (survivors is not None and _certifiable(ctx, survivors)
+                                                               and not far)
     return _prove(instance, ctx, best, bound, survivors=survivors, lp_ppr=lp_ppr, certify=certify)
 
 

@@ -425,3 +425,17 @@ def test_slot_first_branching_keeps_the_optimum(monkeypatch):
         assert res.status == "optimal" and res.cost == pytest.approx(best, rel=1e-9, abs=1e-12)
     res = solve(generate_tray(40, 6, 8, seed=4), "auto")
     assert res.status == "optimal"
+
+
+def test_a_tray_whose_items_sit_in_its_slots_runs_lp_ppr_before_certification_and_is_proven():
+    """Items in the slots of a 5 x 6 tray: the support stage's tour is far above the bound, so LP-PPR runs first."""
+    rng = np.random.default_rng(3)
+    xs, ys = np.meshgrid(np.arange(6) / 6, np.arange(5) / 5)
+    P = np.c_[xs.ravel(), ys.ravel()]
+    inst = Instance(P[rng.choice(len(P), 24, replace=False)].copy(), P)
+    res = solve(inst)
+    validate(res.tour, inst)
+    assert any("LP-PPR" in s.name for s in res.stages)
+    exact = solve(inst, "exact")
+    assert res.status == exact.status == "optimal"
+    assert res.cost == pytest.approx(exact.cost, rel=1e-9)
