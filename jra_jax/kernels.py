@@ -265,8 +265,8 @@ def two_opt_near_deltas(costs: jax.Array, seq: jax.Array, pos: jax.Array, nbr: j
 
 
 @partial(jax.jit, static_argnames="max_moves")
-def two_opt_near(costs: jax.Array, seq: jax.Array, nbr: jax.Array, max_moves: int = 100_000,
-                 tol: float = 1e-12):
+def two_opt_near(costs: jax.Array, seq: jax.Array, nbr: jax.Array, tol: float = 1e-12,
+                 max_moves: int = 100_000):
     """:func:`two_opt` over neighbour-list moves only (see :func:`two_opt_near_deltas`).
 
     Best improvement among the L·K·2 candidate moves per step; stops at a

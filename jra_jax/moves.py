@@ -28,6 +28,10 @@ def interleave(tour: Tour) -> np.ndarray:
 #: Moves per compiled call when a stop criterion is given: the criterion is
 #: checked between calls (one compiled shape, whatever the chunk count).
 CHUNK_MOVES = 32
+#: A 2-opt move improves when it gains more than this fraction of an average
+#: tour edge (about 1e-12 at n=100-300 in the unit square, the absolute
+#: threshold it replaces).
+TWO_OPT_RTOL = 1e-11
 
 
 def two_opt_tour(instance: Instance, tour: Tour, max_moves: int = 100_000,
@@ -48,8 +52,13 @@ def two_opt_tour(instance: Instance, tour: Tour, max_moves: int = 100_000,
     if near is None and instance.m > TWO_OPT_NEAR_ABOVE_PAIRS:
         near = TWO_OPT_NEAR_K
     costs = instance.costs
+    # "Improving" means by more than TWO_OPT_RTOL of an average tour edge: an
+    # absolute threshold let rounding noise pass for costs of 1e5 and more,
+    # and the descent cycled on zero-gain moves (solve also rescales such
+    # instances; this keeps direct calls safe).
+    tol = TWO_OPT_RTOL * tour.cost(instance) / (2 * instance.m)
     if not near:
-        seq, total = two_opt_full(costs, interleave(tour), max_moves=max_moves, stop=stop)
+        seq, total = two_opt_full(costs, interleave(tour), max_moves=max_moves, tol=tol, stop=stop)
         return Tour.from_sequences(seq[0::2], seq[1::2]), total
     from .kernels import two_opt_near  # first: it switches JAX to 64-bit floats
 
@@ -58,18 +67,19 @@ def two_opt_tour(instance: Instance, tour: Tour, max_moves: int = 100_000,
 
     nbr = jnp.asarray(nearest_lists(costs, int(near)))
     if stop is None:
-        seq, total = two_opt_near(costs, interleave(tour), nbr, max_moves=max_moves)
+        seq, total = two_opt_near(costs, interleave(tour), nbr, max_moves=max_moves, tol=tol)
         total = int(total)
     else:
         seq, total, chunk = interleave(tour).astype(np.int64), 0, max(2, min(max_moves, CHUNK_MOVES))
         # Compiled (or loaded from the persistent cache) in a thread: the
         # stop criterion may fire first, and the tour then comes back as it was.
-        args = (jax.device_put(np.asarray(costs, np.float64)), jax.device_put(np.asarray(seq, np.int64)), nbr)
+        args = (jax.device_put(np.asarray(costs, np.float64)), jax.device_put(np.asarray(seq, np.int64)), nbr,
+                jnp.asarray(tol, jnp.float64))
         kernel = when_ready(compiled("two_opt_near", two_opt_near, args, {"max_moves": chunk}), stop)
         if kernel is None:
             return tour, 0
         while True:
-            seq, moves = kernel(args[0], seq, nbr)
+            seq, moves = kernel(args[0], seq, nbr, args[3])
             total += int(moves)
             # The kernel reports one move fewer when it stops at the move cap
             # (its count includes the final, non-improving evaluation), so a

@@ -77,3 +77,17 @@ def test_a_far_scale_gives_the_unit_scale_tour():
     big = solve(base.scaled(2.0 ** 20), "auto")
     assert big.status == ref.status == "optimal"
     assert big.cost == pytest.approx(ref.cost * 2.0 ** 20, rel=1e-12)
+
+
+@pytest.mark.parametrize("near", [0, 5])
+def test_two_opt_called_directly_on_far_costs_ends_like_the_unit_scale(near):
+    """The 2-opt's improving test is relative: at 2^17 times the costs it makes the unit square's moves."""
+    from jra_jax.merge import initial_tour
+    from jra_jax.moves import two_opt_tour
+
+    base = generate(60, 5)
+    start = initial_tour(base).tour
+    ref, k_ref = two_opt_tour(base, start, near=near)
+    big = base.scaled(2.0 ** 17)
+    got, k = two_opt_tour(big, start, near=near, max_moves=10 * max(k_ref, 1))
+    assert k == k_ref and got.cost(big) == pytest.approx(ref.cost(base) * 2.0 ** 17, rel=1e-12)
