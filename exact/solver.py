@@ -357,8 +357,14 @@ class _LPPhase:
 
 
 def _lp_phase(p: ReconnectionProblem, cuts: list[np.ndarray], left, threads: int, lp_backend: str,
-              max_cuts_per_round: int) -> _LPPhase:
-    """Degree rows plus subtour cuts on fractional points until none is violated (``cuts`` grows in place)."""
+              max_cuts_per_round: int, enough: float | None = None) -> _LPPhase:
+    """Degree rows plus subtour cuts on fractional points until none is violated (``cuts`` grows in place).
+
+    With ``enough`` (the hint's cost) the rounds also end once the bound
+    meets it: every round's LP is a relaxation, so nothing is cheaper. On
+    an instance whose costs are all 0 the rounds otherwise went on cutting
+    subtours off zero-cost points until the limit (n=120: 10 s).
+    """
     from ortools.linear_solver.python.model_builder_helper import SolveStatus
 
     warm = (p.optional is not None or not WARM_LP_NEEDS_SLOTS) and p.n_columns >= WARM_LP_FROM_COLUMNS
@@ -382,7 +388,7 @@ def _lp_phase(p: ReconnectionProblem, cuts: list[np.ndarray], left, threads: int
         x, out.bound, out.rc = sol.x[:E], sol.bound, None if sol.rc is None else sol.rc[:E]
         new = _subtours(p, x) or violated_cuts(p.n_nodes, p.edges, x, p.links, mandatory=p.mandatory)
         out.nonzeros = lp.nonzeros()
-        if not new:
+        if not new or (enough is not None and meets(enough, out.bound)):
             return out
         for S in new[:max_cuts_per_round]:
             lp.add_cut(S)
@@ -466,7 +472,7 @@ def solve_reconnection(problem: ReconnectionProblem, time_limit: float | None = 
         return _done(INFEASIBLE, None, None, None, t0)
     hint_obj = float(p.cost[p.hint].sum()) if p.hint is not None else None
     cuts = [np.asarray(S, np.int64) for S in (cuts or [])]
-    lp = _lp_phase(p, cuts, left, threads, lp_backend, max_cuts_per_round)
+    lp = _lp_phase(p, cuts, left, threads, lp_backend, max_cuts_per_round, enough=hint_obj)
     counts = (lp.rounds, 0, len(cuts))
     if lp.infeasible:
         return _done(INFEASIBLE, None, None, None, t0, *counts)

@@ -425,3 +425,23 @@ def test_warm_lp_phase_matches_the_cold_one(case, monkeypatch):
     validate(warm.tour, inst)
     assert warm.status == cold.status == "optimal"
     assert warm.cost == pytest.approx(cold.cost, rel=1e-9)
+
+
+def test_the_lp_phase_ends_once_its_bound_meets_the_hint():
+    """All costs 0: the first LP's bound meets any tour, so no round cuts subtours off zero-cost points."""
+    from jra_jax import Instance
+    from jra_jax.exact import solver as solver_module
+    from jra_jax.merge import initial_tour
+
+    n = 40
+    inst = Instance.from_matrices(np.zeros((n + 1, n + 1)), np.zeros((n + 1, n + 1)))
+    p = reconnection_problem(inst, initial_tour(inst).tour, free=np.arange(2 * inst.m))
+    out = solver_module._lp_phase(p, [], lambda: 60.0, 1, "glop", 50, enough=0.0)
+    assert out.rounds == 1 and out.bound == pytest.approx(0.0, abs=1e-12)
+    res = solve_problem(p, time_limit=60)
+    assert res.status == OPTIMAL and res.objective == pytest.approx(0.0, abs=1e-12)
+    g = generate(12, 2)  # a tour above the bound: the rounds run to the end as before
+    q = reconnection_problem(g)
+    full = solver_module._lp_phase(q, [], lambda: 60.0, 1, "glop", 50)
+    capped = solver_module._lp_phase(q, [], lambda: 60.0, 1, "glop", 50, enough=full.bound * 0.5)
+    assert capped.rounds <= full.rounds and capped.bound <= full.bound + 1e-9
