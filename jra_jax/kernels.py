@@ -43,7 +43,6 @@ _persistent_cache()
 import jax.numpy as jnp  # noqa: E402  (x64 must be set before arrays exist)
 
 
-
 @jax.jit
 def distance_matrix(a: jax.Array, b: jax.Array) -> jax.Array:
     """Euclidean distances between the rows of ``a`` (p, 2) and ``b`` (q, 2)."""

@@ -31,6 +31,7 @@ from typing import Callable
 import numpy as np
 
 from .instance import Instance
+from .moves import improving_tol
 from .tour import Tour
 
 #: Or-opt run lengths tried, in pairs.
@@ -146,11 +147,11 @@ def pair_reversal_deltas(E: np.ndarray, I: np.ndarray, P: np.ndarray) -> np.ndar
     M = E[P[:, None], I[None, :]]                      # M[t, s] = E[P[t], I[s]]
     nxt, prev = (k + 1) % m, (k - 1) % m
     fwd, rev = M[k, nxt], M[nxt, k]                    # pair k to k+1, and back
-    d = rev - fwd if np.isfinite(M).all() else np.where(np.isfinite(rev) & np.isfinite(fwd), rev - fwd, 0.0)
+    d = np.where(np.isfinite(rev) & np.isfinite(fwd), rev - fwd, 0.0)
     S = np.concatenate([[0.0], np.cumsum(d)])          # S[j] = sum of d[k] over k < j
     a, b = k[:, None], k[None, :]
     with np.errstate(invalid="ignore"):
-        delta = M[prev][:, k] + M[:, nxt] - fwd[prev][:, None] - fwd[None, :] + (S[None, :m] - S[:m, None])
+        delta = M[prev] + M[:, nxt] - fwd[prev][:, None] - fwd[None, :] + (S[None, :m] - S[:m, None])
     valid = (a >= 1) & (b > a) & np.isfinite(delta)
     if not np.isfinite(rev).all():
         bad = np.concatenate([[0], np.cumsum(~np.isfinite(rev))])  # a forbidden reversed move inside the block
@@ -160,19 +161,18 @@ def pair_reversal_deltas(E: np.ndarray, I: np.ndarray, P: np.ndarray) -> np.ndar
 
 def pair_reversal_search(E: np.ndarray, q_I: np.ndarray, q_P: np.ndarray, max_moves: int = 100_000,
                          tol: float = 1e-12, stop: Callable[[], bool] | None = None) -> tuple[np.ndarray, np.ndarray, int]:
-    """Best-improvement :func:`pair_reversal_deltas` moves until none gains; returns (q_I, q_P, moves).
+    """Best-improvement :func:`pair_reversal_deltas` moves until none gains more than ``tol``; returns (q_I, q_P, moves).
 
     ``stop`` is asked before every move.
     """
     E = np.asarray(E)
     I, P = np.array(q_I, dtype=np.int64), np.array(q_P, dtype=np.int64)
     m = len(I)
-    scale = np.sum(np.where(np.isfinite(E), E, 0.0)) / max(1, E.size) + 1e-300
     moves = 0
     while moves < max_moves and m >= 3 and not (stop is not None and stop()):
         D = pair_reversal_deltas(E, I, P)
         a, b = divmod(int(np.argmin(D)), m)
-        if not D[a, b] < -tol * scale:
+        if not D[a, b] < -tol:
             break
         I[a:b + 1], P[a:b + 1] = I[a:b + 1][::-1].copy(), P[a:b + 1][::-1].copy()
         moves += 1
@@ -180,8 +180,10 @@ def pair_reversal_search(E: np.ndarray, q_I: np.ndarray, q_P: np.ndarray, max_mo
 
 
 def pair_reversals(instance: Instance, tour: Tour, stop: Callable[[], bool] | None = None) -> tuple[Tour, int]:
-    """:func:`pair_reversal_search` on ``instance``; returns the improved tour and the move count."""
+    """:func:`pair_reversal_search` on ``instance`` with the 2-opt's threshold
+    (:func:`~jra_jax.moves.improving_tol`); returns the improved tour and the move count."""
     if instance.m < 3:
         return tour, 0
-    I, P, moves = pair_reversal_search(instance.empty, tour.q_I, tour.q_P, stop=stop)
+    I, P, moves = pair_reversal_search(instance.empty, tour.q_I, tour.q_P, tol=improving_tol(instance, tour),
+                                       stop=stop)
     return Tour.from_sequences(I, P), moves

@@ -34,6 +34,16 @@ CHUNK_MOVES = 32
 TWO_OPT_RTOL = 1e-11
 
 
+def improving_tol(instance: Instance, tour: Tour) -> float:
+    """The gain a move of the local searches on ``tour`` must exceed: TWO_OPT_RTOL of an average tour edge.
+
+    An absolute threshold let rounding noise pass for costs of 1e5 and
+    more, and the descent cycled on zero-gain moves (``solve`` also
+    rescales such instances; this keeps direct calls safe).
+    """
+    return TWO_OPT_RTOL * tour.cost(instance) / (2 * instance.m)
+
+
 def two_opt_tour(instance: Instance, tour: Tour, max_moves: int = 100_000,
                  near: int | None = None, stop: Callable[[], bool] | None = None) -> tuple[Tour, int]:
     """Best-improvement 2-opt to a local optimum; returns the tour and the move count.
@@ -52,11 +62,7 @@ def two_opt_tour(instance: Instance, tour: Tour, max_moves: int = 100_000,
     if near is None and instance.m > TWO_OPT_NEAR_ABOVE_PAIRS:
         near = TWO_OPT_NEAR_K
     costs = instance.costs
-    # "Improving" means by more than TWO_OPT_RTOL of an average tour edge: an
-    # absolute threshold let rounding noise pass for costs of 1e5 and more,
-    # and the descent cycled on zero-gain moves (solve also rescales such
-    # instances; this keeps direct calls safe).
-    tol = TWO_OPT_RTOL * tour.cost(instance) / (2 * instance.m)
+    tol = improving_tol(instance, tour)
     if not near:
         seq, total = two_opt_full(costs, interleave(tour), max_moves=max_moves, tol=tol, stop=stop)
         return Tour.from_sequences(seq[0::2], seq[1::2]), total

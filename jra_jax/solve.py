@@ -353,8 +353,7 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
                 if ctx.stop() or proven(tour):
                     break
             t0, before = time.perf_counter(), tour
-            wide = WIDE_GAP_FIRST if r == first else WIDE_GAP
-            if ctx.lower_bound is not None and tour.cost(instance) - ctx.lower_bound > wide * tour.cost(instance):
+            if _far_above_bound(ctx, instance, tour, WIDE_GAP_FIRST if r == first else WIDE_GAP):
                 k = max(k, WIDE_K)  # the LP is far from the tour: the edges it needs are dearer in reduced cost
                 ctx.stats.setdefault("lp_ppr_wide", []).append(r)
             cell_limit, left = CELL_TIME_LIMIT, ctx.stop.time_limit()
@@ -395,6 +394,12 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
 WIDE_GAP_FIRST = 0.05
 WIDE_GAP = 0.03
 WIDE_K = 8
+
+
+def _far_above_bound(ctx: SolveContext, instance: Instance, tour: Tour, share: float) -> bool:
+    """Whether ``tour`` costs more than ``share`` of itself above the best bound known."""
+    cost = tour.cost(instance)
+    return ctx.lower_bound is not None and cost - ctx.lower_bound > share * cost
 
 
 def _settled_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, rc: np.ndarray, proven,
@@ -818,9 +823,8 @@ def _with_spares(instance: Instance, ctx: SolveContext, method: str, support: bo
     # in the slots of a tray of n=100, 10x12 slots, left the support stage
     # 10.7 % above it, and certification alone kept that gap for 29 s; with
     # LP-PPR first it was certified in 11.9 s.
-    far = ctx.lower_bound is not None and best.cost(instance) - ctx.lower_bound > WIDE_GAP * best.cost(instance)
-    lp_ppr = (instance.n >= EXACT_BELOW_ITEMS or far) and not (survivors is not None and _certifiable(ctx, survivors)
-                                                               and not far)
+    lp_ppr = _far_above_bound(ctx, instance, best, WIDE_GAP) or (
+        instance.n >= EXACT_BELOW_ITEMS and not (survivors is not None and _certifiable(ctx, survivors)))
     return _prove(instance, ctx, best, bound, survivors=survivors, lp_ppr=lp_ppr, certify=certify)
 
 
