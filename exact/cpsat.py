@@ -132,7 +132,8 @@ def _run(p: ReconnectionProblem, model, time_limit: float | None, workers: int, 
 
 def _solve_directed(p: ReconnectionProblem, model, time_limit: float | None, workers: int, t0: float) -> ExactResult:
     """K = 2: each candidate is one arc already (carry item → placeholder, empty placeholder → item),
-    and each kept path one fixed arc from its first node to its last."""
+    and each kept path one arc from its first node to its last, or from its last to its first when it
+    may be reversed (``flips``)."""
 
     arcs, lits = [], []
     for e, (u, v) in enumerate(p.edges):
@@ -142,10 +143,18 @@ def _solve_directed(p: ReconnectionProblem, model, time_limit: float | None, wor
         lits.append(lit)
         if p.fixed[e]:
             model.Add(lit == 1)
-    for a, b in p.links:
+    turns = set(p.reversible().tolist())
+    for k, (a, b) in enumerate(p.links):
         lit = model.NewBoolVar("")
-        model.Add(lit == 1)
         arcs.append((int(a), int(b), lit))
+        if k in turns:  # travelled backwards: its cost is on a's arcs of the other kind
+            back = model.NewBoolVar("")
+            arcs.append((int(b), int(a), back))
+            model.AddExactlyOne([lit, back])
+            if p.hint is not None:
+                model.AddHint(back, 0)
+        else:
+            model.Add(lit == 1)
     _spare_loops(p, model, arcs)
     model.AddCircuit(arcs)
     if p.min_kept > 0:

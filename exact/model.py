@@ -16,6 +16,15 @@ A :class:`ReconnectionProblem` is the paper's reduced JRA (sections 2.2, 2.5,
   For ends of opposite sides this is the paper's L_t; for ends of one side it
   is not an item-placeholder edge, so it lives only in the connectivity rows
   (the paper's "linking constraint");
+* with K = 2 a kept path may be *reversed* (``flips``): travelled backwards,
+  its carry arcs become empty moves and the other way round, at a cost
+  difference the instance fixes. Its first end a then leaves by an arc of
+  the kind it would have entered by, and its last end b likewise, so a's
+  and b's four degree rows become "one arc of either kind at a", "one at
+  b" and "a enters iff b leaves" (:meth:`ReconnectionProblem.degree_rows`);
+  the cost difference rides on a's arcs of the reversed kind, which a uses
+  exactly when the path is reversed. On a symmetric instance (K = 1) a link
+  has no direction and nothing changes;
 * fixed edges (the start/goal pair), a Large-α row (at least ``min_kept`` of
   the ``tour_edge`` candidates stay) and a warm-start hint.
 
@@ -91,6 +100,11 @@ class ReconnectionProblem:
         Extra rows Σ_c coef_c x_c ≤ rhs over all columns (edges, then
         slacks; coef ≥ 0), e.g. the bound's blossoms with slot use or its
         path-cover rows; valid for every tour.
+    flips : (L,) float array or None
+        K = 2: what travelling each kept path backwards adds to the cost
+        (``inf``: it stays as it is, e.g. the fixed pair's path or a reverse
+        with a forbidden arc); already added to the costs of the reversed
+        kind's candidates at the link's first end. None: no path reverses.
     """
 
     n_items: int
@@ -111,6 +125,7 @@ class ReconnectionProblem:
     n_unused: int = 0
     places: int | None = None
     packings: tuple = ()
+    flips: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         degree = np.asarray(self.degree)
@@ -165,6 +180,9 @@ class ReconnectionProblem:
         """
         A = incidence(self.n_nodes, self.edges, self.kind, self.kinds)
         b = self.degree.T.reshape(-1).astype(float)
+        T = self._flip_rows()
+        if T is not None:
+            A, b = (T @ A).tocsr(), T @ b
         slack = self.slack_nodes
         if len(slack) == 0:
             return A, b
@@ -173,6 +191,39 @@ class ReconnectionProblem:
         S = slack_block(self.n_nodes, slack, self.degree[slack].T)
         A = vstack([A, csr_matrix((1, len(self.edges)))])  # the count row holds slacks only
         return hstack([A, S]).tocsr(), np.concatenate([b, [float(self.n_unused)]])
+
+    def reversible(self) -> np.ndarray:
+        """Indices of the links that may be travelled backwards."""
+        if self.flips is None:
+            return np.zeros(0, np.int64)
+        return np.flatnonzero(np.isfinite(self.flips))
+
+    def _flip_rows(self) -> csr_matrix | None:
+        """The (2N, 2N) row map that turns the four degree rows of each reversible link's ends into three.
+
+        With κ the kind end a enters by going forward (its degree row asks
+        for 1) and λ the kind end b leaves by: rows (κ, a) ← (κ, a) + (κ̄, a),
+        (κ̄, a) ← (κ, a) − (λ, b), (λ, b) ← (λ, b) + (λ̄, b), (λ̄, b) ← 0.
+        """
+        flip = self.reversible()
+        if not len(flip):
+            return None
+        N = self.n_nodes
+        keep = np.ones(2 * N, bool)
+        rows, cols, vals = [], [], []
+        for a, b in self.links[flip]:
+            ka, kb = int(np.argmax(self.degree[a])), int(np.argmax(self.degree[b]))
+            ra, rb = ka * N + a, kb * N + b  # the forward rows (right side 1)
+            ra2, rb2 = (1 - ka) * N + a, (1 - kb) * N + b  # the reversed kind's rows (right side 0)
+            keep[[ra, ra2, rb, rb2]] = False
+            rows += [ra, ra, ra2, ra2, rb, rb]
+            cols += [ra, ra2, ra, rb, rb, rb2]
+            vals += [1.0, 1.0, 1.0, -1.0, 1.0, 1.0]
+        ident = np.flatnonzero(keep)
+        rows = np.concatenate([ident, np.asarray(rows, np.int64)])
+        cols = np.concatenate([ident, np.asarray(cols, np.int64)])
+        vals = np.concatenate([np.ones(len(ident)), np.asarray(vals)])
+        return csr_matrix((vals, (rows, cols)), shape=(2 * N, 2 * N))
 
     def cut_row(self, S: np.ndarray) -> tuple[np.ndarray, float]:
         """The subtour row of node set S: the columns crossing it, and its right side 2 − (links crossing)."""
@@ -253,9 +304,22 @@ def pair_mask(instance: Instance, mask: np.ndarray | None, name: str) -> np.ndar
     return mask
 
 
+#: Whether kept paths of directed instances may be travelled backwards
+#: (``flips``) by default. Off: the reconnections are better per cell (150
+#: random PPR cells on n=4-11 directed instances, strictly cheaper in 12,
+#: never dearer), but the cells' LP leaves a path half forward and half
+#: backward, as the directed subtour LP does with chains, and the solves
+#: under a limit end worse: carry-cost n=200 1000-1008 at 10 s, equal on 6
+#: and dearer on 2 (1001 37.060164 against 37.020050), none cheaper; typed
+#: n=300 1000-1009 at 1 s +0.0083 % against +0.0001 % over the better of
+#: the two; carry-cost 1004 at 60 s 35.582803 against 35.534688.
+REVERSIBLE_PATHS = False
+
+
 def reconnection_problem(instance: Instance, tour: Tour | None = None, free: np.ndarray | None = None,
                          alpha: float | None = None, candidates: np.ndarray | None = None,
-                         required: np.ndarray | None = None) -> ReconnectionProblem:
+                         required: np.ndarray | None = None,
+                         reversible: bool | None = None) -> ReconnectionProblem:
     """Build the reduced problem G_PPR(tour, V_S) (paper eqs. 2-3).
 
     Parameters
@@ -278,6 +342,13 @@ def reconnection_problem(instance: Instance, tour: Tour | None = None, free: np.
         With spare placeholders: columns the reconnection must use (not
         optional), e.g. :meth:`jra_jax.bounds.LowerBound.required_places`
         for every tour cheaper than ``tour``, which uses them.
+    reversible : bool, optional
+        K = 2: let kept paths be travelled backwards where the instance allows
+        it (``flips``); default :data:`REVERSIBLE_PATHS` (off). A one-way
+        kept path cannot follow a reconnection that turns the tour around
+        it: on carry-cost n=200 experiment 1004 after 25 s, 169 of the tour's
+        402 arcs differed from LKH-3's cheaper tour, 81 of them only in
+        direction.
     """
     m, mp, K = instance.m, instance.mp, instance.kinds
     n = m - 1
@@ -310,27 +381,40 @@ def reconnection_problem(instance: Instance, tour: Tour | None = None, free: np.
     if tour is not None and len(active) == 0:
         raise InputError("V_S breaks no edge of the tour: nothing to reconnect")
     links = _kept_path_ends(kept, m, K)
+    reversible = REVERSIBLE_PATHS if reversible is None else reversible
+    flips = _flip_costs(instance, kept, links) if reversible and K == 2 and links else None
+    turn = np.zeros((m + mp, K), bool)  # reversible ends: candidates of the kind a reversal needs
+    if flips is not None:
+        ends = np.array(links, np.int64)[np.isfinite(flips)]
+        turn[ends.ravel()] = need[ends.ravel()] == 0
+        flips = flips if np.isfinite(flips).any() else None
     items = active[active < m]
     places = active[active >= m] - m
     ni = len(items)
     uid = -np.ones(m + mp, np.int64)
     uid[items] = np.arange(ni)
     uid[places + m] = ni + np.arange(len(places))
-    kk, ii, pp, is_tour = _candidate_pairs(instance, tour_edges, kept, items, places, need, candidates)
+    kk, ii, pp, is_tour = _candidate_pairs(instance, tour_edges, kept, items, places, need | turn, candidates)
     E = len(ii)
+    costs = instance.arc_costs
+    cost = costs[kk, ii, pp].copy()
+    if flips is not None:  # the reversal's cost rides on its first end's arcs of the reversed kind
+        for (a, _), delta in zip(links, flips):
+            if np.isfinite(delta):
+                at = ((ii == a) | (pp + m == a)) & turn[a, kk]
+                cost[at] += delta
     min_kept = 0
     if alpha is not None:  # kept edges are tour edges that stay by construction
         min_kept = max(0, large_alpha_min_kept(m, alpha) - len(kept))
-    costs = instance.arc_costs
     return ReconnectionProblem(
         n_items=ni, n_places=len(places), degree=need[active], edges=np.stack([uid[ii], uid[pp + m]], 1),
-        cost=costs[kk, ii, pp].copy(), kind=kk,
+        cost=cost, kind=kk,
         links=np.array([[uid[a], uid[b]] for a, b in links], dtype=np.int64).reshape(-1, 2),
         fixed=np.zeros(E, bool), tour_edge=is_tour, min_kept=min_kept,
         hint=is_tour.copy() if tour is not None else None,
         node_ids=np.concatenate([items, places + m]), kept_edges=kept[:, 1:],
         base_cost=float(costs[kept[:, 0], kept[:, 1], kept[:, 2]].sum()),
-        optional=optional[active] if mp > m else None, n_unused=n_unused, places=mp)
+        optional=optional[active] if mp > m else None, n_unused=n_unused, places=mp, flips=flips)
 
 
 def _free_mask(free: np.ndarray | None, nodes: int) -> np.ndarray:
@@ -413,6 +497,26 @@ def _kept_path_ends(kept: np.ndarray, m: int, K: int) -> list[tuple[int, int]]:
         leaves = (kind_at[first] == 0) == (first < m)
         first, last = np.where(leaves, first, last), np.where(leaves, last, first)
     return [(int(a), int(b)) for a, b in zip(first, last)]
+
+
+def _flip_costs(instance: Instance, kept: np.ndarray, links: list[tuple[int, int]]) -> np.ndarray:
+    """(L,) what travelling each kept path backwards adds: its arcs' reversed kinds minus their kinds.
+
+    ``inf`` for the fixed pair's path (the fixed arc is a carry arc) and for
+    a path whose reverse uses a forbidden arc (another type's placeholder).
+    """
+    m = instance.m
+    costs = instance.arc_costs
+    k, u, v = kept[:, 0], kept[:, 1], kept[:, 2] + m
+    size = int(max(u.max(), v.max())) + 1
+    _, label = components(size, np.stack([u, v], 1), np.ones(len(u)), np.zeros((0, 2), np.int64))
+    delta = costs[1 - k, kept[:, 1], kept[:, 2]] - costs[k, kept[:, 1], kept[:, 2]]
+    per_path = np.zeros(int(label.max()) + 1)
+    np.add.at(per_path, label[u], delta)
+    n = m - 1
+    fixed = (k == 0) & (kept[:, 1] == n) & (kept[:, 2] == n)
+    per_path[label[u[fixed]]] = np.inf
+    return per_path[label[np.array([a for a, _ in links], np.int64)]]
 
 
 def expand(problem: ReconnectionProblem, chosen: np.ndarray, m: int) -> Tour:

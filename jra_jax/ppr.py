@@ -57,7 +57,7 @@ def ppr(instance: Instance, tour: Tour, free: np.ndarray, *, time_limit: float |
         alpha: float | None = None, candidates: np.ndarray | None = None,
         backend: str = "mip", threads: int = 1, tol: float = 1e-9,
         cuts: np.ndarray | None = None, blossoms: tuple | None = None, paths: tuple | None = None,
-        race: bool = False, required: np.ndarray | None = None) -> PPRResult:
+        race: bool = False, required: np.ndarray | None = None, reversible: bool | None = None) -> PPRResult:
     """Reconnect ``tour`` around the node set ``free`` (V_S) optimally.
 
     Parameters
@@ -91,13 +91,17 @@ def ppr(instance: Instance, tour: Tour, free: np.ndarray, *, time_limit: float |
     required : array of placeholder columns, optional
         With spare placeholders: columns the reconnection must use
         (:meth:`jra_jax.bounds.LowerBound.required_places`).
+    reversible : bool, optional
+        Directed instances: kept paths may be travelled backwards
+        (:func:`jra_jax.exact.model.reconnection_problem`; default
+        :data:`~jra_jax.exact.model.REVERSIBLE_PATHS`, off).
     """
     t0 = time.perf_counter()
     free = np.asarray(free, dtype=np.int64)
     if free.size == 0:
         return PPRResult(tour, False, OPTIMAL, None, 0.0)
     problem, seed_cuts = prepare(instance, tour, free, alpha=alpha, candidates=candidates, cuts=cuts,
-                                 blossoms=blossoms, paths=paths, required=required)
+                                 blossoms=blossoms, paths=paths, required=required, reversible=reversible)
     if time_limit is not None:  # building the reduced problem used part of the budget
         time_limit = max(0.0, time_limit - (time.perf_counter() - t0))
     res = solve_problem(problem, time_limit=time_limit, backend=backend, threads=threads, cuts=seed_cuts, race=race)
@@ -109,7 +113,8 @@ def prepare(instance: Instance, tour: Tour, free: np.ndarray, *, alpha: float | 
             cuts: np.ndarray | None = None,
             blossoms: tuple | None = None,
             paths: tuple | None = None,
-            required: np.ndarray | None = None) -> tuple[ReconnectionProblem, list[np.ndarray] | None]:
+            required: np.ndarray | None = None,
+            reversible: bool | None = None) -> tuple[ReconnectionProblem, list[np.ndarray] | None]:
     """The first half of :func:`ppr`: G_PPR(tour, V_S) and the bound's cuts restricted to it.
 
     ``blossoms`` (:attr:`jra_jax.bounds.LowerBound.blossoms`) become packing
@@ -119,7 +124,7 @@ def prepare(instance: Instance, tour: Tour, free: np.ndarray, *, alpha: float | 
     costs only).
     """
     problem = reconnection_problem(instance, tour, np.asarray(free, dtype=np.int64), alpha=alpha,
-                                   candidates=candidates, required=required)
+                                   candidates=candidates, required=required, reversible=reversible)
     whole = problem.n_nodes == instance.m + instance.mp
     if blossoms is not None and len(blossoms[3]) and whole:
         problem = replace(problem, packings=_packings(instance, problem, blossoms))

@@ -13,6 +13,20 @@ from jra_jax.solve import solve
 from conftest import brute_force_optimum
 
 
+def _directed_tours(load, empty):
+    """Every tour of a directed instance as (cost, set of (kind, item, column) arcs), by enumeration."""
+    import itertools
+
+    n = load.shape[0] - 1
+    for qi in itertools.permutations(range(n)):
+        for qp in itertools.permutations(range(n)):
+            arcs = {(0, n, n), (1, qi[0], n), (1, n, qp[-1])}
+            arcs |= {(0, i, p) for i, p in zip(qi, qp)}
+            arcs |= {(1, qi[k + 1], qp[k]) for k in range(n - 1)}
+            cost = sum(load[i, p] if k == 0 else empty[p, i] for k, i, p in arcs)
+            yield cost, arcs
+
+
 def test_ppr_never_worse_and_valid_for_random_free_sets():
     rng = np.random.default_rng(1)
     inst = generate(30, 5)
@@ -107,3 +121,46 @@ def test_paper_method_rejects_unknown_option():
 
     with pytest.raises(InputError, match="unknown option"):
         solve(generate(5, 0), "paper", radiuss=0.3)
+
+
+@pytest.mark.parametrize("family", ["carry", "typed", "matrices"])
+def test_directed_ppr_reverses_kept_paths_exactly(family):
+    """PPR on a directed instance keeps the pairs outside V_S, but may travel a kept path backwards.
+
+    With reversible paths (``reversible=True``) its optimum is the cheapest tour holding
+    every kept pair in either kind; one-way paths give the cheapest holding
+    them in their own kinds. Both by enumeration, on both exact backends.
+    """
+    from jra_jax import Instance
+    from jra_jax.instance import with_carry_factor
+
+    rng = np.random.default_rng({"carry": 3, "typed": 4, "matrices": 5}[family])
+    n = 4
+    reversed_better = 0
+    for trial in range(6):
+        if family == "carry":
+            inst = with_carry_factor(generate(n, 60 + trial), 1.5)
+        elif family == "typed":
+            inst = generate(n, 60 + trial, types=2)
+            if inst.kinds == 1:  # both types drew the same side: an untyped instance
+                continue
+        else:
+            inst = Instance.from_matrices(rng.uniform(0.1, 1, (n + 1, n + 1)), rng.uniform(0.1, 1, (n + 1, n + 1)))
+        arc = np.asarray(inst.arc_costs)  # local columns, as the tour's
+        tours = list(_directed_tours(arc[0], arc[1].T))
+        feasible = [(c, a) for c, a in tours if np.isfinite(c)]
+        start = min(feasible, key=lambda t: -t[0])[1]  # the dearest tour: much to gain
+        tour = type(solve(inst, "merge").tour).from_edges(inst.m, np.array(sorted((i, p) for _, i, p in start)))
+        free = rng.choice(2 * inst.m, size=3, replace=False)
+        kept = {(k, i, p) for k, i, p in tour.kind_edges(2).tolist()
+                if not ({i, p + inst.m} & set(free.tolist())) or (i, p) == (n, n)}
+        best_pairs = min(c for c, a in feasible if {(i, p) for _, i, p in kept} <= {(i, p) for _, i, p in a})
+        best_kinds = min(c for c, a in feasible if kept <= a)
+        for backend in ("mip", "cpsat"):
+            for flag, want in ((True, best_pairs), (False, best_kinds)):
+                res = ppr(inst, tour, free, backend=backend, reversible=flag)
+                validate(res.tour, inst)
+                assert res.status == "optimal"
+                assert res.tour.cost(inst) == pytest.approx(min(want, tour.cost(inst)), rel=1e-9)
+        reversed_better += best_pairs < best_kinds - 1e-9
+    assert reversed_better  # the test sees reversals that pay
