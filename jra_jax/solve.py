@@ -509,7 +509,22 @@ def _auto_method(instance: Instance, ctx: SolveContext) -> Tour:
     if ctx.stop() or not _exact_layer_ready(ctx):
         return tour
     survivors, bound = _bound_stage(instance, tour, ctx)
+    if FAR_OR_OPT and _far_above_bound(ctx, instance, tour, WIDE_GAP_FIRST) and not instance.is_directed \
+            and not instance.spares and instance.m <= SYMMETRIC_OR_OPT_UP_TO_PAIRS and not ctx.stop():
+        # Survivors against the dearer tour are a superset of those against the new one: still valid.
+        t0 = time.perf_counter()
+        tour, _, ctx.stats["or_opt_moves"] = _with_or_opt(instance, tour, 0, ctx.stop)
+        ctx.stage("or-opt", instance, tour, t0)
     return _prove(instance, ctx, tour, bound, survivors)
+
+
+#: On a symmetric instance whose 2-opt tour is more than WIDE_GAP_FIRST above
+#: the bound, or-opt alternates with the 2-opt before LP-PPR (as in the
+#: ``exact`` method's local search). The uniform and dataset families start
+#: within 3 % of the bound and never see it (or-opt there cost more than it
+#: gave: n=300 at 1 s +0.0292 → +0.0517 %); items sitting on placeholders
+#: start 24 % above it, where 2-opt cannot move a pair as a unit.
+FAR_OR_OPT = True
 
 
 #: ``auto``'s exact route gives the whole-instance MIP this many times

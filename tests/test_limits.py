@@ -525,3 +525,17 @@ def test_pair_reversal_deltas_match_the_recomputed_cost_and_the_search_never_wor
         tour, moves = pair_reversals(inst, Tour.from_sequences(I, P))
         validate(tour, inst)
         assert tour.cost(inst) <= c0 + 1e-12 and (moves == 0 or tour.cost(inst) < c0)
+
+
+def test_the_certify_route_runs_or_opt_only_where_the_2opt_tour_is_far_above_the_bound():
+    inst = _items_on_places(60, 1)
+    res = solve(inst, route="certify")
+    names = [s.name for s in res.stages]
+    assert "or-opt" in names and names.index("or-opt") == names.index("bound") + 1
+    at = names.index("or-opt")
+    assert res.stages[at].cost < res.stages[at - 1].cost  # 2-opt cannot move the pairs; or-opt can
+    validate(res.tour, inst)
+    assert res.status == "optimal"
+    assert res.cost == pytest.approx(solve(inst, "exact").cost, rel=1e-9)
+    uniform = solve(generate(60, 1), route="certify")
+    assert "or-opt" not in [s.name for s in uniform.stages]
