@@ -353,7 +353,8 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
                 if ctx.stop() or proven(tour):
                     break
             t0, before = time.perf_counter(), tour
-            if _far_above_bound(ctx, instance, tour, WIDE_GAP_FIRST if r == first else WIDE_GAP):
+            later_gap = WIDE_GAP if instance.is_directed else WIDE_GAP_SYMMETRIC
+            if _far_above_bound(ctx, instance, tour, WIDE_GAP_FIRST if r == first else later_gap):
                 k = max(k, WIDE_K)  # the LP is far from the tour: the edges it needs are dearer in reduced cost
                 ctx.stats.setdefault("lp_ppr_wide", []).append(r)
             cell_limit, left = CELL_TIME_LIMIT, ctx.stop.time_limit()
@@ -391,8 +392,17 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
 #: 13.206); after 30 s, with 4 pairs the passes ended at 13.848410, with 8
 #: from the second pass at 13.577058, with 8 throughout at 13.489300 (LKH-3:
 #: 13.512 with one run in 5.4 s, 13.429 with five in 24.8 s).
+#: After the first pass a symmetric instance (K = 1) widens from
+#: WIDE_GAP_SYMMETRIC: items on placeholders n=300 seeds 7 / 8 / 9 at 30 s
+#: leave the first pass 1.6-2.0 % above the bound, and with 8 pairs from the
+#: second pass end at 13.462570 / 12.834712 / 13.098986 against 13.473091 /
+#: 12.918957 / 13.157805 (LKH-3 one run, seeds 7 / 8: 13.512396 /
+#: 12.842207). Not on directed instances: carry-cost n=200 1003 at 20 s
+#: widened its second and third passes from 1 % and ended at 34.315944
+#: against 34.217144 (the other nine never widened).
 WIDE_GAP_FIRST = 0.05
 WIDE_GAP = 0.03
+WIDE_GAP_SYMMETRIC = 0.01
 WIDE_K = 8
 
 
