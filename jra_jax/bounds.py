@@ -803,7 +803,8 @@ def initial_columns(instance: Instance, tour: Tour | None, k: int) -> np.ndarray
 def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, solver: str = "HIGHS-WARM",
                   max_rounds: int = 200, time_limit: float | None = None, max_cuts_per_round: int = 1600,
                   tol: float = 1e-9, comb_rounds: int = COMB_ROUNDS,
-                  odd_cut_rounds: int = ODD_CUT_ROUNDS, path_rounds: int = PATH_ROUNDS) -> LowerBound:
+                  odd_cut_rounds: int = ODD_CUT_ROUNDS, path_rounds: int = PATH_ROUNDS,
+                  extra_seconds: float | None = None) -> LowerBound:
     """Lower bound from the subtour LP with cut separation and pricing.
 
     Parameters
@@ -845,6 +846,13 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
         separation that also search inside the fractional components
         (:func:`jra_jax.exact.cuts.slot_blossoms`); later rounds, and every
         round with 0, take whole components only.
+    extra_seconds : float, optional
+        The comb and path rounds then run until they find nothing or have
+        taken this long, in place of the two stopping rules above. Where
+        the subtour LP is weak a round that gains little is often followed
+        by ones that gain much: items on placeholders n=300 seed 7, 1.217 %
+        below the tour after the 4 rounds the rules allow, 0.651 % after
+        19 rounds (6.2 s).
     """
     if solver not in LP_SOLVERS:
         raise InputError(f"unknown LP solver {solver!r}; choose one of {', '.join(LP_SOLVERS)}")
@@ -906,11 +914,14 @@ def subtour_bound(instance: Instance, tour: Tour | None = None, *, k: int = 8, s
         # combs gained before it: later rounds gain less and less (n=1000:
         # 0.0022, 0.0015, 0.0003, then 1e-5-1e-4 per round).
         extra_done = combs_done + paths_done
-        if settled and extra_done >= 2 and lp_value - comb_settled < COMB_MIN_GAIN * (comb_settled - comb_start):
+        if extra_seconds is not None:
+            if settled and extra_done and time.perf_counter() - comb_t0 > extra_seconds:
+                break
+        elif settled and extra_done >= 2 and lp_value - comb_settled < COMB_MIN_GAIN * (comb_settled - comb_start):
             break
         # ...and when they have taken as long as the subtour LP did before them
         # (n=5000: 77 s of subtour LP, then 169 s for six comb rounds).
-        if settled and extra_done and time.perf_counter() - comb_t0 > max(extra_min_seconds, comb_t0 - t0):
+        elif settled and extra_done and time.perf_counter() - comb_t0 > max(extra_min_seconds, comb_t0 - t0):
             break
         deadline = None if time_limit is None else t0 + time_limit
         # Path-cover rows with the combs, in the same rounds: on directed

@@ -44,6 +44,8 @@ class SolveContext:
     lower_bound: float | None = None
     status: str = FEASIBLE
     stats: dict = field(default_factory=dict)
+    #: A comb bound for the reported bound is due before LP-PPR's last pass (:func:`_comb_bound_stage`).
+    comb_bound_due: bool = False
 
     def stage(self, name: str, instance: Instance, tour: Tour, t0: float) -> None:
         """Record that stage ``name`` started at ``t0`` and produced ``tour``."""
@@ -348,6 +350,11 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
         for r, (k, per_cell, shifts) in enumerate(passes, first):
             if ctx.stop() or proven(tour):
                 break
+            if ctx.comb_bound_due and r == last and r > first:
+                ctx.comb_bound_due = False
+                _comb_bound_stage(instance, ctx, tour)
+                if ctx.stop() or proven(tour):
+                    break
             if settle and r == last and r > first:
                 tour = _settled_stages(instance, ctx, tour, bound, rc, proven, (k,), settled_at, pool)
                 if ctx.stop() or proven(tour):
@@ -525,7 +532,33 @@ def _auto_method(instance: Instance, ctx: SolveContext) -> Tour:
         t0 = time.perf_counter()
         tour, _, ctx.stats["or_opt_moves"] = _with_or_opt(instance, tour, 0, ctx.stop)
         ctx.stage("or-opt", instance, tour, t0)
+        ctx.comb_bound_due = bool(FAR_COMB_SECONDS) and not ctx.stats.get("comb_rounds")
     return _prove(instance, ctx, tour, bound, survivors)
+
+
+#: Where or-opt runs after the bound (the 2-opt tour far above it, see
+#: FAR_OR_OPT) and the bound had no combs (below 500 items), combs raise the
+#: reported bound before LP-PPR's last pass, for at most FAR_COMB_SECONDS and
+#: FAR_COMB_SHARE of the time left. Their duals stay out of LP-PPR: in its
+#: reduced costs they made the tours worse (history.md). Before the last
+#: pass, not the first: the first passes' cells get shares of the time left
+#: (at 10 s, with the combs first, one tour of four ended 1.05 % dearer).
+FAR_COMB_SECONDS = 10.0
+FAR_COMB_SHARE = 0.3
+
+
+def _comb_bound_stage(instance: Instance, ctx: SolveContext, tour: Tour) -> None:
+    """A second subtour LP with comb rounds for the reported bound only (``ctx.lower_bound``)."""
+    from .bounds import subtour_bound
+
+    t0 = time.perf_counter()
+    left = ctx.stop.time_limit()
+    seconds = FAR_COMB_SECONDS if left is None else min(FAR_COMB_SECONDS, FAR_COMB_SHARE * left)
+    strong = subtour_bound(instance, tour, solver=ctx.options.lp_solver, time_limit=left, comb_rounds=COMB_ROUNDS,
+                           odd_cut_rounds=0, path_rounds=0, extra_seconds=seconds)
+    ctx.raise_bound(strong.value, tour, instance)
+    ctx.stages.append(Stage("bound + combs", tour.cost(instance), time.perf_counter() - t0, bound=ctx.lower_bound))
+    ctx.stats.update(comb_bound=strong.value, comb_bound_combs=strong.stats.get("combs", 0))
 
 
 #: On a symmetric instance whose 2-opt tour is more than WIDE_GAP_FIRST above

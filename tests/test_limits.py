@@ -539,3 +539,15 @@ def test_the_certify_route_runs_or_opt_only_where_the_2opt_tour_is_far_above_the
     assert res.cost == pytest.approx(solve(inst, "exact").cost, rel=1e-9)
     uniform = solve(generate(60, 1), route="certify")
     assert "or-opt" not in [s.name for s in uniform.stages]
+
+
+def test_where_the_2opt_tour_is_far_above_the_bound_combs_raise_the_reported_bound_only():
+    inst = _items_on_places(80, 2)
+    res = solve(inst, route="certify")
+    names = [s.name for s in res.stages]
+    assert "bound + combs" in names and names.index("or-opt") < names.index("bound + combs")
+    exact = solve(inst, "exact")
+    assert exact.status == res.status == "optimal"
+    # A stronger bound than the subtour LP's here, and still no tour below it.
+    assert res.stats["bound"] < res.stats["comb_bound"] <= exact.cost + 1e-9
+    assert res.cost == pytest.approx(exact.cost, rel=1e-9)
