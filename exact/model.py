@@ -309,7 +309,7 @@ def pair_mask(instance: Instance, mask: np.ndarray | None, name: str) -> np.ndar
 #: random PPR cells on n=4-11 directed instances, strictly cheaper in 12,
 #: never dearer), but the cells' LP leaves a path half forward and half
 #: backward, as the directed subtour LP does with chains, and the solves
-#: under a limit end worse: carry-cost n=200 1000-1008 at 10 s, equal on 6
+#: under a limit end worse: carry-cost n=200 1000-1003 and 1005-1008 at 10 s, equal on 6
 #: and dearer on 2 (1001 37.060164 against 37.020050), none cheaper; typed
 #: n=300 1000-1009 at 1 s +0.0083 % against +0.0001 % over the better of
 #: the two; carry-cost 1004 at 60 s 35.582803 against 35.534688.
