@@ -471,6 +471,13 @@ def _candidate_pairs(instance: Instance, tour_edges, kept, items, places, need, 
     return kk, ii, pp, in_tour[kk, ii, pp]
 
 
+def _path_labels(kept: np.ndarray, m: int) -> np.ndarray:
+    """The kept path of every node up to the largest one on a kept edge (node numbering), as component labels."""
+    u, v = kept[:, 1], kept[:, 2] + m
+    size = int(max(u.max(), v.max())) + 1
+    return components(size, np.stack([u, v], 1), np.ones(len(u)), np.zeros((0, 2), np.int64))[1]
+
+
 def _kept_path_ends(kept: np.ndarray, m: int, K: int) -> list[tuple[int, int]]:
     """The two end nodes of each path of kept edges (node numbering), ordered by the smaller end.
 
@@ -484,9 +491,9 @@ def _kept_path_ends(kept: np.ndarray, m: int, K: int) -> list[tuple[int, int]]:
     if len(kept) == 0:
         return []
     k, u, v = kept[:, 0], kept[:, 1], kept[:, 2] + m
-    size = int(max(u.max(), v.max())) + 1
+    label = _path_labels(kept, m)
+    size = len(label)
     degree = np.bincount(np.concatenate([u, v]), minlength=size)
-    _, label = components(size, np.stack([u, v], 1), np.ones(len(u)), np.zeros((0, 2), np.int64))
     ends = np.flatnonzero(degree == 1)  # ascending; two per path
     ends = ends[np.argsort(label[ends], kind="stable")].reshape(-1, 2)
     ends = ends[np.argsort(ends[:, 0])]
@@ -507,9 +514,8 @@ def _flip_costs(instance: Instance, kept: np.ndarray, links: list[tuple[int, int
     """
     m = instance.m
     costs = instance.arc_costs
-    k, u, v = kept[:, 0], kept[:, 1], kept[:, 2] + m
-    size = int(max(u.max(), v.max())) + 1
-    _, label = components(size, np.stack([u, v], 1), np.ones(len(u)), np.zeros((0, 2), np.int64))
+    k, u = kept[:, 0], kept[:, 1]
+    label = _path_labels(kept, m)
     delta = costs[1 - k, kept[:, 1], kept[:, 2]] - costs[k, kept[:, 1], kept[:, 2]]
     per_path = np.zeros(int(label.max()) + 1)
     np.add.at(per_path, label[u], delta)

@@ -557,7 +557,7 @@ def _comb_bound_stage(instance: Instance, ctx: SolveContext, tour: Tour) -> None
     strong = subtour_bound(instance, tour, solver=ctx.options.lp_solver, time_limit=left, comb_rounds=COMB_ROUNDS,
                            odd_cut_rounds=0, path_rounds=0, extra_seconds=seconds)
     ctx.raise_bound(strong.value, tour, instance)
-    ctx.stages.append(Stage("bound + combs", tour.cost(instance), time.perf_counter() - t0, bound=ctx.lower_bound))
+    ctx.stage("bound + combs", instance, tour, t0)
     ctx.stats.update(comb_bound=strong.value, comb_bound_combs=strong.stats.get("combs", 0))
 
 
