@@ -131,7 +131,7 @@ def test_directed_ppr_reverses_kept_paths_exactly(family):
     every kept pair in either kind; one-way paths give the cheapest holding
     them in their own kinds. Both by enumeration, on both exact backends.
     """
-    from jra_jax import Instance
+    from jra_jax import Instance, Tour
     from jra_jax.instance import with_carry_factor
 
     rng = np.random.default_rng({"carry": 3, "typed": 4, "matrices": 5}[family])
@@ -149,8 +149,8 @@ def test_directed_ppr_reverses_kept_paths_exactly(family):
         arc = np.asarray(inst.arc_costs)  # local columns, as the tour's
         tours = list(_directed_tours(arc[0], arc[1].T))
         feasible = [(c, a) for c, a in tours if np.isfinite(c)]
-        start = min(feasible, key=lambda t: -t[0])[1]  # the dearest tour: much to gain
-        tour = type(solve(inst, "merge").tour).from_edges(inst.m, np.array(sorted((i, p) for _, i, p in start)))
+        start = max(feasible, key=lambda t: t[0])[1]  # the dearest tour: much to gain
+        tour = Tour.from_edges(inst.m, np.array(sorted((i, p) for _, i, p in start)))
         free = rng.choice(2 * inst.m, size=3, replace=False)
         kept = {(k, i, p) for k, i, p in tour.kind_edges(2).tolist()
                 if not ({i, p + inst.m} & set(free.tolist())) or (i, p) == (n, n)}
