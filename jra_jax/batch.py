@@ -95,7 +95,7 @@ def solve_task(task: Task, method: str = "auto", time_limit: float | None = None
             from .solve import POLISH_K
 
             try:
-                prepare_if_asked(inst.m, POLISH_K)
+                prepare_if_asked(inst.m, POLISH_K, inst.is_directed)
             except Exception:  # noqa: BLE001 - the row is solved; a later solve just goes without the 3-opt
                 pass
     except Exception as exc:  # a batch must outlive any one instance

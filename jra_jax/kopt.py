@@ -104,44 +104,47 @@ class _Shape(NamedTuple):
     dtype: np.dtype
 
 
-def descent_key(m: int, k: int) -> tuple[tuple, dict]:
+def descent_key(m: int, k: int, directed: bool = False) -> tuple[tuple, dict]:
     """The shapes and static arguments of :func:`~jra_jax.kopt_kernels.local_optimum` for tours of m pairs
     and k candidates: arc matrices (m, m) float64, candidates (2m, min(k, m)) (as
     :func:`~jra_jax.kopt_kernels.candidate_lists` gives them) and the tour (2m,) int64, don't-look bits
-    (2m,) bool."""
+    (2m,) bool. ``directed``: for directed instances (``Instance.is_directed``), whose reversed stretches
+    change the cost; a symmetric instance's kernel skips that part."""
     k = min(int(k), m)
     f, i, b = np.dtype(np.float64), np.dtype(np.int64), np.dtype(np.bool_)
     shapes = (_Shape((m, m), f), _Shape((m, m), f), _Shape((2 * m, k), i), _Shape((2 * m,), i), _Shape((2 * m,), b))
-    return shapes, {"goal": m - 1, "start": 2 * m - 1, "max_steps": STEPS_PER_CALL}
+    return shapes, {"goal": m - 1, "start": 2 * m - 1, "max_steps": STEPS_PER_CALL, "directed": bool(directed)}
 
 
-def prepare(m: int, k: int = K_CANDIDATES):
-    """Start compiling :func:`three_opt`'s descent for tours of m pairs and k candidates, in the background;
-    returns the future (``prepare(m).result()`` waits for it)."""
+def prepare(m: int, k: int = K_CANDIDATES, directed: bool = False):
+    """Start compiling :func:`three_opt`'s descent for tours of m pairs and k candidates (of a directed
+    instance, or a symmetric one), in the background; returns the future (``prepare(m).result()`` waits
+    for it)."""
     from .kopt_kernels import descent_shapes, local_optimum
 
-    return compiled("local", local_optimum, *descent_shapes(m, k))
+    return compiled("local", local_optimum, *descent_shapes(m, k, directed))
 
 
-_ASKED: dict[tuple[int, int], int] = {}
+_ASKED: dict[tuple[int, int, bool], int] = {}
 _ASKED_LOCK = threading.Lock()
 
 
-def ready_for(m: int, k: int = K_CANDIDATES, start: bool = True) -> bool:
+def ready_for(m: int, k: int = K_CANDIDATES, start: bool = True, directed: bool = False) -> bool:
     """Whether the descent is compiled for (m, k); if not, and ``start``, :func:`prepare` it from the second
     time a solve asks for this size (a loop replanning one task, a batch). A one-shot solve never compiles it:
     the compilation (0.5-3.5 s of a core) would slow the solve more than the 3-opt gains. ``start=False``
     only counts the request."""
-    if compiled_for(m, k):
+    if compiled_for(m, k, directed):
         return True
+    key = (m, k, bool(directed))
     with _ASKED_LOCK:
-        _ASKED[(m, k)] = asked = _ASKED.get((m, k), 0) + 1
+        _ASKED[key] = asked = _ASKED.get(key, 0) + 1
     if asked >= 2 and start:
-        prepare(m, k)
+        prepare(m, k, directed)
     return False
 
 
-def prepare_if_asked(m: int, k: int = K_CANDIDATES) -> None:
+def prepare_if_asked(m: int, k: int = K_CANDIDATES, directed: bool = False) -> None:
     """Compile the descent for (m, k) and wait for it, if a solve asked for it and it is not compiled yet.
 
     For callers between solves (a batch worker), where the wait slows no
@@ -149,14 +152,15 @@ def prepare_if_asked(m: int, k: int = K_CANDIDATES) -> None:
     which solves under 2 s never compile themselves (:func:`ready_for`).
     """
     with _ASKED_LOCK:
-        asked = _ASKED.get((m, k), 0)
-    if asked and not compiled_for(m, k):
-        prepare(m, k).result()
+        asked = _ASKED.get((m, k, bool(directed)), 0)
+    if asked and not compiled_for(m, k, directed):
+        prepare(m, k, directed).result()
 
 
-def compiled_for(m: int, k: int = K_CANDIDATES) -> bool:
-    """Whether :func:`three_opt`'s descent is compiled, in this process, for tours of m pairs and k candidates."""
-    return is_compiled("local", *descent_key(m, k))
+def compiled_for(m: int, k: int = K_CANDIDATES, directed: bool = False) -> bool:
+    """Whether :func:`three_opt`'s descent is compiled, in this process, for tours of m pairs and k candidates
+    (of a directed instance, or a symmetric one)."""
+    return is_compiled("local", *descent_key(m, k, directed))
 
 
 def three_opt(instance: Instance, tour: Tour, stop: Callable[[], bool] | None = None, ils: bool = False,
@@ -187,9 +191,10 @@ def three_opt(instance: Instance, tour: Tour, stop: Callable[[], bool] | None = 
     goal, start = instance.n, instance.m + instance.n
     s, mask = np.asarray(interleaved(tour), np.int64), np.ones(2 * instance.m, bool)
     key = jax.random.PRNGKey(seed) if ils else None
-    descend = prepare(instance.m, int(cand.shape[1]))  # the argument types of descent_key
+    directed = instance.is_directed
+    descend = prepare(instance.m, int(cand.shape[1]), directed)  # the argument types of descent_key
     kick = compiled("kicks", iterated, (Lj, Ej, cand, s, key),
-                     {"goal": goal, "start": start, "kicks": KICKS_PER_CALL}) if ils else None
+                     {"goal": goal, "start": start, "kicks": KICKS_PER_CALL, "directed": directed}) if ils else None
     descend = when_ready(descend, stop)
     if descend is None:
         info["compiling"] = True

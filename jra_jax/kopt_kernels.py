@@ -39,94 +39,107 @@ def _arc(L: jax.Array, E: jax.Array, u: jax.Array, v: jax.Array) -> jax.Array:
     return jnp.where(ui & ~vi, carry, jnp.where(~ui & vi, empty, jnp.inf))
 
 
-def _oriented_deltas(L, E, cand, s, pos, flip, fixed, first):
+def _oriented_deltas(L, E, cand, s, pos, flip: bool, fixed, first, directed: bool):
     """Cost change of every move of one reading direction with t1 in ``first``: (A, K, 5, K).
 
-    ``flip`` reads the arc costs backwards (the tour ``s`` is then the real
-    tour reversed); ``fixed`` is the position k of the fixed pair's edge
-    (k, k+1) in ``s``; ``first`` (A,) are the t1 node ids (``-1``: none).
+    ``flip`` (static) reads the arc costs backwards (the tour ``s`` is then
+    the real tour reversed); ``fixed`` is the position k of the fixed pair's
+    edge (k, k+1) in ``s``; ``first`` (A,) are the t1 node ids (``-1``:
+    none). Without ``directed`` (static) reading a stretch backwards costs
+    nothing, as on a symmetric instance, and its prefix sums are skipped.
     Invalid moves are ``inf``.
+
+    Written for XLA on a CPU, where a step's time is its gathers and ops,
+    not its arithmetic: the tour is read from ``s`` twice over (offsets
+    without ``%``), and ``flip`` is static, so an arc is two gathers, not four.
     """
     N = s.shape[0]
-    w = lambda u, v: jnp.where(flip, _arc(L, E, v, u), _arc(L, E, u, v))
-    nxt = jnp.roll(s, -1)
-    fwd = w(s, nxt)                       # edge at position k: s[k] -> s[k+1]
-    rev = w(nxt, s) - fwd                 # what reading it backwards adds
-    bad = ~jnp.isfinite(rev)
-    P = jnp.concatenate([jnp.zeros(1), jnp.cumsum(jnp.where(bad, 0.0, rev))])
-    Q = jnp.concatenate([jnp.zeros(1, jnp.int32), jnp.cumsum(bad.astype(jnp.int32))])
+    w = (lambda u, v: _arc(L, E, v, u)) if flip else (lambda u, v: _arc(L, E, u, v))
+    s2 = jnp.concatenate([s, s])
+    fwd = w(s, s2[1:N + 1])              # edge at position k: s[k] -> s[k+1]
+    fwd2 = jnp.concatenate([fwd, fwd])
 
     i = pos[jnp.maximum(first, 0)][:, None, None]   # t1 at position i, t2 at i+1
-    base = (i + 1) % N
+    base = jnp.where(i + 1 >= N, i + 1 - N, i + 1)
 
-    def at(d):                            # node at offset d
-        return s[(base + d) % N]
+    def off(x):                           # offset of node x from t2, in [0, N)
+        d = pos[x] - base
+        return jnp.where(d < 0, d + N, d)
+
+    def at(d):                            # node at offset d (clipped: invalid offsets are masked later)
+        return s2[base + jnp.clip(d, 0, N - 1)]
 
     def fwd_at(d):                        # forward arc of the edge at offset d
-        return fwd[(base + d) % N]
+        return fwd2[base + jnp.clip(d, 0, N - 1)]
 
-    def span(x, length, S):              # circular sum of S's increments over [x, x+length)
-        end = x + length
-        return jnp.where(end <= N, S[jnp.minimum(end, N)] - S[x], S[N] - S[x] + S[jnp.clip(end - N, 0, N)])
+    if directed:
+        rev = w(s2[1:N + 1], s) - fwd     # what reading an edge backwards adds
+        bad = ~jnp.isfinite(rev)
+        P = jnp.concatenate([jnp.zeros(1), jnp.cumsum(jnp.where(bad, 0.0, rev))])
+        Q = jnp.concatenate([jnp.zeros(1, jnp.int32), jnp.cumsum(bad.astype(jnp.int32))])
+        P2, Q2 = jnp.concatenate([P, P[N] + P[1:]]), jnp.concatenate([Q, Q[N] + Q[1:]])
 
-    def rev_cost(a, b):                   # reading offsets a..b backwards (b >= a)
-        x = (base + a) % N
-        ln = jnp.maximum(b - a, 0)
-        return jnp.where(span(x, ln, Q) > 0, jnp.inf, span(x, ln, P))
+        def rev_cost(a, b):               # reading offsets a..b backwards (b >= a)
+            x = base + jnp.clip(a, 0, N - 1)
+            end = x + jnp.clip(b - a, 0, N)
+            return jnp.where(Q2[end] > Q2[x], jnp.inf, P2[end] - P2[x])
+    else:
+        def rev_cost(a, b):
+            return 0.0
+
+    fixed_at = fixed - base
+    fixed_at = jnp.where(fixed_at < 0, fixed_at + N, fixed_at)
 
     def not_fixed(d):
-        return (base + d) % N != fixed
+        return d != fixed_at
 
-    t1, t2 = s[i], s[base]                 # (N, 1, 1)
+    t1, t2 = s[i], s2[base]                # (N, 1, 1)
     c12 = fwd_at(N - 1)
     ok1 = not_fixed(N - 1) & (first >= 0)[:, None, None]
     t3 = cand[t2[:, 0, 0]][:, :, None]     # (N, K, 1)
-    d3 = (pos[t3] - base) % N
+    d3 = off(t3)
     # t4 before t3 (types 0-2) and after it (types 3-4).
     d4p, d4s = d3 - 1, d3 + 1
     t4p, t4s = at(d4p), at(d4s)
-    ok_p = (d3 >= 3) & (d3 <= N - 3) & ok1 & not_fixed(d4p)
-    ok_s = (d3 >= 3) & (d3 <= N - 3) & ok1 & not_fixed(d3)
-    g0 = w(t1, t4p) + w(t2, t3) - c12 - fwd_at(d4p) + rev_cost(0, d4p)      # (N,K,1)
+    ok3 = (d3 >= 3) & (d3 <= N - 3) & ok1
+    ok_p = ok3 & not_fixed(d4p)
+    ok_s = ok3 & not_fixed(d3)
+    c23, c32 = w(t2, t3), w(t3, t2)
+    f4p, f3 = fwd_at(d4p), fwd_at(d3)
+    g0 = w(t1, t4p) + c23 - c12 - f4p + rev_cost(0, d4p)      # (N,K,1)
 
     def second(t4):                       # t5 among t4's candidates: (N,K,K)
         t5 = cand[t4[:, :, 0]]
-        return t5, (pos[t5] - base) % N
+        return t5, off(t5)
 
     t5p, d5p = second(t4p)
     t5s, d5s = second(t4s)
+    c45 = w(t4p, t5p)
+    c54 = w(t5s, t4s)
     # type 1: t5 in [1, d4-1], t6 = d5+1
-    t6 = at(d5p + 1)
-    g1 = (w(t1, t6) + w(t4p, t5p) + w(t2, t3) - c12 - fwd_at(d5p) - fwd_at(d4p) + rev_cost(0, d5p))
-    ok = ok_p & (d5p >= 1) & (d5p <= d4p - 1) & not_fixed(d5p)
-    g1 = jnp.where(ok, g1, jnp.inf)
+    g1 = w(t1, at(d5p + 1)) + c45 + c23 - c12 - fwd_at(d5p) - f4p + rev_cost(0, d5p)
+    g1 = jnp.where(ok_p & (d5p >= 1) & (d5p <= d4p - 1) & not_fixed(d5p), g1, jnp.inf)
     # type 2: t5 in [d3+2, N-3], t6 = d5-1
-    t6 = at(d5p - 1)
-    g2 = (w(t1, t6) + w(t3, t2) + w(t4p, t5p) - c12 - fwd_at(d4p) - fwd_at(d5p - 1) + rev_cost(d3, d5p - 1))
-    ok = ok_p & (d5p >= d3 + 2) & (d5p <= N - 3) & not_fixed(d5p - 1)
-    g2 = jnp.where(ok, g2, jnp.inf)
+    g2 = w(t1, at(d5p - 1)) + c32 + c45 - c12 - f4p - fwd_at(d5p - 1) + rev_cost(d3, d5p - 1)
+    g2 = jnp.where(ok_p & (d5p >= d3 + 2) & (d5p <= N - 3) & not_fixed(d5p - 1), g2, jnp.inf)
     # type 3: t5 in [1, d3-2], t6 = d5+1, nothing reversed
-    t6 = at(d5s + 1)
-    g3 = w(t1, t6) + w(t3, t2) + w(t5s, t4s) - c12 - fwd_at(d3) - fwd_at(d5s)
-    ok = ok_s & (d5s >= 1) & (d5s <= d3 - 2) & not_fixed(d5s)
-    g3 = jnp.where(ok, g3, jnp.inf)
+    g3 = w(t1, at(d5s + 1)) + c32 + c54 - c12 - f3 - fwd_at(d5s)
+    g3 = jnp.where(ok_s & (d5s >= 1) & (d5s <= d3 - 2) & not_fixed(d5s), g3, jnp.inf)
     # type 4: t5 in [3, d3-2], t6 = d5-1
-    t6 = at(d5s - 1)
-    g4 = (w(t1, t6) + w(t2, t3) + w(t5s, t4s) - c12 - fwd_at(d3) - fwd_at(d5s - 1)
+    g4 = (w(t1, at(d5s - 1)) + c23 + c54 - c12 - f3 - fwd_at(d5s - 1)
           + rev_cost(0, d5s - 1) + rev_cost(d5s, d3))
-    ok = ok_s & (d5s >= 3) & (d5s <= d3 - 2) & not_fixed(d5s - 1)
-    g4 = jnp.where(ok, g4, jnp.inf)
+    g4 = jnp.where(ok_s & (d5s >= 3) & (d5s <= d3 - 2) & not_fixed(d5s - 1), g4, jnp.inf)
     K = cand.shape[1]
     only_first = jnp.arange(K)[None, None, :] == 0
     g0 = jnp.where(ok_p & only_first, g0, jnp.inf)
     return jnp.stack([jnp.broadcast_to(g0, g1.shape), g1, g2, g3, g4], axis=2)
 
 
-def _fixed_edge(s: jax.Array, goal: int, start: int) -> jax.Array:
-    """Position k whose edge (k, k+1) is the fixed goal–start pair."""
-    nxt = jnp.roll(s, -1)
-    hit = ((s == goal) & (nxt == start)) | ((s == start) & (nxt == goal))
-    return jnp.argmax(hit)
+def _fixed_edge(s: jax.Array, pos: jax.Array, goal: int, start: int) -> jax.Array:
+    """Position k whose edge (k, k+1) is the fixed goal–start pair (``pos``: the positions in ``s``)."""
+    N = s.shape[0]
+    g, st = pos[goal], pos[start]
+    return jnp.where((g + 1) % N == st, g, st)
 
 
 def _positions(s: jax.Array, nodes: int) -> jax.Array:
@@ -134,20 +147,34 @@ def _positions(s: jax.Array, nodes: int) -> jax.Array:
 
 
 def move_deltas(L: jax.Array, E: jax.Array, cand: jax.Array, s: jax.Array, goal: int, start: int,
-                first: jax.Array | None = None) -> jax.Array:
+                first: jax.Array | None = None, directed: bool = True) -> jax.Array:
     """Cost change of every move with t1 in ``first`` (default: every node), both reading directions.
 
     Shape (2, A, K, 5, K) for A = ``len(first)``; ``inf`` where invalid.
+    ``directed=False`` is for arc matrices with ``E == L.T`` (a symmetric
+    instance, :func:`~jra_jax.kopt.arc_matrices`), where reversing a stretch
+    changes no cost; the result is then the same, computed with fewer ops.
     """
     nodes = L.shape[0] + L.shape[1]
     first = s if first is None else first
-    both = jnp.stack([s, s[::-1]])
-    flips = jnp.array([False, True])
+    out = []
+    for flip, seq in ((False, s), (True, s[::-1])):
+        pos = _positions(seq, nodes)
+        out.append(_oriented_deltas(L, E, cand, seq, pos, flip, _fixed_edge(seq, pos, goal, start), first, directed))
+    return jnp.stack(out)
 
-    def one(seq, flip):
-        return _oriented_deltas(L, E, cand, seq, _positions(seq, nodes), flip, _fixed_edge(seq, goal, start), first)
 
-    return jax.vmap(one)(both, flips)
+def _first_argmin(D: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """``(jnp.min(D), jnp.argmin(D))`` (the first minimum's flat index), for XLA on a CPU.
+
+    There argmin's (value, index) reduction is several times slower than two
+    plain ones, and each reduction fused with ``D``'s producer recomputes the
+    deltas, so ``D`` is materialised once first (n=300, 16 start nodes: 405 →
+    108 µs per evaluation).
+    """
+    flat = jax.lax.optimization_barrier(D).ravel()
+    low = jnp.min(flat)
+    return low, jnp.min(jnp.where(flat == low, jnp.arange(flat.shape[0]), flat.shape[0]))
 
 
 def _stretches(kind, d3, d5, N):
@@ -256,7 +283,7 @@ def _double_bridge(s: jax.Array, key: jax.Array, kick_pairs: int, odd: jax.Array
     return new, touched
 
 
-def _local(L, E, cand, s, mask, goal, start, active, max_steps, tol):
+def _local(L, E, cand, s, mask, goal, start, active, max_steps, tol, directed):
     """Descent with don't-look bits: t1 among the first ``active`` nodes of ``mask`` at a time.
 
     An improving move switches its six end nodes on; a block of t1 that
@@ -271,9 +298,9 @@ def _local(L, E, cand, s, mask, goal, start, active, max_steps, tol):
     def body(st):
         seq, mask, k = st
         first = jnp.nonzero(mask, size=active, fill_value=-1)[0]
-        D = move_deltas(L, E, cand, seq, goal, start, first)
-        flat = jnp.argmin(D)
-        better = D.ravel()[flat] < -tol
+        D = move_deltas(L, E, cand, seq, goal, start, first, directed)
+        low, flat = _first_argmin(D)
+        better = low < -tol
         new, ends = apply_move(seq, cand, flat, goal, start, first)
         on = mask.at[jnp.where(ends >= 0, ends, nodes)].set(True, mode="drop")
         off = mask.at[jnp.where(first >= 0, first, nodes)].set(False, mode="drop")
@@ -287,20 +314,21 @@ def _scale(L: jax.Array) -> jax.Array:
     return jnp.sum(jnp.where(fin, L, 0.0)) / jnp.maximum(jnp.sum(fin), 1) + 1e-12
 
 
-@partial(jax.jit, static_argnames=("goal", "start", "active", "max_steps"))
+@partial(jax.jit, static_argnames=("goal", "start", "active", "max_steps", "directed"))
 def local_optimum(L, E, cand, s, mask, goal: int, start: int, active: int = 32, max_steps: int = 100_000,
-                  tol: float = 1e-10):
+                  tol: float = 1e-10, directed: bool = True):
     """:func:`_local` from the nodes ``mask`` switches on (all: a sequential 3-opt local optimum).
 
     Returns (tour, mask, steps); the mask is all off at a local optimum, so a
-    call capped by ``max_steps`` can be continued.
+    call capped by ``max_steps`` can be continued. ``directed=False`` needs
+    ``E == L.T`` (see :func:`move_deltas`).
     """
-    return _local(L, E, cand, s, mask, goal, start, active, max_steps, tol * _scale(L))
+    return _local(L, E, cand, s, mask, goal, start, active, max_steps, tol * _scale(L), directed)
 
 
-@partial(jax.jit, static_argnames=("goal", "start", "kicks", "kick_pairs", "active", "max_steps"))
+@partial(jax.jit, static_argnames=("goal", "start", "kicks", "kick_pairs", "active", "max_steps", "directed"))
 def iterated(L, E, cand, s, key, goal: int, start: int, kicks: int, kick_pairs: int = KICK_PAIRS,
-             active: int = 16, max_steps: int = 400, tol: float = 1e-10):
+             active: int = 16, max_steps: int = 400, tol: float = 1e-10, directed: bool = True):
     """``kicks`` rounds of (double bridge, local descent), keeping the kicked tour when it is no worse.
 
     ``s`` should be a local optimum. Returns (tour, its cost, accepted
@@ -320,7 +348,7 @@ def iterated(L, E, cand, s, key, goal: int, start: int, kicks: int, kick_pairs: 
         kicked = jnp.where(use_odd, odd, even)
         ends = jnp.where(use_odd, ends_odd, ends_even)
         mask = jnp.zeros(nodes, bool).at[ends].set(True)
-        cand_seq, _, _ = _local(L, E, cand, kicked, mask, goal, start, active, max_steps, tol)
+        cand_seq, _, _ = _local(L, E, cand, kicked, mask, goal, start, active, max_steps, tol, directed)
         c = tour_cost(L, E, cand_seq)
         take = c <= cost
         return (jnp.where(take, cand_seq, best), jnp.where(take, c, cost),
@@ -330,7 +358,7 @@ def iterated(L, E, cand, s, key, goal: int, start: int, kicks: int, kick_pairs: 
     return jax.lax.fori_loop(0, kicks, body, state)
 
 
-def descent_shapes(m: int, k: int) -> tuple[tuple, dict]:
+def descent_shapes(m: int, k: int, directed: bool = False) -> tuple[tuple, dict]:
     """:func:`jra_jax.kopt.descent_key`'s shapes as ``jax.ShapeDtypeStruct`` (what compiling needs)."""
-    shapes, static = descent_key(m, k)
+    shapes, static = descent_key(m, k, directed)
     return tuple(jax.ShapeDtypeStruct(a.shape, a.dtype) for a in shapes), static

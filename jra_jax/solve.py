@@ -738,7 +738,7 @@ def _polish_reserve(instance: Instance, ctx: SolveContext) -> float:
 
     left = ctx.stop.time_limit()
     if left is None or not polishes(instance) \
-            or not ready_for(instance.m, POLISH_K, start=left >= COMPILE_FROM_SECONDS):
+            or not ready_for(instance.m, POLISH_K, start=left >= COMPILE_FROM_SECONDS, directed=instance.is_directed):
         return 0.0
     return min(POLISH_SECONDS + POLISH_SECONDS_PER_PAIR * instance.m, POLISH_SHARE * left)
 

@@ -68,7 +68,7 @@ def warm_up(instance: Instance, seconds: float = 1.0, **options) -> float:
     solve(instance, stop=MaxRuntime(max(float(seconds), WARM_UP_MIN_SECONDS)), **{"route": "certify", **options})
     merge.prepare(instance, near=auto_merge_near(instance))
     if polishes(instance) and instance.m >= 4:  # (3-opt leaves smaller tours alone)
-        prepare(instance.m, POLISH_K)
+        prepare(instance.m, POLISH_K, instance.is_directed)
     wait_all()
     solve(instance, stop=MaxRuntime(float(seconds)), **options)
     wait_all()

@@ -103,6 +103,6 @@ def test_a_batch_of_short_solves_compiles_the_final_three_opt_between_instances(
     for _ in range(6):  # the first solves of a process may stop before the bound, which asks for the 3-opt
         row = solve_task(Task(str(path), None, None, None), "auto", time_limit=0.3)
         assert row["status"] in ("optimal", "feasible") and not row["error"]
-        if kopt._ASKED.get((54, kopt.K_CANDIDATES)):
+        if kopt._ASKED.get((54, kopt.K_CANDIDATES, False)):
             break
-    assert kopt._ASKED.get((54, kopt.K_CANDIDATES)) and compiled_for(54)
+    assert kopt._ASKED.get((54, kopt.K_CANDIDATES, False)) and compiled_for(54)

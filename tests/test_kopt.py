@@ -66,6 +66,25 @@ def test_every_move_gives_a_valid_tour_and_its_gain_is_exact(family):
     assert 3 in kinds  # the reversal-free segment exchange exists on every family
 
 
+@pytest.mark.parametrize("family", ["euclidean", "open"])
+def test_the_symmetric_kernels_give_the_directed_kernels_deltas_and_tours(family):
+    """``directed=False`` skips the reversal costs, which are zero when ``E == L.T``: same deltas, same descent."""
+    rng = np.random.default_rng(5)
+    inst = generate(12, seed=6, **FAMILIES[family])
+    assert not inst.is_directed
+    L, E, cand, goal, start = arrays(inst)
+    for _ in range(3):
+        s = jnp.asarray(kopt.interleaved(random_tour(inst, rng)))
+        both = [np.asarray(kopt.move_deltas(L, E, cand, s, goal, start, directed=d)) for d in (True, False)]
+        assert np.array_equal(np.isfinite(both[0]), np.isfinite(both[1]))
+        assert np.isfinite(both[0]).sum() > 50
+        fin = np.isfinite(both[0])
+        assert np.allclose(both[0][fin], both[1][fin], atol=1e-12)
+        ends = [np.asarray(kopt.local_optimum(L, E, cand, s, jnp.ones(2 * inst.m, bool), goal, start, directed=d)[0])
+                for d in (True, False)]
+        assert np.array_equal(ends[0], ends[1])
+
+
 @pytest.mark.parametrize("family", FAMILIES)
 def test_local_search_and_kicks_never_worsen_and_keep_tours_valid(family):
     rng = np.random.default_rng(2)
