@@ -71,6 +71,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", metavar="PATH", help="write the result object as JSON")
     p.add_argument("--plot", metavar="PATH", help="write a PNG of the tour")
     p.add_argument("--time-limit", type=_positive_float, metavar="S", help="wall-time limit in seconds")
+    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                   help="one line on stderr as each stage ends: time, cost, bound, gap (default: when stderr is a terminal)")
     g = p.add_argument_group("paper method (--method paper)")
     r = g.add_mutually_exclusive_group()
     r.add_argument("--radius", type=_positive_float, help="SLPPR circle radius r_r (default 0.2)")
@@ -237,6 +239,12 @@ def _first_sigint_stops(flag):
         signal.signal(signal.SIGINT, old)
 
 
+def _print_progress(stage, elapsed: float) -> None:
+    from ..solve import progress_line
+
+    print(progress_line(stage, elapsed), file=sys.stderr, flush=True)
+
+
 def _cmd_solve(args: argparse.Namespace) -> int:
     from ..io import check_writable
     from ..options import options_for
@@ -253,8 +261,9 @@ def _cmd_solve(args: argparse.Namespace) -> int:
             check_writable(getattr(args, flag), f"--{flag}")
     interrupt = Flag()
     stop = interrupt if args.time_limit is None else MaxRuntime(args.time_limit) | interrupt
+    show = sys.stderr.isatty() if args.progress is None else args.progress
     with _first_sigint_stops(interrupt):
-        result = solve(instance, method=args.method, stop=stop, **options)
+        result = solve(instance, method=args.method, stop=stop, progress=_print_progress if show else None, **options)
     print(result.summary())
     if interrupt.raised:
         print("jra: interrupted; this is the best tour found so far", file=sys.stderr)

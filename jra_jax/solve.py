@@ -46,10 +46,28 @@ class SolveContext:
     stats: dict = field(default_factory=dict)
     #: A comb bound for the reported bound is due before LP-PPR's last pass (:func:`_comb_bound_stage`).
     comb_bound_due: bool = False
+    #: Called with each stage as it ends and the seconds since the solve began (``solve(progress=...)``).
+    progress: "Callable[[Stage, float], None] | None" = None
+    began: float = field(default_factory=time.perf_counter)
 
     def stage(self, name: str, instance: Instance, tour: Tour, t0: float) -> None:
         """Record that stage ``name`` started at ``t0`` and produced ``tour``."""
-        self.stages.append(Stage(name, tour.cost(instance), time.perf_counter() - t0, tour, self.lower_bound))
+        self.record(Stage(name, tour.cost(instance), time.perf_counter() - t0, tour, self.lower_bound))
+
+    def record(self, stage: Stage) -> None:
+        """Append ``stage`` and report it to ``progress``."""
+        self.stages.append(stage)
+        if self.progress is not None:
+            self.progress(stage, time.perf_counter() - self.began)
+
+    def sub(self, prefix: str = "", suffix: str = "") -> "SolveContext":
+        """A context for a sub-instance (same clock and options) whose stages are reported as this solve's,
+        named as :func:`_lift_stages` will record them; the sub-instance's bounds are not this instance's."""
+        def forward(st: Stage, _elapsed: float) -> None:
+            self.progress(Stage(prefix + st.name + suffix, st.cost, st.seconds, None, self.lower_bound),
+                          time.perf_counter() - self.began)
+
+        return SolveContext(stop=self.stop, options=self.options, progress=forward if self.progress else None)
 
     def raise_bound(self, value: float | None, tour: Tour, instance: Instance) -> None:
         """Keep the best lower bound known (never above the tour's cost)."""
@@ -283,7 +301,7 @@ def _bound_stage(instance: Instance, tour: Tour, ctx: SolveContext):
     upper = tour.cost(instance)
     ctx.raise_bound(bound.value, tour, instance)
     survivors = bound.surviving_edges(instance, upper)
-    ctx.stages.append(Stage("bound", upper, time.perf_counter() - t0, bound=ctx.lower_bound))
+    ctx.record(Stage("bound", upper, time.perf_counter() - t0, bound=ctx.lower_bound))
     ctx.stats.update(bound=bound.value, bound_rounds=bound.rounds, bound_priced=bound.priced,
                      bound_cuts=bound.stats["cuts"], surviving_edges=int(survivors.sum()),
                      comb_rounds=rounds, bound_combs=bound.stats.get("combs", 0),
@@ -802,7 +820,7 @@ def _from_scratch(instance: Instance, ctx: SolveContext) -> Tour | None:
     ctx.stats.update(exact_status=res.status)
     if res.chosen is None:
         ctx.status = INFEASIBLE if res.status == INFEASIBLE else NO_SOLUTION
-        ctx.stages.append(Stage("exact", float("inf"), time.perf_counter() - t0))
+        ctx.record(Stage("exact", float("inf"), time.perf_counter() - t0))
         return None
     tour = expand(problem, res.chosen, instance.m)
     ctx.stage("exact", instance, tour, t0)
@@ -888,7 +906,10 @@ def _with_spares(instance: Instance, ctx: SolveContext, method: str, support: bo
 
 def _lift_stages(ctx: SolveContext, sub_ctx: SolveContext, columns: np.ndarray, places: int, prefix: str = "",
                  suffix: str = "") -> None:
-    """Record a sub-instance's stages as stages of the instance (tours lifted; the sub's bounds dropped)."""
+    """Record a sub-instance's stages as stages of the instance (tours lifted; the sub's bounds dropped).
+
+    Not reported to ``progress`` again: :meth:`SolveContext.sub` reported them as they ended.
+    """
     from .tour import lift
 
     for st in sub_ctx.stages:
@@ -901,7 +922,7 @@ def _support_stage(instance: Instance, ctx: SolveContext, best: Tour, keep: np.n
     from .tour import lift
 
     sub = instance.restrict(keep)
-    sub_ctx = SolveContext(stop=ctx.stop, options=ctx.options)
+    sub_ctx = ctx.sub(prefix="support: ")
     try:
         # Small: the sub-instance's optimum is usually the instance's, and
         # proving it first is quick; large: no proof on the sub-instance
@@ -932,7 +953,7 @@ def _spare_rounds(instance: Instance, ctx: SolveContext, method: str, columns: n
     from .tour import lift, used_columns
 
     for r in range(1, SPARE_ROUNDS + 1):
-        sub_ctx = SolveContext(stop=ctx.stop, options=ctx.options)
+        sub_ctx = ctx.sub(suffix="" if r == 1 else f" [{r}]")
         try:
             sub_tour = METHODS[SPARE_INNER.get(method, method)](instance.square(columns), sub_ctx)
         except NoTourFound:
@@ -959,7 +980,8 @@ def _spare_rounds(instance: Instance, ctx: SolveContext, method: str, columns: n
 METHODS: dict[str, Method] = {"merge": _merge_method, "exact": _exact_method, "paper": _paper_method, "auto": _auto_method}
 
 
-def solve(instance: Instance, method: str = "auto", stop: StoppingCriterion | None = None, **options) -> Result:
+def solve(instance: Instance, method: str = "auto", stop: StoppingCriterion | None = None, *,
+          progress: Callable[[Stage, float], None] | None = None, **options) -> Result:
     """Solve one JRA instance.
 
     Parameters
@@ -979,6 +1001,13 @@ def solve(instance: Instance, method: str = "auto", stop: StoppingCriterion | No
         passes, Large-α.
     stop : StoppingCriterion, optional
         When to give up and return the best tour so far (default: no limit).
+    progress : callable, optional
+        Called as ``progress(stage, elapsed)`` each time a stage ends: the
+        :class:`~jra_jax.result.Stage` (name, cost after it, its seconds,
+        the best lower bound known) and the seconds since the solve began.
+        For progress on long runs (``jra solve --progress`` prints one line
+        per stage with :func:`progress_line`); an exception it raises ends
+        the solve.
     **options
         Method options, validated before any stage runs: the fields of
         :class:`~jra_jax.options.MergeOptions`, ``ExactOptions``,
@@ -992,13 +1021,18 @@ def solve(instance: Instance, method: str = "auto", stop: StoppingCriterion | No
     """
     if method not in METHODS:
         raise InputError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+    if progress is not None and not callable(progress):
+        raise InputError(f"progress must be a callable (stage, elapsed), got {type(progress).__name__}")
     factor = instance.normalising_factor()
     if factor != 1.0:
         # Costs far from 1 are solved on an exactly scaled copy (the solvers' tolerances are partly absolute).
         if "radius" in options and isinstance(options["radius"], (int, float)):
             options = {**options, "radius": options["radius"] * factor}  # SLPPR's radius is in coordinate units
-        return _unscaled(solve(instance.scaled(factor), method, stop, **options), instance, factor)
-    ctx = SolveContext(stop=stop if stop is not None else NoLimit(), options=options_for(method, options))
+        inner = None if progress is None else (
+            lambda st, elapsed: progress(_unscaled_stage(st, 1.0 / factor), elapsed))
+        return _unscaled(solve(instance.scaled(factor), method, stop, progress=inner, **options), instance, factor)
+    ctx = SolveContext(stop=stop if stop is not None else NoLimit(), options=options_for(method, options),
+                       progress=progress)
     if ctx.options.ils and ctx.stop.time_limit() is None:
         raise InputError("ils kicks until the time limit: give a stop criterion with one (MaxRuntime, --time-limit)")
     t0 = time.perf_counter()
@@ -1031,11 +1065,15 @@ def solve(instance: Instance, method: str = "auto", stop: StoppingCriterion | No
                   stats=dict(ctx.stats))
 
 
+def _unscaled_stage(st: Stage, inv: float) -> Stage:
+    return dataclasses.replace(st, cost=st.cost * inv, bound=None if st.bound is None else st.bound * inv)
+
+
 def _unscaled(res: Result, instance: Instance, factor: float) -> Result:
     """``res``, a solve of ``instance.scaled(factor)``, stated for ``instance``: costs and bounds divided by ``factor``."""
     inv = 1.0 / factor
     back = lambda v: None if v is None else v * inv  # noqa: E731
-    stages = tuple(dataclasses.replace(st, cost=st.cost * inv, bound=back(st.bound)) for st in res.stages)
+    stages = tuple(_unscaled_stage(st, inv) for st in res.stages)
     stats = {**res.stats, "cost_factor": factor}
     for key in ("bound", "radius"):
         if isinstance(stats.get(key), (int, float)):
@@ -1043,3 +1081,12 @@ def _unscaled(res: Result, instance: Instance, factor: float) -> Result:
     cost = res.tour.cost(instance) if res.tour is not None else res.cost
     return dataclasses.replace(res, instance=instance, cost=cost, stages=stages, lower_bound=back(res.lower_bound),
                                stats=stats)
+
+
+def progress_line(stage: Stage, elapsed: float) -> str:
+    """One line for a stage that ended, as ``jra solve --progress`` prints it: time, stage, cost, bound, gap."""
+    line = f"[{elapsed:8.2f} s] {stage.name:<28s} cost {stage.cost:.6f}"
+    if stage.bound is not None and stage.bound > -float("inf"):
+        gap = (stage.cost - stage.bound) / abs(stage.cost) if stage.cost else 0.0
+        line += f"  bound {stage.bound:.6f}  gap {100 * max(gap, 0.0):.4f} %"
+    return line

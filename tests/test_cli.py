@@ -155,3 +155,28 @@ def test_bound_path_rounds_flag(tmp_path, capsys):
     assert value(rows) > value(plain) + 1e-6
     assert main(["bound", "--path-rounds", "-1"]) == 2
     assert "--path-rounds" in capsys.readouterr().err
+
+
+def test_progress_reports_every_stage_as_it_ends(capsys):
+    """solve(progress=...) sees the stages of Result.stages, in order, with their costs and bounds, and the
+    clock since the start; on a copy solved scaled (coordinates in micrometres) in the user's units."""
+    from jra_jax.instance import generate_tray
+    from jra_jax.solve import progress_line, solve
+
+    for inst in (generate(30, 4), generate(30, 4).scaled(2.0 ** 20), generate_tray(8, 3, 4, 1)):
+        seen = []
+        res = solve(inst, progress=lambda st, elapsed: seen.append((st, elapsed)))
+        assert [st.name for st, _ in seen] == [st.name for st in res.stages]
+        assert [st.cost for st, _ in seen] == pytest.approx([st.cost for st in res.stages])
+        assert all(a <= b for (_, a), (_, b) in zip(seen, seen[1:])) and seen[-1][1] <= res.seconds + 1e-6
+        assert seen[-1][0].cost == pytest.approx(res.cost) and seen[-1][0].bound == pytest.approx(res.lower_bound)
+        assert "cost" in progress_line(*seen[-1]) and "gap 0.0000 %" in progress_line(*seen[-1])
+    from jra_jax import InputError
+
+    with pytest.raises(InputError, match="progress must be a callable"):
+        solve(generate(5, 0), progress="yes")
+    assert main(["solve", "--method", "merge", "--progress"]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert [line.split()[3] for line in err] == ["merge", "2-opt"] and all("bound" in line for line in err)
+    assert main(["solve", "--method", "merge", "--no-progress"]) == 0
+    assert capsys.readouterr().err == ""
