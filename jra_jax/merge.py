@@ -85,7 +85,31 @@ def label_cycles(ei: np.ndarray, ep: np.ndarray, m: int) -> np.ndarray:
 NUMPY_MERGE_UP_TO_PAIRS = 1000
 
 
-def initial_tour(instance: Instance, near: int | None = None, stop=None, compile: bool = True) -> MergeResult:
+#: From this many pairs, with ``threads`` > 1, the merge's assignments that
+#: do not wait for each other run side by side (scipy's assignment solver
+#: releases the GIL): the two-matching bound's beside the two-way assignment
+#: and the greedy merge, and a directed instance's empty assignment beside
+#: its carry assignment. Generated n=5000: three assignments of 6.7 s each
+#: took 20.2 of the merge's 23.9 s.
+PARALLEL_ASSIGN_FROM_PAIRS = 1000
+
+
+def _side_by_side(threads: int, m: int, fn, *args):
+    """``fn(*args)`` in a thread when ``threads`` > 1 and the instance is large, else a call when asked.
+
+    Returns a function giving the result (re-raising what ``fn`` raised)."""
+    if threads > 1 and m >= PARALLEL_ASSIGN_FROM_PAIRS:
+        from concurrent.futures import ThreadPoolExecutor
+
+        pool = ThreadPoolExecutor(1, thread_name_prefix="jra-assign")
+        future = pool.submit(fn, *args)
+        pool.shutdown(wait=False)  # the thread ends with its one task
+        return future.result
+    return lambda: fn(*args)
+
+
+def initial_tour(instance: Instance, near: int | None = None, stop=None, compile: bool = True,
+                 threads: int = 1) -> MergeResult:
     """Two-way assignment followed by greedy cycle merging (paper Algorithm 1).
 
     Directed instances (typed or asymmetric, K = 2) take
@@ -96,6 +120,8 @@ def initial_tour(instance: Instance, near: int | None = None, stop=None, compile
     K nearest edges (by item position), with a full-evaluation fallback; by
     default it is used only above :data:`~jra_jax.options.MERGE_NEAR_ABOVE_PAIRS` pairs, where the (E, E)
     evaluation per merge dominates (n=1000: 19 s). ``near=0`` forces the exact greedy.
+    ``threads`` > 1 lets independent assignments run side by side
+    (:data:`PARALLEL_ASSIGN_FROM_PAIRS`).
     With ``stop`` (a stopping criterion: the solve has a clock) a kernel not
     compiled yet is not waited for: :func:`greedy_merge_numpy` merges
     (:data:`NUMPY_MERGE_UP_TO_PAIRS`), the same tour, and the kernel is
@@ -103,9 +129,10 @@ def initial_tour(instance: Instance, near: int | None = None, stop=None, compile
     the tracing would slow it; :func:`prepare` compiles ahead).
     """
     if instance.is_directed:
-        return directed_initial_tour(instance)
+        return directed_initial_tour(instance, threads)
     m = instance.m
     costs = instance.costs
+    matching = _side_by_side(threads, m, linear_sum_assignment, costs)  # for the two-matching bound
     forward, label, name, kernel, args = _merge_inputs(instance, near)
     n_cycles = len(np.unique(label))
     if stop is not None and m <= NUMPY_MERGE_UP_TO_PAIRS:
@@ -127,7 +154,7 @@ def initial_tour(instance: Instance, near: int | None = None, stop=None, compile
     log = np.asarray(log)[: int(k)]
     n_clc = np.unique(np.concatenate([log[:, [0, 2]].ravel(), log[:, [1, 3]].ravel() + m]))
     tour = Tour.from_edges(m, np.stack([np.asarray(ei2), np.asarray(ep2)], 1))
-    rows, cols = linear_sum_assignment(costs)
+    rows, cols = matching()
     bound = float(costs[np.arange(m), forward].sum() + costs[rows, cols].sum())
     return MergeResult(tour=tour, n_clc=n_clc.astype(np.int64), n_cycles=n_cycles, lower_bound=bound)
 
@@ -250,7 +277,7 @@ def assign(cost: np.ndarray, what: str) -> np.ndarray:
     return out
 
 
-def directed_initial_tour(instance: Instance) -> MergeResult:
+def directed_initial_tour(instance: Instance, threads: int = 1) -> MergeResult:
     """Algorithm 1 on directed instances: carry and empty assignments, then greedy patching.
 
     The carry assignment (``load`` on compatible pairs, the fixed pair
@@ -272,10 +299,11 @@ def directed_initial_tour(instance: Instance) -> MergeResult:
     """
     m, n = instance.m, instance.n
     L, E = instance.load, instance.empty  # L[i, j] item→placeholder, E[j, i] placeholder→item
+    empty_assignment = _side_by_side(threads, m, assign, E, "empty-move assignment")
     forward = assign(L, "assignment of items to placeholders of their type")
     if forward[n] != n:  # the fixed pair is the goal's only finite carry arc
         raise InputError("bug: the carry assignment does not hold the fixed goal→start pair")
-    backward = assign(E, "empty-move assignment")  # backward[j]: item after placeholder j
+    backward = empty_assignment()  # backward[j]: item after placeholder j
     bound = float(L[np.arange(m), forward].sum() + E[np.arange(m), backward].sum())
     sigma = backward[forward]
     label = _cycle_labels(sigma)

@@ -88,7 +88,8 @@ def _merge_stages(instance: Instance, ctx: SolveContext, near: int | None = None
     (:data:`SYMMETRIC_OR_OPT_UP_TO_PAIRS`).
     """
     t0 = time.perf_counter()
-    merged = initial_tour(instance, near=near, **_merge_clock(ctx))
+    # auto's workers (the cores it may use) also run the merge's independent assignments side by side.
+    merged = initial_tour(instance, near=near, threads=getattr(ctx.options, "workers", 1), **_merge_clock(ctx))
     ctx.lower_bound = merged.lower_bound
     ctx.stage("merge", instance, merged.tour, t0)
     ctx.stats.update(n_cycles=merged.n_cycles, n_clc=int(len(merged.n_clc)))

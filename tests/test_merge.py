@@ -330,3 +330,16 @@ def test_directed_merge_updates_equal_whole_recomputation():
         assert np.array_equal(got.n_clc, touched)
         validate(got.tour, inst)
 
+
+
+@pytest.mark.parametrize("kw", [dict(), dict(types=3), dict(carry_factor=1.5)])
+def test_assignments_side_by_side_give_the_same_merge(monkeypatch, kw):
+    """threads=2 runs the independent assignments in a thread: the same tour and bound as one thread."""
+    import jra_jax.merge as merge
+
+    monkeypatch.setattr(merge, "PARALLEL_ASSIGN_FROM_PAIRS", 1)
+    inst = generate(25, 3, **kw)
+    one, two = initial_tour(inst, threads=1), initial_tour(inst, threads=2)
+    validate(two.tour, inst)
+    assert np.array_equal(one.tour.q_I, two.tour.q_I) and np.array_equal(one.tour.q_P, two.tour.q_P)
+    assert one.lower_bound == two.lower_bound
