@@ -1,7 +1,8 @@
 """``auto`` under a time limit on a large generated instance, with its proven gap and LKH-3.
 
-Prints every stage (cost, seconds), the final cost, the lower bound and the
-gap between them. Because the bound is below every tour, the gap is also an
+Prints every stage (cost, seconds, the process's peak RSS when it ended),
+the final cost, the lower bound and the gap between them; ``--progress``
+prints each stage on stderr as it ends. Because the bound is below every tour, the gap is also an
 upper limit on how much better LKH-3's tour — or any tour — can be::
 
     python benchmarks/bench_large.py --n 2000 --seed 1 --time-limit 290
@@ -21,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 def main(argv=None) -> int:
     from jra_jax import generate
-    from jra_jax.solve import solve
+    from jra_jax.solve import progress_line, solve
     from jra_jax.stop import MaxRuntime
     from bench_methods import parse_option
 
@@ -31,16 +32,25 @@ def main(argv=None) -> int:
     ap.add_argument("--time-limit", type=float, default=290.0)
     ap.add_argument("--peers", default="", help="lkh to run LKH-3 (elkai) afterwards on the same instance")
     ap.add_argument("-o", "--option", action="append", default=[], metavar="KEY=VALUE", help="auto option")
+    ap.add_argument("--progress", action="store_true", help="each stage on stderr as it ends")
     args = ap.parse_args(argv)
     options = dict(parse_option(o, ap) for o in args.option)
     inst = generate(args.n, args.seed)
     solve(generate(min(args.n, 600), args.seed + 1000), "merge")  # compile the kernels outside the clock
-    res = solve(inst, "auto", stop=MaxRuntime(args.time_limit), **options)
+    peaks = []  # the process's peak RSS (MiB) when each stage ended: which stage set the peak
+
+    def progress(stage, elapsed):
+        peaks.append(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+        if args.progress:
+            print(progress_line(stage, elapsed), file=sys.stderr, flush=True)
+
+    res = solve(inst, "auto", stop=MaxRuntime(args.time_limit), progress=progress, **options)
     print(f"auto on generated n={args.n} seed {args.seed}, time limit {args.time_limit:g} s\n")
-    print("| stage | cost | % above final bound | seconds |")
-    print("|---|---|---|---|")
-    for st in res.stages:
-        print(f"| {st.name} | {st.cost:.6f} | {100 * (st.cost - res.lower_bound) / st.cost:.4f} | {st.seconds:.1f} |")
+    print("| stage | cost | % above final bound | seconds | peak RSS MiB |")
+    print("|---|---|---|---|---|")
+    for st, peak in zip(res.stages, peaks):
+        print(f"| {st.name} | {st.cost:.6f} | {100 * (st.cost - res.lower_bound) / st.cost:.4f} | {st.seconds:.1f} "
+              f"| {peak:.0f} |")
     print(f"\nfinal: cost {res.cost:.6f}, lower bound {res.lower_bound:.6f}, gap {100 * res.gap:.4f} %, "
           f"status {res.status}, {res.seconds:.1f} s, peak RSS "
           f"{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
