@@ -105,10 +105,23 @@ def _merge_loop(costs, ei, ep, label, movable, pick):
     return ei, ep, log, k
 
 
+def first_argmin(D: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """``(jnp.min(D), jnp.argmin(D))`` (the first minimum's flat index), for XLA on a CPU.
+
+    There argmin's (value, index) reduction is several times slower than two
+    plain ones, and each reduction fused with ``D``'s producer recomputes
+    ``D``, so ``D`` is materialised once first (the 3-opt's deltas, n=300, 16
+    start nodes: 405 → 108 µs per evaluation).
+    """
+    flat = jax.lax.optimization_barrier(D).ravel()
+    low = jnp.min(flat)
+    return low, jnp.min(jnp.where(flat == low, jnp.arange(flat.shape[0]), flat.shape[0]))
+
+
 def _pick_full(costs, movable):
     def pick(ei, ep, lab):
         n_slots = ei.shape[0]
-        flat = jnp.argmin(merge_deltas(costs, ei, ep, lab, movable))
+        _, flat = first_argmin(merge_deltas(costs, ei, ep, lab, movable))
         return flat // n_slots, flat % n_slots
     return pick
 
@@ -166,11 +179,10 @@ def greedy_merge_near(costs: jax.Array, ei: jax.Array, ep: jax.Array, label: jax
     k = near.shape[1]
 
     def pick(ei, ep, lab):
-        d = merge_deltas_near(costs, ei, ep, lab, movable, near)
-        flat = jnp.argmin(d)
+        low, flat = first_argmin(merge_deltas_near(costs, ei, ep, lab, movable, near))
         a = flat // k
         b = near[a, flat % k]
-        return jax.lax.cond(jnp.isfinite(d.ravel()[flat]), lambda: (a, b), lambda: full(ei, ep, lab))
+        return jax.lax.cond(jnp.isfinite(low), lambda: (a, b), lambda: full(ei, ep, lab))
 
     return _merge_loop(costs, ei, ep, label, movable, pick)
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from functools import partial
 
-from . import kernels  # noqa: F401  (importing kernels switches JAX to 64-bit floats first)
+from . import kernels  # (importing kernels switches JAX to 64-bit floats first)
 
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
@@ -164,19 +164,6 @@ def move_deltas(L: jax.Array, E: jax.Array, cand: jax.Array, s: jax.Array, goal:
     return jnp.stack(out)
 
 
-def _first_argmin(D: jax.Array) -> tuple[jax.Array, jax.Array]:
-    """``(jnp.min(D), jnp.argmin(D))`` (the first minimum's flat index), for XLA on a CPU.
-
-    There argmin's (value, index) reduction is several times slower than two
-    plain ones, and each reduction fused with ``D``'s producer recomputes the
-    deltas, so ``D`` is materialised once first (n=300, 16 start nodes: 405 →
-    108 µs per evaluation).
-    """
-    flat = jax.lax.optimization_barrier(D).ravel()
-    low = jnp.min(flat)
-    return low, jnp.min(jnp.where(flat == low, jnp.arange(flat.shape[0]), flat.shape[0]))
-
-
 def _stretches(kind, d3, d5, N):
     """The three offset stretches (a, b, reversed) of a move of type ``kind`` (see the module table)."""
     d4p, d4s = d3 - 1, d3 + 1
@@ -299,7 +286,7 @@ def _local(L, E, cand, s, mask, goal, start, active, max_steps, tol, directed):
         seq, mask, k = st
         first = jnp.nonzero(mask, size=active, fill_value=-1)[0]
         D = move_deltas(L, E, cand, seq, goal, start, first, directed)
-        low, flat = _first_argmin(D)
+        low, flat = kernels.first_argmin(D)
         better = low < -tol
         new, ends = apply_move(seq, cand, flat, goal, start, first)
         on = mask.at[jnp.where(ends >= 0, ends, nodes)].set(True, mode="drop")
