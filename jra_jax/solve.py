@@ -28,7 +28,7 @@ from .options import (AUTO_MERGE_NEAR_K, CERTIFY_SECONDS_PER_PAIR, COMB_ROUNDS, 
                       EXACT_ALWAYS_BELOW_ITEMS, EXACT_BELOW_ITEMS, EXACT_SECONDS_PER_ITEM2, JAR_MERGE_SHARE,
                       LARGE_FROM_ITEMS, MERGE_NEAR_ABOVE_PAIRS, PATH_ROUNDS, PATHS_FROM_ITEMS, SETTLED_FROM_ITEMS, TWO_OPT_NEAR_ABOVE_PAIRS,
                       AutoOptions, ExactOptions, MergeOptions, PaperOptions, options_for)
-from .result import Result, Stage
+from .result import Result, Stage, relative_gap
 from .status import FEASIBLE, INFEASIBLE, NO_SOLUTION, OPTIMAL, meets, slack
 from .stop import AnyOf, Earlier, MaxRuntime, NoLimit, StoppingCriterion
 from .tour import Tour, validate
@@ -1088,6 +1088,5 @@ def progress_line(stage: Stage, elapsed: float) -> str:
     """One line for a stage that ended, as ``jra solve --progress`` prints it: time, stage, cost, bound, gap."""
     line = f"[{elapsed:8.2f} s] {stage.name:<28s} cost {stage.cost:.6f}"
     if stage.bound is not None and stage.bound > -float("inf"):
-        gap = (stage.cost - stage.bound) / abs(stage.cost) if stage.cost else 0.0
-        line += f"  bound {stage.bound:.6f}  gap {100 * max(gap, 0.0):.4f} %"
+        line += f"  bound {stage.bound:.6f}  gap {100 * relative_gap(stage.cost, stage.bound):.4f} %"
     return line
