@@ -49,6 +49,9 @@ class SolveContext:
     #: Called with each stage as it ends and the seconds since the solve began (``solve(progress=...)``).
     progress: "Callable[[Stage, float], None] | None" = None
     began: float = field(default_factory=time.perf_counter)
+    #: A sub-instance's context (:meth:`sub`): how its stage names read among the parent's stages.
+    name_prefix: str = ""
+    name_suffix: str = ""
 
     def stage(self, name: str, instance: Instance, tour: Tour, t0: float) -> None:
         """Record that stage ``name`` started at ``t0`` and produced ``tour``."""
@@ -62,12 +65,20 @@ class SolveContext:
 
     def sub(self, prefix: str = "", suffix: str = "") -> "SolveContext":
         """A context for a sub-instance (same clock and options) whose stages are reported as this solve's,
-        named as :func:`_lift_stages` will record them; the sub-instance's bounds are not this instance's."""
-        def forward(st: Stage, _elapsed: float) -> None:
-            self.progress(Stage(prefix + st.name + suffix, st.cost, st.seconds, None, self.lower_bound),
-                          time.perf_counter() - self.began)
+        named ``prefix + name + suffix`` as :func:`_lift_stages` records them; the sub-instance's bounds are
+        not this instance's."""
+        child = SolveContext(stop=self.stop, options=self.options, name_prefix=prefix, name_suffix=suffix)
+        if self.progress is not None:
+            def forward(st: Stage, _elapsed: float) -> None:
+                self.progress(Stage(child.parent_name(st.name), st.cost, st.seconds, None, self.lower_bound),
+                              time.perf_counter() - self.began)
 
-        return SolveContext(stop=self.stop, options=self.options, progress=forward if self.progress else None)
+            child.progress = forward
+        return child
+
+    def parent_name(self, name: str) -> str:
+        """Stage ``name`` of this (sub-instance's) context as the parent's stages list it."""
+        return self.name_prefix + name + self.name_suffix
 
     def raise_bound(self, value: float | None, tour: Tour, instance: Instance) -> None:
         """Keep the best lower bound known (never above the tour's cost)."""
@@ -905,8 +916,7 @@ def _with_spares(instance: Instance, ctx: SolveContext, method: str, support: bo
     return _prove(instance, ctx, best, bound, survivors=survivors, lp_ppr=lp_ppr, certify=certify)
 
 
-def _lift_stages(ctx: SolveContext, sub_ctx: SolveContext, columns: np.ndarray, places: int, prefix: str = "",
-                 suffix: str = "") -> None:
+def _lift_stages(ctx: SolveContext, sub_ctx: SolveContext, columns: np.ndarray, places: int) -> None:
     """Record a sub-instance's stages as stages of the instance (tours lifted; the sub's bounds dropped).
 
     Not reported to ``progress`` again: :meth:`SolveContext.sub` reported them as they ended.
@@ -915,7 +925,7 @@ def _lift_stages(ctx: SolveContext, sub_ctx: SolveContext, columns: np.ndarray, 
 
     for st in sub_ctx.stages:
         lifted = lift(st.tour, columns, places) if st.tour is not None else None
-        ctx.stages.append(Stage(prefix + st.name + suffix, st.cost, st.seconds, lifted, ctx.lower_bound))
+        ctx.stages.append(Stage(sub_ctx.parent_name(st.name), st.cost, st.seconds, lifted, ctx.lower_bound))
 
 
 def _support_stage(instance: Instance, ctx: SolveContext, best: Tour, keep: np.ndarray) -> Tour:
@@ -935,7 +945,7 @@ def _support_stage(instance: Instance, ctx: SolveContext, best: Tour, keep: np.n
             sub_tour = _with_spares(sub, sub_ctx, "auto", support=False, certify=small)
     except NoTourFound:
         return best
-    _lift_stages(ctx, sub_ctx, keep, instance.mp, prefix="support: ")
+    _lift_stages(ctx, sub_ctx, keep, instance.mp)
     ctx.stats["support"] = {"placeholders": int(len(keep)), "status": sub_ctx.status, **sub_ctx.stats}
     tour = lift(sub_tour, keep, instance.mp)
     return tour if tour.cost(instance) < best.cost(instance) else best
@@ -954,15 +964,15 @@ def _spare_rounds(instance: Instance, ctx: SolveContext, method: str, columns: n
     from .tour import lift, used_columns
 
     for r in range(1, SPARE_ROUNDS + 1):
-        sub_ctx = ctx.sub(suffix="" if r == 1 else f" [{r}]")
+        suffix = "" if r == 1 else f" [{r}]"
+        sub_ctx = ctx.sub(suffix=suffix)
         try:
             sub_tour = METHODS[SPARE_INNER.get(method, method)](instance.square(columns), sub_ctx)
         except NoTourFound:
             if best is None:
                 raise
             break
-        suffix = "" if r == 1 else f" [{r}]"
-        _lift_stages(ctx, sub_ctx, columns, instance.mp, suffix=suffix)
+        _lift_stages(ctx, sub_ctx, columns, instance.mp)
         ctx.stats["square"] = sub_ctx.stats
         tour = lift(sub_tour, columns, instance.mp)
         t0 = time.perf_counter()
