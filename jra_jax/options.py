@@ -43,6 +43,24 @@ EXACT_ALWAYS_BELOW_ITEMS = 40
 #: +0.0016 / +0.0051 % (the whole instance is a cheap cell there already); n=200 at
 #: 0.5 s +0.1512 / +0.0655 %, at 1 s +0.0221 / +0.0080 %.
 SETTLED_FROM_ITEMS = 150
+#: Below SETTLED_FROM_ITEMS, when less than this many seconds per item are
+#: left as LP-PPR starts (``settled=None``), one settled cell at
+#: SETTLED_FIRST_K comes *before* the first grid pass: there the grid's
+#: 50-item cells take the whole budget and fix what lies inside one cell
+#: only, while the unsettled nodes (80-103 of 202 at n=100) are one MIP of
+#: 5-200 ms. Mean deviation, alternated per instance in one process, grid
+#: first / settled cell first (shared n=100 1000-1019; generated n=50 seeds
+#: 1-20; typed n=100 K=5 1000-1019): n=100 at 0.1 s +0.3714 / +0.1460 %
+#: (2/20 and 13/20 within 0.05 %), at 0.15 s +0.1490 / +0.0502 %, at 0.2 s
+#: +0.0162 / +0.0164 %, at 0.3 s +0.0053 / +0.0114 % (hence the time rule);
+#: typed n=100 at 0.1 s +0.0454 / +0.0211 %; n=50 at 0.05 s +0.2079 /
+#: +0.2110 %, at 0.1 s +0.0011 / +0.0011 %. Not from 150 items on, where
+#: the settled cells follow the first pass: n=300 at 1 s +0.0164 / +0.0202
+#: %, n=200 at 0.3 s +0.1574 / +0.1606 %. Capping the cell at 40 % or 60 %
+#: of the time left, n=100 at 0.1 s: +0.2287 / +0.2363 % (interrupted, it
+#: rarely has a better tour yet).
+SETTLED_FIRST_SECONDS_PER_ITEM = 1.5e-3
+SETTLED_FIRST_K = 4
 #: From this many *items* on, ``auto`` runs JAR-merge on 10 nearest pairs and the
 #: large-cell LP-PPR schedule (n=2000: one pass does in 15 s what SLPPR does in 60 s).
 LARGE_FROM_ITEMS = 500
@@ -313,7 +331,9 @@ class AutoOptions(PaperOptions):
         settled (:data:`jra_jax.lp_ppr.SETTLED_KS`). None (default): under a
         time limit, from :data:`SETTLED_FROM_ITEMS` items on, without spare
         placeholders (tray n=200 seeds 1-3: certified in 45 / 125 / 133 s
-        with them, 44 / 95 / 106 s without).
+        with them, 44 / 95 / 106 s without); below that, one such cell
+        before the first pass when the time left is short
+        (:data:`SETTLED_FIRST_SECONDS_PER_ITEM`). False: none at all.
     jar_merge : bool or None
         None: from :data:`LARGE_FROM_ITEMS` items on, without a time limit
         (under one, LP-PPR's first pass gains more in the same time: n=1000

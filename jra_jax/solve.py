@@ -26,7 +26,8 @@ from .merge import MergeResult, initial_tour
 from .moves import two_opt_tour
 from .options import (AUTO_MERGE_NEAR_K, CERTIFY_SECONDS_PER_PAIR, COMB_ROUNDS, COMBS_FROM_ITEMS, COMBS_SECONDS_PER_ITEM,
                       EXACT_ALWAYS_BELOW_ITEMS, EXACT_BELOW_ITEMS, EXACT_SECONDS_PER_ITEM2, JAR_MERGE_SHARE,
-                      LARGE_FROM_ITEMS, MERGE_NEAR_ABOVE_PAIRS, PATH_ROUNDS, PATHS_FROM_ITEMS, SETTLED_FROM_ITEMS, TWO_OPT_NEAR_ABOVE_PAIRS,
+                      LARGE_FROM_ITEMS, MERGE_NEAR_ABOVE_PAIRS, PATH_ROUNDS, PATHS_FROM_ITEMS, SETTLED_FIRST_K,
+                      SETTLED_FIRST_SECONDS_PER_ITEM, SETTLED_FROM_ITEMS, TWO_OPT_NEAR_ABOVE_PAIRS,
                       AutoOptions, ExactOptions, MergeOptions, PaperOptions, options_for)
 from .result import Result, Stage, relative_gap
 from .status import FEASIBLE, INFEASIBLE, NO_SOLUTION, OPTIMAL, meets, slack
@@ -359,14 +360,17 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
                          lp_ppr_pass)
 
     opt: AutoOptions = ctx.options  # type: ignore[assignment]
-    settle = False
+    settle = settle_first = False
     if passes is None:
         passes = [(k, per_cell, (0.0, 0.5)) for k, per_cell in _schedule(instance, opt)]
         settle = opt.settled
+        left = ctx.stop.time_limit()
         if settle is None:
             # Not with spare placeholders: tray n=200 seeds 1-3 (200 s limit)
             # certified in 45 / 125 / 133 s with them, 44 / 95 / 106 s without.
-            settle = ctx.stop.time_limit() is not None and instance.n >= SETTLED_FROM_ITEMS and not instance.spares
+            settle = left is not None and instance.n >= SETTLED_FROM_ITEMS and not instance.spares
+            settle_first = (left is not None and instance.n < SETTLED_FROM_ITEMS and not instance.spares
+                            and left < SETTLED_FIRST_SECONDS_PER_ITEM * instance.n)
     last = first + len(passes) - 1
     settled_at: dict[int, float] = {}  # k -> the cost of the tour its settled cells left
     if not passes:
@@ -377,6 +381,8 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
     # side by side (jra_jax.lp_ppr._parallel_grid).
     pool = cell_pool(opt.workers, opt.parallel) if opt.workers > 1 else None
     try:
+        if settle_first and not proven(tour):
+            tour = _settled_stages(instance, ctx, tour, bound, rc, proven, (SETTLED_FIRST_K,), settled_at, pool)
         for r, (k, per_cell, shifts) in enumerate(passes, first):
             if ctx.stop() or proven(tour):
                 break

@@ -6,8 +6,10 @@ from jra_jax.bounds import subtour_bound
 from jra_jax.errors import InputError
 from jra_jax.lp_ppr import grid, grid_cells, lp_ppr_pass, priced_neighbours, transplant
 from jra_jax.merge import initial_tour
+from jra_jax.options import SETTLED_FIRST_K, SETTLED_FIRST_SECONDS_PER_ITEM
 from jra_jax.options import parse_schedule as _schedule
 from jra_jax.solve import solve
+from jra_jax.stop import StoppingCriterion
 
 from conftest import brute_force_optimum
 
@@ -313,6 +315,35 @@ def test_settled_cells_follow_the_first_pass_when_asked_and_never_worsen_the_tou
     off = solve(inst, "auto", route="certify", lp_ppr="4@15,4@60")  # no limit: not by default
     assert not any(st.name.startswith("LP-settled") for st in off.stages)
     assert off.cost == pytest.approx(on.cost, abs=1e-9)
+
+
+class _Left(StoppingCriterion):
+    """Never fires, and always reports ``seconds`` left: the time rules see a short limit, the stages all run."""
+
+    def __init__(self, seconds: float):
+        self.seconds = seconds
+
+    def remaining(self) -> float:
+        return self.seconds
+
+    def __call__(self) -> bool:
+        return False
+
+
+def test_a_short_limit_below_the_settled_size_puts_one_settled_cell_before_the_grid():
+    inst = generate(120, 4)  # 81 of 242 nodes unsettled after the 2-opt (seed 3: over SETTLED_MAX_SHARE)
+    short = SETTLED_FIRST_SECONDS_PER_ITEM * inst.n * 0.9
+    on = solve(inst, "auto", stop=_Left(short), route="certify")
+    names = [st.name for st in on.stages]
+    validate(on.tour, inst)
+    assert names[names.index("bound") + 1] == f"LP-settled k={SETTLED_FIRST_K}"
+    assert sum(name.startswith("LP-settled") for name in names) == 1  # none after the first pass below 150 items
+    costs = [st.cost for st in on.stages[names.index("bound"):]]
+    assert all(b <= a + 1e-9 for a, b in zip(costs, costs[1:]))
+    longer = solve(inst, "auto", stop=_Left(short / 0.8), route="certify")
+    assert not any(st.name.startswith("LP-settled") for st in longer.stages)
+    never = solve(inst, "auto", stop=_Left(short), route="certify", settled=False)
+    assert not any(st.name.startswith("LP-settled") for st in never.stages)
 
 
 def test_many_unsettled_nodes_are_split_into_pieces_and_only_they_are_freed(monkeypatch):
