@@ -382,6 +382,12 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
     pool = cell_pool(opt.workers, opt.parallel) if opt.workers > 1 else None
     try:
         if settle_first and not proven(tour):
+            if SETTLED_FIRST_THREE_OPT and _too_unsettled(instance, tour, bound) and polishes(instance):
+                from .kopt import ready_for
+
+                if ready_for(instance.m, POLISH_K, start=False, directed=instance.is_directed):
+                    tour = _three_opt_stage(instance, ctx, tour, "3-opt", "settle_three_opt", k=POLISH_K,
+                                            rank=np.min(rc, axis=0))
             tour = _settled_stages(instance, ctx, tour, bound, rc, proven, (SETTLED_FIRST_K,), settled_at, pool)
         for r, (k, per_cell, shifts) in enumerate(passes, first):
             if ctx.stop() or proven(tour):
@@ -447,6 +453,26 @@ WIDE_GAP_FIRST = 0.05
 WIDE_GAP = 0.03
 WIDE_GAP_SYMMETRIC = 0.01
 WIDE_K = 8
+
+
+#: Where the settled cell comes first (SETTLED_FIRST_SECONDS_PER_ITEM) but
+#: the tour leaves too many nodes unsettled for it
+#: (:data:`~jra_jax.lp_ppr.SETTLED_MAX_SHARE`; the 2-opt tour 1.3-4 % above
+#: the optimum), the final 3-opt's descent on the bound's reduced costs runs
+#: first, when compiled (3-5 ms at n=50). Mean deviation without / with,
+#: alternated per instance in one process, four rounds: generated n=50
+#: seeds 1-20 at 0.05 s +0.2341 / +0.1882 % (60 / 62 of 80 within 0.05 %),
+#: shared n=100 1000-1019 at 0.1 s +0.1355 / +0.1109 % (51 / 56). Before
+#: every settled-first cell instead: +0.1860 % and +0.1160 % (57, 55).
+SETTLED_FIRST_THREE_OPT = True
+
+
+def _too_unsettled(instance: Instance, tour: Tour, bound) -> bool:
+    """Whether ``tour`` leaves more nodes unsettled in the bound's LP point than a settled cell takes."""
+    from .lp_ppr import SETTLED_MAX_SHARE, unsettled_nodes
+
+    free = unsettled_nodes(instance, tour, bound.support, bound.support_x)
+    return len(free) > SETTLED_MAX_SHARE * (instance.m + instance.mp)
 
 
 def _far_above_bound(ctx: SolveContext, instance: Instance, tour: Tour, share: float) -> bool:

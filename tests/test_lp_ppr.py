@@ -1,14 +1,14 @@
 import numpy as np
 import pytest
 
-from jra_jax import generate, validate
+from jra_jax import generate, kopt, validate
 from jra_jax.bounds import subtour_bound
 from jra_jax.errors import InputError
 from jra_jax.lp_ppr import grid, grid_cells, lp_ppr_pass, priced_neighbours, transplant
 from jra_jax.merge import initial_tour
 from jra_jax.options import SETTLED_FIRST_K, SETTLED_FIRST_SECONDS_PER_ITEM
 from jra_jax.options import parse_schedule as _schedule
-from jra_jax.solve import solve
+from jra_jax.solve import POLISH_K, solve
 from jra_jax.stop import StoppingCriterion
 
 from conftest import brute_force_optimum
@@ -344,6 +344,17 @@ def test_a_short_limit_below_the_settled_size_puts_one_settled_cell_before_the_g
     assert not any(st.name.startswith("LP-settled") for st in longer.stages)
     never = solve(inst, "auto", stop=_Left(short), route="certify", settled=False)
     assert not any(st.name.startswith("LP-settled") for st in never.stages)
+
+
+def test_a_tour_too_unsettled_for_the_first_settled_cell_gets_the_3_opt_first():
+    inst = generate(120, 3)  # over SETTLED_MAX_SHARE unsettled after the 2-opt
+    kopt.prepare(inst.m, POLISH_K).result()
+    res = solve(inst, "auto", stop=_Left(SETTLED_FIRST_SECONDS_PER_ITEM * inst.n * 0.9), route="certify")
+    validate(res.tour, inst)
+    names = [st.name for st in res.stages]
+    assert names[names.index("bound") + 1] == "3-opt"
+    costs = [st.cost for st in res.stages[names.index("bound"):]]
+    assert all(b <= a + 1e-9 for a, b in zip(costs, costs[1:]))
 
 
 def test_many_unsettled_nodes_are_split_into_pieces_and_only_they_are_freed(monkeypatch):
