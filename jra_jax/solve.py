@@ -361,6 +361,7 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
 
     opt: AutoOptions = ctx.options  # type: ignore[assignment]
     settle = settle_first = False
+    default = passes is None
     if passes is None:
         passes = [(k, per_cell, (0.0, 0.5)) for k, per_cell in _schedule(instance, opt)]
         settle = opt.settled
@@ -401,6 +402,10 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
                 tour = _settled_stages(instance, ctx, tour, bound, rc, proven, (k,), settled_at, pool)
                 if ctx.stop() or proven(tour):
                     break
+            if default and r == last and r > first and per_cell >= instance.n and _short_for_whole(ctx, instance):
+                k, per_cell, _ = passes[r - first - 1]
+                shifts = SHIFTED_GRID
+                ctx.stats["lp_ppr_shifted"] = r
             t0, before = time.perf_counter(), tour
             later_gap = WIDE_GAP if instance.is_directed else WIDE_GAP_SYMMETRIC
             if _far_above_bound(ctx, instance, tour, WIDE_GAP_FIRST if r == first else later_gap):
@@ -465,6 +470,28 @@ WIDE_K = 8
 #: shared n=100 1000-1019 at 0.1 s +0.1355 / +0.1109 % (51 / 56). Before
 #: every settled-first cell instead: +0.1860 % and +0.1160 % (57, 55).
 SETTLED_FIRST_THREE_OPT = True
+
+
+#: The default schedule's last pass is one whole-instance cell where its
+#: cells hold n items or more (n=300's 4@300, n=500-1000's 8@1000). With
+#: less than this many seconds per item left it is the pass before it
+#: again, on grids shifted by SHIFTED_GRID (a quarter cell from the usual
+#: 0 and 0.5): at n=1000 under 10 s the whole cell got 0.2-2.5 s and
+#: finished in none of 9 runs. Generated n=1000 seeds 1-3 at 10 s,
+#: alternated in one process, five rounds: seed 3 +0.0044-0.0108 % with
+#: the whole cell, +0.0001 % in three rounds of five and +0.0065 % in two
+#: with the shifted grid; seeds 1 and 2 within their run-to-run spread
+#: (one outlier each way, +0.0929 / +0.0733 %, from the first pass). n=300
+#: at 1 s +0.0195 / +0.0199 % (two rounds of 1000-1019), at 3 s +0.0065 /
+#: +0.0056 %. At 60 s the whole cell starts with 5-25 s left and stays.
+WHOLE_LAST_PASS_SECONDS_PER_ITEM = 0.005
+SHIFTED_GRID = (0.25, 0.75)
+
+
+def _short_for_whole(ctx: SolveContext, instance: Instance) -> bool:
+    """Whether the time left is too short for a whole-instance cell (:data:`WHOLE_LAST_PASS_SECONDS_PER_ITEM`)."""
+    left = ctx.stop.time_limit()
+    return left is not None and left < WHOLE_LAST_PASS_SECONDS_PER_ITEM * instance.n
 
 
 def _too_unsettled(instance: Instance, tour: Tour, bound) -> bool:

@@ -8,7 +8,7 @@ from jra_jax.lp_ppr import grid, grid_cells, lp_ppr_pass, priced_neighbours, tra
 from jra_jax.merge import initial_tour
 from jra_jax.options import SETTLED_FIRST_K, SETTLED_FIRST_SECONDS_PER_ITEM
 from jra_jax.options import parse_schedule as _schedule
-from jra_jax.solve import POLISH_K, solve
+from jra_jax.solve import POLISH_K, SHIFTED_GRID, WHOLE_LAST_PASS_SECONDS_PER_ITEM, solve
 from jra_jax.stop import StoppingCriterion
 
 from conftest import brute_force_optimum
@@ -344,6 +344,19 @@ def test_a_short_limit_below_the_settled_size_puts_one_settled_cell_before_the_g
     assert not any(st.name.startswith("LP-settled") for st in longer.stages)
     never = solve(inst, "auto", stop=_Left(short), route="certify", settled=False)
     assert not any(st.name.startswith("LP-settled") for st in never.stages)
+
+
+def test_with_little_time_left_the_whole_instance_pass_is_a_shifted_grid_instead():
+    inst = generate(120, 4)
+    short = solve(inst, "auto", stop=_Left(0.9 * WHOLE_LAST_PASS_SECONDS_PER_ITEM * inst.n), route="certify",
+                  settled=False)
+    validate(short.tour, inst)
+    last = short.stats[f"lp_ppr_{short.stats['lp_ppr_shifted']}"]
+    assert (last["per_cell"], last["shifts"]) == (100, list(SHIFTED_GRID))  # SCHEDULE_MID's pass before 4@300
+    roomy = solve(inst, "auto", stop=_Left(1.1 * WHOLE_LAST_PASS_SECONDS_PER_ITEM * inst.n), route="certify",
+                  settled=False)
+    assert "lp_ppr_3" in roomy.stats and "lp_ppr_shifted" not in roomy.stats
+    assert all(roomy.stats[key]["shifts"] == [0.0, 0.5] for key in roomy.stats if key.startswith("lp_ppr_"))
 
 
 def test_a_tour_too_unsettled_for_the_first_settled_cell_gets_the_3_opt_first():
