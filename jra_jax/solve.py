@@ -383,7 +383,7 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
     pool = cell_pool(opt.workers, opt.parallel) if opt.workers > 1 else None
     try:
         if settle_first and not proven(tour):
-            if SETTLED_FIRST_THREE_OPT and _too_unsettled(instance, tour, bound) and polishes(instance):
+            if SETTLED_FIRST_THREE_OPT and _unsettled(instance, tour, bound) is None and polishes(instance):
                 from .kopt import ready_for
 
                 if ready_for(instance.m, POLISH_K, start=False, directed=instance.is_directed):
@@ -494,12 +494,13 @@ def _short_for_whole(ctx: SolveContext, instance: Instance) -> bool:
     return left is not None and left < WHOLE_LAST_PASS_SECONDS_PER_ITEM * instance.n
 
 
-def _too_unsettled(instance: Instance, tour: Tour, bound) -> bool:
-    """Whether ``tour`` leaves more nodes unsettled in the bound's LP point than a settled cell takes."""
+def _unsettled(instance: Instance, tour: Tour, bound) -> np.ndarray | None:
+    """The nodes ``tour`` leaves unsettled in the bound's LP point, or None when they are more than a
+    settled cell takes (:data:`~jra_jax.lp_ppr.SETTLED_MAX_SHARE` of all: the whole instance in all but name)."""
     from .lp_ppr import SETTLED_MAX_SHARE, unsettled_nodes
 
     free = unsettled_nodes(instance, tour, bound.support, bound.support_x)
-    return len(free) > SETTLED_MAX_SHARE * (instance.m + instance.mp)
+    return None if len(free) > SETTLED_MAX_SHARE * (instance.m + instance.mp) else free
 
 
 def _far_above_bound(ctx: SolveContext, instance: Instance, tour: Tour, share: float) -> bool:
@@ -528,9 +529,9 @@ def _settled_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, rc
     time. ``done`` maps each k to the cost its cells left; a k whose cells
     left this very tour is not solved again (and ``done`` is updated).
     """
-    from .lp_ppr import (SETTLED_MAX_SHARE, SETTLED_ONE_CELL_MAX, SETTLED_PIECE_CAP, SETTLED_SPLIT_ABOVE,
+    from .lp_ppr import (SETTLED_ONE_CELL_MAX, SETTLED_PIECE_CAP, SETTLED_SPLIT_ABOVE,
                          SETTLED_SPLIT_SECONDS_PER_NODE, SETTLED_SPLIT_SHARE, lp_ppr_cells, priced_neighbours,
-                         unsettled_nodes, unsettled_pieces, with_tour)
+                         unsettled_pieces, with_tour)
     from .ppr import ppr
 
     opt: AutoOptions = ctx.options  # type: ignore[assignment]
@@ -540,8 +541,8 @@ def _settled_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, rc
         if done.get(k) == tour.cost(instance):
             continue
         t0 = time.perf_counter()
-        free = unsettled_nodes(instance, tour, bound.support, bound.support_x)
-        if len(free) == 0 or len(free) > SETTLED_MAX_SHARE * (instance.m + instance.mp):
+        free = _unsettled(instance, tour, bound)
+        if free is None or len(free) == 0:
             break
         left = ctx.stop.time_limit()
         short = left is not None and left < SETTLED_SPLIT_SECONDS_PER_NODE * len(free)
