@@ -309,5 +309,30 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
 
+def entry() -> None:
+    """The ``jra`` console script: :func:`main`, then a quick exit when nothing is left to wait for.
+
+    The interpreter's teardown after a one-shot solve (modules, the native
+    solvers' libraries) took 0.25-0.35 s of its wall time. With every output
+    written and flushed, and no thread left that an ordinary exit would join
+    (a compile or process pool keeps one: then the exit is the ordinary one),
+    there is nothing to lose by leaving at once. One-shot runs alternated
+    with an ordinary exit, 20 each: wall − ``seconds`` n=100 at 0.1 s 1.47 →
+    1.34 s, n=300 at 1 s 1.28 → 1.15 s (means).
+    """
+    import os
+    import threading
+
+    code = main()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe (``jra solve ... | head``): nothing more can reach it
+            pass
+    if all(t is threading.main_thread() or t.daemon for t in threading.enumerate()):
+        os._exit(code)
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()
