@@ -354,7 +354,12 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
     :func:`_settled_stages` follow its first pass (k of
     :data:`~jra_jax.lp_ppr.SETTLED_KS`) and precede its last (the last
     pass's k): generated n=1000 seeds 2-3 at 60 s, +0.0021 / +0.0024 %
-    without the second, +0.0000 / +0.0001 % with it.
+    without the second, +0.0000 / +0.0001 % with it. Below that size,
+    under a short limit (:data:`~jra_jax.options.SETTLED_FIRST_SECONDS_PER_ITEM`),
+    one settled cell comes before the first pass instead. A default
+    schedule's last pass that would be one whole-instance cell, with too
+    little time for it (:data:`WHOLE_LAST_PASS_SECONDS_PER_ITEM`), runs as
+    the pass before it on shifted grids.
     """
     from .lp_ppr import (CELL_SHARE_OF_LEFT, CELL_TIME_LIMIT, DIRECTED_WHOLE_CELL_SHARE, SETTLED_KS, cell_pool,
                          lp_ppr_pass)
