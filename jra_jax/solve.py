@@ -370,13 +370,12 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
     if passes is None:
         passes = [(k, per_cell, (0.0, 0.5)) for k, per_cell in _schedule(instance, opt)]
         settle = opt.settled
-        left = ctx.stop.time_limit()
         if settle is None:
             # Not with spare placeholders: tray n=200 seeds 1-3 (200 s limit)
             # certified in 45 / 125 / 133 s with them, 44 / 95 / 106 s without.
-            settle = left is not None and instance.n >= SETTLED_FROM_ITEMS and not instance.spares
-            settle_first = (left is not None and instance.n < SETTLED_FROM_ITEMS and not instance.spares
-                            and left < SETTLED_FIRST_SECONDS_PER_ITEM * instance.n)
+            settle = ctx.stop.time_limit() is not None and instance.n >= SETTLED_FROM_ITEMS and not instance.spares
+            settle_first = (instance.n < SETTLED_FROM_ITEMS and not instance.spares
+                            and _less_left(ctx, SETTLED_FIRST_SECONDS_PER_ITEM * instance.n))
     last = first + len(passes) - 1
     settled_at: dict[int, float] = {}  # k -> the cost of the tour its settled cells left
     if not passes:
@@ -407,7 +406,8 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
                 tour = _settled_stages(instance, ctx, tour, bound, rc, proven, (k,), settled_at, pool)
                 if ctx.stop() or proven(tour):
                     break
-            if default and r == last and r > first and per_cell >= instance.n and _short_for_whole(ctx, instance):
+            if default and r == last and r > first and per_cell >= instance.n \
+                    and _less_left(ctx, WHOLE_LAST_PASS_SECONDS_PER_ITEM * instance.n):
                 k, per_cell, _ = passes[r - first - 1]
                 shifts = SHIFTED_GRID
                 ctx.stats["lp_ppr_shifted"] = r
@@ -493,10 +493,10 @@ WHOLE_LAST_PASS_SECONDS_PER_ITEM = 0.005
 SHIFTED_GRID = (0.25, 0.75)
 
 
-def _short_for_whole(ctx: SolveContext, instance: Instance) -> bool:
-    """Whether the time left is too short for a whole-instance cell (:data:`WHOLE_LAST_PASS_SECONDS_PER_ITEM`)."""
+def _less_left(ctx: SolveContext, seconds: float) -> bool:
+    """Whether the solve has a time limit and less than ``seconds`` of it is left."""
     left = ctx.stop.time_limit()
-    return left is not None and left < WHOLE_LAST_PASS_SECONDS_PER_ITEM * instance.n
+    return left is not None and left < seconds
 
 
 def _unsettled(instance: Instance, tour: Tour, bound) -> np.ndarray | None:
