@@ -184,7 +184,9 @@ def _race(p: ReconnectionProblem, cuts: list[np.ndarray], seconds: float, thread
     """SCIP with ``settings`` and with its own cuts flipped, side by side in two threads; the first proof stops the other.
 
     With optional nodes (spare placeholders) SCIP's cuts are on in both runs
-    and the second gets another random seed (:data:`SLOT_RACE_SEED`).
+    and the second gets another random seed (:data:`SLOT_RACE_SEED`). Up to
+    :data:`RACE_PSCOST_UP_TO` nodes the second has SCIP's cuts on and
+    branches on pseudo-costs.
 
     Both runs solve the same problem, so the better tour and the higher
     bound of the two hold together. Settings decide SCIP's time on these
@@ -202,6 +204,8 @@ def _race(p: ReconnectionProblem, cuts: list[np.ndarray], seconds: float, thread
     if p.optional is not None and SLOT_RACE_SEED is not None:
         settings = dict(settings, scip_cuts=True)
         other = dict(settings, random_seed=SLOT_RACE_SEED)
+    elif p.n_nodes <= RACE_PSCOST_UP_TO:
+        other = dict(settings, scip_cuts=True, pscost=True)
     else:
         other = dict(settings, scip_cuts=not settings["scip_cuts"])
     stops = [solve_interrupter.SolveInterrupter(), solve_interrupter.SolveInterrupter()]
@@ -282,6 +286,17 @@ SLOT_RACE_SEED = 1
 #: 59.6 s. Not on small ones: tray n=60 (134 nodes) with one worker, ten
 #: instances twice, median 0.39 / 0.64 s, max 2.1 / 5.2 s.
 SLOT_SCIP_CUTS_ABOVE = 250
+
+#: Up to this many nodes a race's second run has SCIP's cuts on and branches
+#: on pseudo-costs (:func:`jra_jax.exact.lazy.solve_lazy`'s ``pscost``)
+#: instead of only flipping the cuts. Captured cells of n=300 1 s solves
+#: (the settled cells, 94-313 free nodes, 22 problems, each setting twice):
+#: the sum of the faster of two runs 9.70 s with the cuts flipped, 8.02 s
+#: with this partner; n=100's settled-first cells 2.21 → 2.11 s (median 42
+#: → 35 ms). On the 602-node whole instances of n=300 (LP-PPR's whole cell,
+#: certification) pseudo-costs alone were slower (44.2 s against 24.4 s
+#: with cuts, ten problems), and the race there stays as it was.
+RACE_PSCOST_UP_TO = 400
 
 MIP_BACKENDS = ("scip", "highs")
 #: Whether an integral LP point with no subtour ends the solve as optimal,

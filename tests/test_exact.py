@@ -249,10 +249,11 @@ def test_support_components_match_scipy_on_random_graphs_with_links():
         assert k == k_ref and np.array_equal(comp, comp_ref)
 
 
-@pytest.mark.parametrize("light", [False, True])
-def test_scip_phase_built_from_arrays_equals_constrained_exhaustive(light):
+@pytest.mark.parametrize("light, pscost", [(False, False), (True, False), (True, True)])
+def test_scip_phase_built_from_arrays_equals_constrained_exhaustive(light, pscost):
     """The MIP phase alone (no LP phase to end early), its model built as a proto, with and without
-    SCIP's presolve and heuristics, with Large-α rows, links and seed subtour rows."""
+    SCIP's presolve and heuristics, with pseudo-cost branching (a race's partner on small problems),
+    with Large-α rows, links and seed subtour rows."""
     from jra_jax.exact.cuts import component_cuts
     from jra_jax.exact.lazy import solve_lazy
 
@@ -268,7 +269,7 @@ def test_scip_phase_built_from_arrays_equals_constrained_exhaustive(light):
         # Seed rows on odd trials: the subtours of the start tour's own edges among the candidates.
         seeds = component_cuts(prob.n_nodes, prob.edges, prob.hint.astype(float) * (trial % 2), prob.links,
                                prob.mandatory) if prob.hint is not None else []
-        out = solve_lazy(prob, list(seeds), 30.0, light=light)
+        out = solve_lazy(prob, list(seeds), 30.0, light=light, pscost=pscost)
         lazy += out.lazy
         assert out.reason == OPTIMAL
         tour = expand(prob, out.x, m)
@@ -279,18 +280,26 @@ def test_scip_phase_built_from_arrays_equals_constrained_exhaustive(light):
     assert lazy > 0  # the callback's rows (from the sparse solution dict) were exercised
 
 
-def test_raced_scip_runs_give_the_same_optimum():
+@pytest.mark.parametrize("pscost_up_to", [0, 400])
+def test_raced_scip_runs_give_the_same_optimum(monkeypatch, pscost_up_to):
     # Two SCIP settings side by side, the first proof stopping the other: the
-    # optimum and a bound that holds, as from a single run.
+    # optimum and a bound that holds, as from a single run. The second run
+    # has the cuts flipped, or (up to RACE_PSCOST_UP_TO nodes) cuts on and
+    # pseudo-cost branching.
     from jra_jax import generate
-    from jra_jax.exact.lazy import solve_lazy
+    from jra_jax.exact import solver as solver_module
     from jra_jax.exact.model import reconnection_problem
     from jra_jax.exact.solver import _race
 
+    monkeypatch.setattr(solver_module, "RACE_PSCOST_UP_TO", pscost_up_to)
+    seen, real = _spy_on_scip(monkeypatch)
     for seed in (3, 8):
         p = reconnection_problem(generate(12, seed))  # the whole instance, no hint: SCIP has work
-        one = solve_lazy(p, [], 60, light=True, scip_cuts=False)
+        one = real(p, [], 60, light=True, scip_cuts=False)
+        seen.clear()
         two = _race(p, [], 60, 1, {"light": True, "scip_cuts": False})
+        runs = sorted((kw.get("scip_cuts"), kw.get("pscost", False)) for kw in seen)
+        assert runs == [(False, False), (True, p.n_nodes <= pscost_up_to)]
         _assert_race_matches_one_run(p, one, two)
 
 
