@@ -44,23 +44,27 @@ SLACK_BRANCH_PRIORITY = 10
 #: ``exact`` method's whole-instance MIP went from a median 0.77-0.80 s to
 #: 1.52-1.71 s with it (``auto`` there: no difference).
 SLACK_PRIORITY_FROM_NODES = 300
-#: SCIP's priority for its pseudo-cost branching rule with ``pscost=True``:
-#: above every other rule's (relpscost, the default, has 10000), so no
-#: strong branching. Its time on one problem is far from the default's
-#: either way (cells of 100-300 nodes: a third to three times), which is
-#: what a race partner should be (:data:`jra_jax.exact.solver.RACE_PSCOST_UP_TO`).
-PSCOST_PRIORITY = 100_000
+#: The SCIP branching rules ``solve_lazy``'s ``branching`` may name: pseudo-costs
+#: alone, and inference history (the bound changes a branching caused).
+BRANCHING_RULES = ("pscost", "inference")
+#: The priority ``branching`` gives its rule: above every other rule's
+#: (relpscost, SCIP's default, has 10000), so no strong branching. On one
+#: problem either rule's time is far from the default's, either way (cells
+#: of 100-300 nodes: a third to three times), which is what a race's
+#: partner should be (:func:`jra_jax.exact.solver._race`).
+BRANCHING_PRIORITY = 100_000
 
 
 def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: float, threads: int = 1,
                gap: float = 1e-9, scip_cuts: bool = True, light: bool = False, interrupter=None,
-               random_seed: int | None = None, pscost: bool = False) -> MIPOutcome:
+               random_seed: int | None = None, branching: str | None = None) -> MIPOutcome:
     """Solve ``problem`` with ``cuts`` as rows and further subtour rows added lazily.
 
     ``scip_cuts=False`` turns SCIP's own cutting planes off; ``light=True``
     its presolve and primal heuristics (the hint is there already);
-    ``pscost=True`` branches on pseudo-costs alone, without the strong
-    branching of SCIP's default rule (see :data:`PSCOST_PRIORITY`). ``threads`` is
+    ``branching`` (one of :data:`BRANCHING_RULES`) puts that SCIP
+    branching rules above its default, whose strong branching is most of
+    its time on some problems. ``threads`` is
     accepted for symmetry with the other backends and ignored: SCIP runs one
     thread here (see below). Returns a :class:`~jra_jax.exact.result.MIPOutcome`.
     """
@@ -106,10 +110,13 @@ def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: fl
                                      cuts=None if scip_cuts else mathopt.Emphasis.OFF,
                                      presolve=mathopt.Emphasis.OFF if light else None,
                                      heuristics=mathopt.Emphasis.OFF if light else None)
-    if pscost:
+    if branching is not None:
         from ortools.math_opt.solvers.gscip import gscip_pb2
 
-        params.gscip.MergeFrom(gscip_pb2.GScipParameters(int_params={"branching/pscost/priority": PSCOST_PRIORITY}))
+        if branching not in BRANCHING_RULES:
+            raise ValueError(f"branching: {branching!r} is not one of {', '.join(BRANCHING_RULES)}")
+        rule = {f"branching/{branching}/priority": BRANCHING_PRIORITY}
+        params.gscip.MergeFrom(gscip_pb2.GScipParameters(int_params=rule))
     # Only the nonzero values come back, to the callback and at the end: the
     # solution is a dict keyed by variable objects, and a tour uses one
     # column in five or fewer (n=300 cells: 1.4 ms per callback with every value).

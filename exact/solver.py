@@ -205,7 +205,7 @@ def _race(p: ReconnectionProblem, cuts: list[np.ndarray], seconds: float, thread
         settings = dict(settings, scip_cuts=True)
         other = dict(settings, random_seed=SLOT_RACE_SEED)
     elif p.n_nodes <= RACE_PSCOST_UP_TO:
-        other = dict(settings, scip_cuts=True, pscost=True)
+        other = dict(settings, scip_cuts=True, branching="pscost")
     else:
         other = dict(settings, scip_cuts=not settings["scip_cuts"])
     stops = [solve_interrupter.SolveInterrupter(), solve_interrupter.SolveInterrupter()]
@@ -288,14 +288,20 @@ SLOT_RACE_SEED = 1
 SLOT_SCIP_CUTS_ABOVE = 250
 
 #: Up to this many nodes a race's second run has SCIP's cuts on and branches
-#: on pseudo-costs (:func:`jra_jax.exact.lazy.solve_lazy`'s ``pscost``)
+#: on pseudo-costs (:func:`jra_jax.exact.lazy.solve_lazy`'s ``branching``)
 #: instead of only flipping the cuts. Captured cells of n=300 1 s solves
 #: (the settled cells, 94-313 free nodes, 22 problems, each setting twice):
 #: the sum of the faster of two runs 9.70 s with the cuts flipped, 8.02 s
 #: with this partner; n=100's settled-first cells 2.21 → 2.11 s (median 42
 #: → 35 ms). On the 602-node whole instances of n=300 (LP-PPR's whole cell,
 #: certification) pseudo-costs alone were slower (44.2 s against 24.4 s
-#: with cuts, ten problems), and the race there stays as it was.
+#: with cuts, ten problems), and the race there stays as it was; inference
+#: branching with cuts as the partner there gave certified n=300 runs
+#: (1000-1019, alternated) medians 5.73 / 5.23 s as now and 5.99 / 4.72 s
+#: with it, the same means: not kept. Nor pseudo-costs with cuts in the
+#: single runs of 100-400 nodes (grid cells two at a time): n=300 at 1 s
+#: +0.0311 → +0.0289 %, at 3 s +0.0012 % both, n=100 at 0.1 s +0.1964 →
+#: +0.2051 %, n=1000 at 10 s +0.0027 → +0.0026 %.
 RACE_PSCOST_UP_TO = 400
 
 MIP_BACKENDS = ("scip", "highs")

@@ -249,10 +249,10 @@ def test_support_components_match_scipy_on_random_graphs_with_links():
         assert k == k_ref and np.array_equal(comp, comp_ref)
 
 
-@pytest.mark.parametrize("light, pscost", [(False, False), (True, False), (True, True)])
-def test_scip_phase_built_from_arrays_equals_constrained_exhaustive(light, pscost):
+@pytest.mark.parametrize("light, branching", [(False, None), (True, None), (True, "pscost"), (True, "inference")])
+def test_scip_phase_built_from_arrays_equals_constrained_exhaustive(light, branching):
     """The MIP phase alone (no LP phase to end early), its model built as a proto, with and without
-    SCIP's presolve and heuristics, with pseudo-cost branching (a race's partner on small problems),
+    SCIP's presolve and heuristics, with other branching rules (a race's partners),
     with Large-α rows, links and seed subtour rows."""
     from jra_jax.exact.cuts import component_cuts
     from jra_jax.exact.lazy import solve_lazy
@@ -269,7 +269,7 @@ def test_scip_phase_built_from_arrays_equals_constrained_exhaustive(light, pscos
         # Seed rows on odd trials: the subtours of the start tour's own edges among the candidates.
         seeds = component_cuts(prob.n_nodes, prob.edges, prob.hint.astype(float) * (trial % 2), prob.links,
                                prob.mandatory) if prob.hint is not None else []
-        out = solve_lazy(prob, list(seeds), 30.0, light=light, pscost=pscost)
+        out = solve_lazy(prob, list(seeds), 30.0, light=light, branching=branching)
         lazy += out.lazy
         assert out.reason == OPTIMAL
         tour = expand(prob, out.x, m)
@@ -298,8 +298,8 @@ def test_raced_scip_runs_give_the_same_optimum(monkeypatch, pscost_up_to):
         one = real(p, [], 60, light=True, scip_cuts=False)
         seen.clear()
         two = _race(p, [], 60, 1, {"light": True, "scip_cuts": False})
-        runs = sorted((kw.get("scip_cuts"), kw.get("pscost", False)) for kw in seen)
-        assert runs == [(False, False), (True, p.n_nodes <= pscost_up_to)]
+        runs = sorted(((kw.get("scip_cuts"), kw.get("branching")) for kw in seen), key=str)
+        assert runs == [(False, None), (True, "pscost" if p.n_nodes <= pscost_up_to else None)]
         _assert_race_matches_one_run(p, one, two)
 
 
