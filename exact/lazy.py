@@ -63,7 +63,7 @@ def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: fl
     ``scip_cuts=False`` turns SCIP's own cutting planes off; ``light=True``
     its presolve and primal heuristics (the hint is there already);
     ``branching`` (one of :data:`BRANCHING_RULES`) puts that SCIP
-    branching rules above its default, whose strong branching is most of
+    branching rule above its default, whose strong branching is most of
     its time on some problems. ``threads`` is
     accepted for symmetry with the other backends and ignored: SCIP runs one
     thread here (see below). Returns a :class:`~jra_jax.exact.result.MIPOutcome`.
