@@ -57,7 +57,8 @@ BRANCHING_PRIORITY = 100_000
 
 def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: float, threads: int = 1,
                gap: float = 1e-9, scip_cuts: bool = True, light: bool = False, interrupter=None,
-               random_seed: int | None = None, branching: str | None = None) -> MIPOutcome:
+               random_seed: int | None = None, branching: str | None = None,
+               started: float | None = None) -> MIPOutcome:
     """Solve ``problem`` with ``cuts`` as rows and further subtour rows added lazily.
 
     ``scip_cuts=False`` turns SCIP's own cutting planes off; ``light=True``
@@ -66,11 +67,13 @@ def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: fl
     branching rule above its default, whose strong branching is most of
     its time on some problems. ``threads`` is
     accepted for symmetry with the other backends and ignored: SCIP runs one
-    thread here (see below). Returns a :class:`~jra_jax.exact.result.MIPOutcome`.
+    thread here (see below). ``started`` (a ``time.perf_counter()`` value,
+    default: the call) is when the ``seconds`` began. Returns a
+    :class:`~jra_jax.exact.result.MIPOutcome`.
     """
     from ortools.math_opt.python import mathopt
 
-    t0 = time.perf_counter()
+    t0 = time.perf_counter() if started is None else started
     p = problem
     E = len(p.edges)
     model = mathopt.Model.from_model_proto(_model_proto(p, cuts))

@@ -210,10 +210,14 @@ def _race(p: ReconnectionProblem, cuts: list[np.ndarray], seconds: float, thread
         other = dict(settings, scip_cuts=not settings["scip_cuts"])
     stops = [solve_interrupter.SolveInterrupter(), solve_interrupter.SolveInterrupter()]
     outs: list = [None, None]
+    # One clock for both runs: the main thread's run starts after it has
+    # started the other's (and waited for the interpreter's lock meanwhile).
+    started = time.perf_counter()
+    seconds = max(0.0, seconds - RACE_END_SECONDS)
 
     def run(i: int, kw: dict) -> None:
         try:
-            outs[i] = solve_lazy(p, cuts, seconds, threads, interrupter=stops[i], **kw)
+            outs[i] = solve_lazy(p, cuts, seconds, threads, interrupter=stops[i], started=started, **kw)
         except Exception as exc:  # noqa: BLE001  (the other run may still answer)
             outs[i] = exc
         if isinstance(outs[i], MIPOutcome) and outs[i].reason == OPTIMAL:
@@ -303,6 +307,12 @@ SLOT_SCIP_CUTS_ABOVE = 250
 #: +0.0311 → +0.0289 %, at 3 s +0.0012 % both, n=100 at 0.1 s +0.1964 →
 #: +0.2051 %, n=1000 at 10 s +0.0027 → +0.0026 %.
 RACE_PSCOST_UP_TO = 400
+#: Seconds a race keeps in hand beyond a single run's margins: each of its
+#: two runs returned 5-7 ms after its limit (building the models, the
+#: callbacks and the wind-down wait for the interpreter's lock the other
+#: run's thread holds). Captured settled cells of n=100 at a 60 ms limit:
+#: raced 8-20 ms late, one run at most 6.8 ms.
+RACE_END_SECONDS = 0.006
 
 MIP_BACKENDS = ("scip", "highs")
 #: Whether an integral LP point with no subtour ends the solve as optimal,

@@ -303,6 +303,29 @@ def test_raced_scip_runs_give_the_same_optimum(monkeypatch, pscost_up_to):
         _assert_race_matches_one_run(p, one, two)
 
 
+def test_both_runs_of_a_race_share_one_clock_and_keep_its_margin(monkeypatch):
+    # The main thread's run starts after it has started the other's: both
+    # count their seconds from the race's start, less RACE_END_SECONDS.
+    from jra_jax import generate
+    from jra_jax.exact import lazy as lazy_module
+    from jra_jax.exact.model import reconnection_problem
+    from jra_jax.exact.solver import RACE_END_SECONDS, _race
+
+    seen, _ = _spy_on_scip(monkeypatch)
+    calls = []
+    spy = lazy_module.solve_lazy
+
+    def with_seconds(p, cuts, seconds, *args, **kwargs):
+        calls.append(seconds)
+        return spy(p, cuts, seconds, *args, **kwargs)
+
+    monkeypatch.setattr(lazy_module, "solve_lazy", with_seconds)
+    p = reconnection_problem(generate(12, 3))
+    _race(p, [], 30.0, 1, {"light": True, "scip_cuts": False})
+    assert len(seen) == 2 and seen[0]["started"] == seen[1]["started"]
+    assert calls == [pytest.approx(30.0 - RACE_END_SECONDS)] * 2
+
+
 def test_raced_runs_on_a_tray_differ_in_seed_and_give_the_same_optimum(monkeypatch):
     # With optional nodes both runs keep SCIP's cuts and the second gets
     # another seed (exact.solver.SLOT_RACE_SEED): the same optimum as one run.
