@@ -296,6 +296,21 @@ AUTO_ODD_CUT_ROUNDS = 0
 AUTO_PATH_ROUNDS = PATH_ROUNDS
 
 
+#: Below SETTLED_FROM_ITEMS items, with less than
+#: SETTLED_FIRST_SECONDS_PER_ITEM · n seconds left (the settled cell will
+#: come first), the bound gets at most this share of the time left: its
+#: later rounds move the LP point little, and the settled cell, which
+#: decides these budgets, gets their milliseconds (n=100 at 0.1 s: the bound
+#: 25-49 ms, the cell 46-78 ms and short of its 87-253 ms on the misses).
+#: Alternated per instance in one process, shared n=100 1000-1019, the
+#: uncapped bound → this cap: at 0.1 s +0.2811 → +0.1615 % (a 0.25 cap, two
+#: rounds), +0.2757 → +0.2468 / +0.2385 % (0.25 / 0.4, three rounds), +0.2166
+#: → +0.1298 % (0.3, three rounds; 40 → 43 of 60 within 0.05 %); at 0.15 s
+#: +0.0805 → +0.0605 %. Typed n=100 at 0.1 s the same tours (+0.0211 %),
+#: generated n=50 at 0.05 s +0.3016 / +0.3000 %. None: no cap.
+SHORT_BOUND_SHARE: float | None = 0.3
+
+
 def _bound_stage(instance: Instance, tour: Tour, ctx: SolveContext):
     """Subtour LP bound; returns the pairs that survive reduced-cost fixing against ``tour`` and the bound."""
     from .bounds import subtour_bound
@@ -309,6 +324,8 @@ def _bound_stage(instance: Instance, tour: Tour, ctx: SolveContext):
     if rounds is None:
         rounds = COMB_ROUNDS if instance.n >= COMBS_FROM_ITEMS and long_enough else 0
     path_rounds = AUTO_PATH_ROUNDS if instance.n >= PATHS_FROM_ITEMS and (instance.kinds == 2 or long_enough) else 0
+    if SHORT_BOUND_SHARE is not None and _settled_first_due(instance, ctx):
+        left = SHORT_BOUND_SHARE * left
     bound = subtour_bound(instance, tour, solver=ctx.options.lp_solver, time_limit=left, comb_rounds=rounds,
                           odd_cut_rounds=AUTO_ODD_CUT_ROUNDS, path_rounds=path_rounds)
     upper = tour.cost(instance)
@@ -374,8 +391,7 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
             # Not with spare placeholders: tray n=200 seeds 1-3 (200 s limit)
             # certified in 45 / 125 / 133 s with them, 44 / 95 / 106 s without.
             settle = ctx.stop.time_limit() is not None and instance.n >= SETTLED_FROM_ITEMS and not instance.spares
-            settle_first = (instance.n < SETTLED_FROM_ITEMS and not instance.spares
-                            and _less_left(ctx, SETTLED_FIRST_SECONDS_PER_ITEM * instance.n))
+            settle_first = _settled_first_due(instance, ctx)
     last = first + len(passes) - 1
     settled_at: dict[int, float] = {}  # k -> the cost of the tour its settled cells left
     if not passes:
@@ -491,6 +507,14 @@ SETTLED_FIRST_THREE_OPT = True
 #: +0.0056 %. At 60 s the whole cell starts with 5-25 s left and stays.
 WHOLE_LAST_PASS_SECONDS_PER_ITEM = 0.005
 SHIFTED_GRID = (0.25, 0.75)
+
+
+def _settled_first_due(instance: Instance, ctx: SolveContext) -> bool:
+    """Whether the time left calls for the settled cell before LP-PPR's grid passes (the ``settled``
+    option at its default, below :data:`~jra_jax.options.SETTLED_FROM_ITEMS` items, no spare placeholders,
+    less than :data:`~jra_jax.options.SETTLED_FIRST_SECONDS_PER_ITEM` · n seconds left)."""
+    return (getattr(ctx.options, "settled", None) is None and instance.n < SETTLED_FROM_ITEMS
+            and not instance.spares and _less_left(ctx, SETTLED_FIRST_SECONDS_PER_ITEM * instance.n))
 
 
 def _less_left(ctx: SolveContext, seconds: float) -> bool:

@@ -1,3 +1,5 @@
+import sys
+
 import numpy as np
 import pytest
 
@@ -8,7 +10,7 @@ from jra_jax.lp_ppr import grid, grid_cells, lp_ppr_pass, priced_neighbours, tra
 from jra_jax.merge import initial_tour
 from jra_jax.options import SETTLED_FIRST_K, SETTLED_FIRST_SECONDS_PER_ITEM
 from jra_jax.options import parse_schedule as _schedule
-from jra_jax.solve import POLISH_K, SHIFTED_GRID, WHOLE_LAST_PASS_SECONDS_PER_ITEM, solve
+from jra_jax.solve import POLISH_K, SHIFTED_GRID, SHORT_BOUND_SHARE, WHOLE_LAST_PASS_SECONDS_PER_ITEM, solve
 from jra_jax.stop import StoppingCriterion
 
 from conftest import brute_force_optimum
@@ -330,7 +332,10 @@ class _Left(StoppingCriterion):
         return False
 
 
-def test_a_short_limit_below_the_settled_size_puts_one_settled_cell_before_the_grid():
+def test_a_short_limit_below_the_settled_size_puts_one_settled_cell_before_the_grid(monkeypatch):
+    # The bound runs to the end: cut by its clock (SHORT_BOUND_SHARE) on a slow
+    # machine, its LP point, and so the unsettled nodes, would depend on the machine.
+    monkeypatch.setattr(sys.modules["jra_jax.solve"], "SHORT_BOUND_SHARE", None)
     inst = generate(120, 4)  # 81 of 242 nodes unsettled after the 2-opt (seed 3: over SETTLED_MAX_SHARE)
     short = SETTLED_FIRST_SECONDS_PER_ITEM * inst.n * 0.9
     on = solve(inst, "auto", stop=_Left(short), route="certify")
@@ -346,6 +351,31 @@ def test_a_short_limit_below_the_settled_size_puts_one_settled_cell_before_the_g
     assert not any(st.name.startswith("LP-settled") for st in never.stages)
 
 
+def test_the_bound_gets_a_share_of_a_limit_that_calls_for_the_settled_cell_first(monkeypatch):
+    # Where the settled cell will come first, the bound's LP may use only
+    # SHORT_BOUND_SHARE of the time left; with more time, or with the
+    # settled option given, all of it.
+    import jra_jax.bounds as bounds_module
+
+    seen = []
+    real = bounds_module.subtour_bound
+
+    def spy(*args, **kwargs):
+        seen.append(kwargs["time_limit"])
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(bounds_module, "subtour_bound", spy)
+    inst = generate(120, 4)
+    short = SETTLED_FIRST_SECONDS_PER_ITEM * inst.n * 0.9
+    for left, options, share in [(short, {}, SHORT_BOUND_SHARE), (short / 0.8, {}, 1.0),
+                                 (short, {"settled": False}, 1.0)]:
+        seen.clear()
+        res = solve(inst, "auto", stop=_Left(left), route="certify", **options)
+        validate(res.tour, inst)
+        assert seen[0] == pytest.approx(share * left)
+        assert res.lower_bound <= res.cost + 1e-9
+
+
 def test_with_little_time_left_the_whole_instance_pass_is_a_shifted_grid_instead():
     inst = generate(120, 4)
     short = solve(inst, "auto", stop=_Left(0.9 * WHOLE_LAST_PASS_SECONDS_PER_ITEM * inst.n), route="certify",
@@ -359,7 +389,8 @@ def test_with_little_time_left_the_whole_instance_pass_is_a_shifted_grid_instead
     assert all(roomy.stats[key]["shifts"] == [0.0, 0.5] for key in roomy.stats if key.startswith("lp_ppr_"))
 
 
-def test_a_tour_too_unsettled_for_the_first_settled_cell_gets_the_3_opt_first():
+def test_a_tour_too_unsettled_for_the_first_settled_cell_gets_the_3_opt_first(monkeypatch):
+    monkeypatch.setattr(sys.modules["jra_jax.solve"], "SHORT_BOUND_SHARE", None)  # as above
     inst = generate(120, 3)  # over SETTLED_MAX_SHARE unsettled after the 2-opt
     kopt.prepare(inst.m, POLISH_K).result()
     res = solve(inst, "auto", stop=_Left(SETTLED_FIRST_SECONDS_PER_ITEM * inst.n * 0.9), route="certify")
