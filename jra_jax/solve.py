@@ -512,8 +512,9 @@ SHIFTED_GRID = (0.25, 0.75)
 def _settled_first_due(instance: Instance, ctx: SolveContext) -> bool:
     """Whether the time left calls for the settled cell before LP-PPR's grid passes (the ``settled``
     option at its default, below :data:`~jra_jax.options.SETTLED_FROM_ITEMS` items, no spare placeholders,
-    less than :data:`~jra_jax.options.SETTLED_FIRST_SECONDS_PER_ITEM` · n seconds left)."""
-    return (getattr(ctx.options, "settled", None) is None and instance.n < SETTLED_FROM_ITEMS
+    less than :data:`~jra_jax.options.SETTLED_FIRST_SECONDS_PER_ITEM` · n seconds left). Only ``auto``
+    has settled cells: the ``paper`` method's bound (Large-α's candidates) is never due."""
+    return (isinstance(ctx.options, AutoOptions) and ctx.options.settled is None and instance.n < SETTLED_FROM_ITEMS
             and not instance.spares and _less_left(ctx, SETTLED_FIRST_SECONDS_PER_ITEM * instance.n))
 
 

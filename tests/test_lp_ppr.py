@@ -353,8 +353,8 @@ def test_a_short_limit_below_the_settled_size_puts_one_settled_cell_before_the_g
 
 def test_the_bound_gets_a_share_of_a_limit_that_calls_for_the_settled_cell_first(monkeypatch):
     # Where the settled cell will come first, the bound's LP may use only
-    # SHORT_BOUND_SHARE of the time left; with more time, or with the
-    # settled option given, all of it.
+    # SHORT_BOUND_SHARE of the time left; with more time, with the settled
+    # option given, or in the paper method (no settled cell), all of it.
     import jra_jax.bounds as bounds_module
 
     seen = []
@@ -367,10 +367,12 @@ def test_the_bound_gets_a_share_of_a_limit_that_calls_for_the_settled_cell_first
     monkeypatch.setattr(bounds_module, "subtour_bound", spy)
     inst = generate(120, 4)
     short = SETTLED_FIRST_SECONDS_PER_ITEM * inst.n * 0.9
-    for left, options, share in [(short, {}, SHORT_BOUND_SHARE), (short / 0.8, {}, 1.0),
-                                 (short, {"settled": False}, 1.0)]:
+    for method, left, options, share in [("auto", short, {"route": "certify"}, SHORT_BOUND_SHARE),
+                                         ("auto", short / 0.8, {"route": "certify"}, 1.0),
+                                         ("auto", short, {"route": "certify", "settled": False}, 1.0),
+                                         ("paper", short, {}, 1.0)]:  # Large-α's LP candidates: no settled cell
         seen.clear()
-        res = solve(inst, "auto", stop=_Left(left), route="certify", **options)
+        res = solve(inst, method, stop=_Left(left), **options)
         validate(res.tour, inst)
         assert seen[0] == pytest.approx(share * left)
         assert res.lower_bound <= res.cost + 1e-9
