@@ -311,19 +311,18 @@ def test_both_runs_of_a_race_share_one_clock_and_keep_its_margin(monkeypatch):
     from jra_jax.exact.model import reconnection_problem
     from jra_jax.exact.solver import RACE_END_SECONDS, _race
 
-    seen, _ = _spy_on_scip(monkeypatch)
     calls = []
-    spy = lazy_module.solve_lazy
+    real = lazy_module.solve_lazy
 
-    def with_seconds(p, cuts, seconds, *args, **kwargs):
-        calls.append(seconds)
-        return spy(p, cuts, seconds, *args, **kwargs)
+    def spy(p, cuts, seconds, *args, **kwargs):
+        calls.append((seconds, kwargs["started"]))
+        return real(p, cuts, seconds, *args, **kwargs)
 
-    monkeypatch.setattr(lazy_module, "solve_lazy", with_seconds)
+    monkeypatch.setattr(lazy_module, "solve_lazy", spy)
     p = reconnection_problem(generate(12, 3))
     _race(p, [], 30.0, 1, {"light": True, "scip_cuts": False})
-    assert len(seen) == 2 and seen[0]["started"] == seen[1]["started"]
-    assert calls == [pytest.approx(30.0 - RACE_END_SECONDS)] * 2
+    assert len(calls) == 2 and calls[0][1] == calls[1][1]
+    assert [seconds for seconds, _ in calls] == [pytest.approx(30.0 - RACE_END_SECONDS)] * 2
 
 
 def test_raced_runs_on_a_tray_differ_in_seed_and_give_the_same_optimum(monkeypatch):
