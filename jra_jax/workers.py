@@ -21,12 +21,44 @@ from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Iterator
 
 #: One thread per library in every worker, so ``workers`` processes use ``workers`` cores.
+#: XLA's flags are not enough for JAX's own kernels: its CPU client sizes its
+#: thread pool from the process's CPU affinity, so each worker is also kept on
+#: a core of its own (:func:`pin_to_core`).
 PINNED_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
               "XLA_FLAGS": "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"}
 
 
-def _start(initializer: Callable[..., Any] | None, initargs: tuple) -> None:
+def usable_cores() -> list[int]:
+    """The CPUs this process may run on (empty where the platform cannot say)."""
+    try:
+        return sorted(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return []
+
+
+def pin_to_core(core: int | None) -> None:
+    """Keep this process on one CPU, ``None``: leave it as it is.
+
+    Called first thing in a worker, before JAX starts its CPU client. With
+    the pinned environment alone, a 3-opt kernel at n=300 still used 1.5-1.8
+    cores (CPU time over wall time), and two workers side by side ran it at
+    1.66-1.88 ms per kick against 1.15-1.27 ms with one core each.
+    """
+    if core is None:
+        return
+    try:
+        os.sched_setaffinity(0, {int(core)})
+    except (AttributeError, OSError, ValueError):
+        pass  # not Linux, or the core went away: run unpinned
+
+
+def _start(initializer: Callable[..., Any] | None, initargs: tuple, counter=None) -> None:
     os.environ.update(PINNED_ENV)
+    cores = usable_cores()
+    if counter is not None and cores:
+        with counter.get_lock():
+            slot, counter.value = counter.value, counter.value + 1
+        pin_to_core(cores[slot % len(cores)])
     if initializer is not None:
         initializer(*initargs)
 
@@ -51,12 +83,15 @@ def spawn_pool(workers: int, initializer: Callable[..., Any] | None = None,
     """A ``ProcessPoolExecutor`` of ``workers`` spawned, thread-pinned processes.
 
     ``initializer(*initargs)`` runs once in each worker after the pinning.
+    Up to as many workers as there are cores each get a core of their own.
     """
     import multiprocessing as mp
 
+    ctx = mp.get_context("spawn")
+    counter = ctx.Value("i", 0) if 0 < workers <= len(usable_cores()) else None
     with _PinnedEnv():
-        return ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
-                                   initializer=_start, initargs=(initializer, initargs))
+        return ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
+                                   initializer=_start, initargs=(initializer, initargs, counter))
 
 
 @dataclass(frozen=True)
@@ -91,9 +126,10 @@ def set_memory_limit(max_bytes: int | None) -> None:
     resource.setrlimit(resource.RLIMIT_AS, (limit, hard))
 
 
-def _serve(conn, fn: Callable, fixed: tuple, max_bytes: int | None) -> None:
+def _serve(conn, fn: Callable, fixed: tuple, max_bytes: int | None, core: int | None = None) -> None:
     """Worker loop: receive ``(index, item)``, send ``(index, fn(item, *fixed))``; ``None`` ends it."""
     os.environ.update(PINNED_ENV)
+    pin_to_core(core)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when to stop
     set_memory_limit(max_bytes)
     while True:
@@ -113,6 +149,8 @@ class ResilientPool:
     ``fn`` must be a picklable top-level function that handles its own
     exceptions (a raised exception ends the worker and counts as its death).
     ``max_bytes`` caps each worker's address space (see :func:`set_memory_limit`).
+    Each worker is kept on a core no other live worker holds (:func:`pin_to_core`);
+    with more workers than cores, the ones beyond are not pinned.
     """
 
     def __init__(self, workers: int, fn: Callable, fixed: tuple = (), max_bytes: int | None = None):
@@ -123,13 +161,20 @@ class ResilientPool:
         self.size = int(workers)
         self.procs: list = []
 
+    def _free_core(self) -> int | None:
+        """A core no live worker is pinned to (a dead worker's goes to its replacement), or None."""
+        held = {s["core"] for s in self.procs}
+        return next((c for c in usable_cores() if c not in held), None)
+
     def _spawn(self):
         parent, child = self.ctx.Pipe()
+        core = self._free_core()
         with _PinnedEnv():
-            proc = self.ctx.Process(target=_serve, args=(child, self.fn, self.fixed, self.max_bytes), daemon=True)
+            proc = self.ctx.Process(target=_serve, args=(child, self.fn, self.fixed, self.max_bytes, core),
+                                    daemon=True)
             proc.start()
         child.close()
-        slot = {"proc": proc, "conn": parent, "job": None, "served": False}
+        slot = {"proc": proc, "conn": parent, "job": None, "served": False, "core": core}
         self.procs.append(slot)
         return slot
 

@@ -20,3 +20,9 @@ def allocate(megabytes: int) -> str:
         return f"ok {len(block)}"
     except MemoryError:
         return "MemoryError"
+
+
+def cores_and_pid(_job: int) -> tuple[tuple[int, ...], int]:
+    """The CPUs this worker may run on, and its pid."""
+    time.sleep(0.05)
+    return tuple(sorted(os.sched_getaffinity(0))), os.getpid()

@@ -14,13 +14,13 @@ from pathlib import Path
 
 import pytest
 
-from fault_helpers import allocate, square_or_die
+from fault_helpers import allocate, cores_and_pid, square_or_die
 from jra_jax import generate
 from jra_jax.batch import RowWriter, run_batch, scan_output, tasks_from
 from jra_jax.cli.main import main
 from jra_jax.errors import InputError
 from jra_jax.io import write_json
-from jra_jax.workers import ResilientPool, WorkerDied
+from jra_jax.workers import ResilientPool, WorkerDied, spawn_pool, usable_cores
 
 JRA = [sys.executable, "-m", "jra_jax.cli.main"]
 
@@ -39,6 +39,39 @@ def test_pool_replaces_a_dead_worker_and_reports_its_job():
     assert sorted(got) == list(range(8))
     assert isinstance(got[3], WorkerDied) and "SIGKILL" in got[3].why and "out of memory" in got[3].why
     assert all(got[k] == k * k for k in range(8) if k != 3)
+
+
+@pytest.mark.skipif(len(usable_cores()) < 2, reason="needs two cores")
+def test_workers_each_keep_to_a_core_of_their_own_and_a_replacement_takes_the_dead_ones():
+    cores = usable_cores()
+    pool = ResilientPool(2, cores_and_pid)
+    try:
+        first = [r for _, r in pool.imap_unordered(range(6))]
+        pins = {pid: c for c, pid in first}
+        assert all(len(c) == 1 and c[0] in cores for c in pins.values())
+        assert len(pins) == 2 and len({c for c in pins.values()}) == 2  # two workers, two distinct cores
+        victim, its_core = next(iter(pins.items()))
+        os.kill(victim, signal.SIGKILL)
+        time.sleep(0.2)
+        again = [r for _, r in pool.imap_unordered(range(6))]
+    finally:
+        pool.close()
+    after = {r[1]: r[0] for r in again if not isinstance(r, WorkerDied)}
+    assert victim not in after and its_core in after.values()  # the replacement got the dead worker's core
+    assert len({c for c in after.values()}) == len(after) == 2
+    # Three workers on two cores: the third is left unpinned.
+    pool = ResilientPool(len(cores) + 1, cores_and_pid)
+    try:
+        got = {pid: c for _, (c, pid) in pool.imap_unordered(range(4 * (len(cores) + 1)))}
+    finally:
+        pool.close()
+    assert sorted(len(c) for c in got.values()).count(len(cores)) == 1
+    ex = spawn_pool(2)
+    try:
+        pinned = {pid: c for c, pid in ex.map(cores_and_pid, range(6))}
+    finally:
+        ex.shutdown()
+    assert all(len(c) == 1 for c in pinned.values()) and len(set(pinned.values())) == len(pinned)
 
 
 def test_memory_limit_turns_a_huge_allocation_into_an_error_not_a_death():
