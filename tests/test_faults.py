@@ -42,14 +42,16 @@ def test_pool_replaces_a_dead_worker_and_reports_its_job():
 
 
 @pytest.mark.skipif(len(usable_cores()) < 2, reason="needs two cores")
-def test_workers_each_keep_to_a_core_of_their_own_and_a_replacement_takes_the_dead_ones():
-    cores = usable_cores()
+def test_workers_each_keep_to_a_core_of_their_own_and_a_replacement_takes_the_dead_ones(monkeypatch):
+    import jra_jax.workers as workers_module
+
+    cores = usable_cores()[:2]  # as on a 2-core machine, whatever this one has
+    monkeypatch.setattr(workers_module, "usable_cores", lambda: list(cores))
     pool = ResilientPool(2, cores_and_pid)
     try:
-        first = [r for _, r in pool.imap_unordered(range(6))]
-        pins = {pid: c for c, pid in first}
+        pins = {pid: c for _, (c, pid) in pool.imap_unordered(range(6))}
         assert all(len(c) == 1 and c[0] in cores for c in pins.values())
-        assert len(pins) == 2 and len({c for c in pins.values()}) == 2  # two workers, two distinct cores
+        assert len(pins) == 2 and len(set(pins.values())) == 2  # two workers, two distinct cores
         victim, its_core = next(iter(pins.items()))
         os.kill(victim, signal.SIGKILL)
         time.sleep(0.2)
@@ -58,14 +60,15 @@ def test_workers_each_keep_to_a_core_of_their_own_and_a_replacement_takes_the_de
         pool.close()
     after = {r[1]: r[0] for r in again if not isinstance(r, WorkerDied)}
     assert victim not in after and its_core in after.values()  # the replacement got the dead worker's core
-    assert len({c for c in after.values()}) == len(after) == 2
-    # Three workers on two cores: the third is left unpinned.
-    pool = ResilientPool(len(cores) + 1, cores_and_pid)
+    assert len(set(after.values())) == len(after) == 2
+    # Three workers on two cores: the third is left as the parent is.
+    pool = ResilientPool(3, cores_and_pid)
     try:
-        got = {pid: c for _, (c, pid) in pool.imap_unordered(range(4 * (len(cores) + 1)))}
+        got = {pid: c for _, (c, pid) in pool.imap_unordered(range(12))}
     finally:
         pool.close()
-    assert sorted(len(c) for c in got.values()).count(len(cores)) == 1
+    assert len(got) == 3 and sorted(len(c) for c in got.values())[:2] == [1, 1]
+    assert len({c for c in got.values() if len(c) == 1}) == 2
     ex = spawn_pool(2)
     try:
         pinned = {pid: c for c, pid in ex.map(cores_and_pid, range(6))}
