@@ -40,7 +40,7 @@ def pin_to_core(core: int | None) -> None:
     """Keep this process on one CPU, ``None``: leave it as it is.
 
     Called first thing in a worker, before JAX starts its CPU client. With
-    the pinned environment alone, a 3-opt kernel at n=300 still used 1.5-1.8
+    the pinned environment alone, a 3-opt kernel at n=300 still used 1.5-1.6
     cores (CPU time over wall time), and two workers side by side ran it at
     1.66-1.88 ms per kick against 1.15-1.27 ms with one core each.
     """
