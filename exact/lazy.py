@@ -73,6 +73,8 @@ def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: fl
     """
     from ortools.math_opt.python import mathopt
 
+    if branching is not None and branching not in BRANCHING_RULES:
+        raise ValueError(f"branching: {branching!r} is not one of {', '.join(BRANCHING_RULES)}")
     t0 = time.perf_counter() if started is None else started
     p = problem
     E = len(p.edges)
@@ -116,8 +118,6 @@ def solve_lazy(problem: ReconnectionProblem, cuts: list[np.ndarray], seconds: fl
     if branching is not None:
         from ortools.math_opt.solvers.gscip import gscip_pb2
 
-        if branching not in BRANCHING_RULES:
-            raise ValueError(f"branching: {branching!r} is not one of {', '.join(BRANCHING_RULES)}")
         rule = {f"branching/{branching}/priority": BRANCHING_PRIORITY}
         params.gscip.MergeFrom(gscip_pb2.GScipParameters(int_params=rule))
     # Only the nonzero values come back, to the callback and at the end: the

@@ -54,11 +54,11 @@ def pin_to_core(core: int | None) -> None:
 
 def _start(initializer: Callable[..., Any] | None, initargs: tuple, counter=None) -> None:
     os.environ.update(PINNED_ENV)
-    cores = usable_cores()
-    if counter is not None and cores:
+    if counter is not None:
         with counter.get_lock():
             slot, counter.value = counter.value, counter.value + 1
-        pin_to_core(cores[slot % len(cores)])
+        cores = usable_cores()
+        pin_to_core(cores[slot % len(cores)] if cores else None)
     if initializer is not None:
         initializer(*initargs)
 
