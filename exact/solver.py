@@ -184,7 +184,8 @@ def _race(p: ReconnectionProblem, cuts: list[np.ndarray], seconds: float, thread
     """SCIP with ``settings`` and with its own cuts flipped, side by side in two threads; the first proof stops the other.
 
     With optional nodes (spare placeholders) SCIP's cuts are on in both runs
-    and the second gets another random seed (:data:`SLOT_RACE_SEED`). Up to
+    and the second gets another random seed (:data:`SLOT_RACE_SEED`), as
+    above :data:`CUT_RACE_SEED_ABOVE` nodes (:data:`CUT_RACE_SEED`). Up to
     :data:`RACE_PSCOST_UP_TO` nodes the second has SCIP's cuts on and
     branches on pseudo-costs.
 
@@ -206,6 +207,9 @@ def _race(p: ReconnectionProblem, cuts: list[np.ndarray], seconds: float, thread
         other = dict(settings, random_seed=SLOT_RACE_SEED)
     elif p.n_nodes <= RACE_PSCOST_UP_TO:
         other = dict(settings, scip_cuts=True, branching="pscost")
+    elif CUT_RACE_SEED_ABOVE is not None and p.n_nodes > CUT_RACE_SEED_ABOVE:
+        settings = dict(settings, scip_cuts=True)
+        other = dict(settings, random_seed=CUT_RACE_SEED)
     else:
         other = dict(settings, scip_cuts=not settings["scip_cuts"])
     stops = [solve_interrupter.SolveInterrupter(), solve_interrupter.SolveInterrupter()]
@@ -307,6 +311,18 @@ SLOT_SCIP_CUTS_ABOVE = 250
 #: +0.0311 → +0.0289 %, at 3 s +0.0012 % both, n=100 at 0.1 s +0.1964 →
 #: +0.2051 %, n=1000 at 10 s +0.0027 → +0.0026 %.
 RACE_PSCOST_UP_TO = 400
+#: Above this many nodes both runs of a race keep SCIP's cuts and the second
+#: gets the random seed CUT_RACE_SEED (None: the cuts flipped, as below).
+#: There the run without cuts never won: in 7 races of 2,002-4,002 nodes
+#: (generated n=1000 seeds 1-3 and n=2000 seed 3) it ended each with the
+#: lower bound, 101.579872 against 101.587185 after 810 s at n=2000.
+#: SCIP's time on one problem is heavy-tailed in its seed: certification of
+#: generated n=1000 without a limit, the race as it was / with the seeds
+#: (alternated, 2026-12-21): seed 1 24.1 / 11.9 s (the second seed won),
+#: seed 2 381 / 405 s (the first won both), seed 3 more than 2,070 s
+#: unfinished / 240 s (the second won); solves 63.8 / 51.2, 441.8 / 460.7 s.
+CUT_RACE_SEED_ABOVE: int | None = 2000
+CUT_RACE_SEED = 1
 #: Seconds a race keeps in hand beyond a single run's margins: each of its
 #: two runs returned 5-7 ms after its limit (building the models, the
 #: callbacks and the wind-down wait for the interpreter's lock the other

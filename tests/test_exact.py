@@ -344,6 +344,27 @@ def test_raced_runs_on_a_tray_differ_in_seed_and_give_the_same_optimum(monkeypat
         _assert_race_matches_one_run(p, one, two)
 
 
+def test_raced_runs_on_a_large_problem_both_keep_scips_cuts_and_differ_in_seed(monkeypatch):
+    # Above exact.solver.CUT_RACE_SEED_ABOVE nodes (0 here) both runs have
+    # SCIP's cuts and the second another seed: the same optimum as one run.
+    from jra_jax import generate
+    from jra_jax.exact import solver as solver_module
+    from jra_jax.exact.model import reconnection_problem
+    from jra_jax.exact.solver import CUT_RACE_SEED, _race
+
+    monkeypatch.setattr(solver_module, "CUT_RACE_SEED_ABOVE", 0)
+    monkeypatch.setattr(solver_module, "RACE_PSCOST_UP_TO", 0)
+    seen, real = _spy_on_scip(monkeypatch)
+    for seed in (3, 8):
+        p = reconnection_problem(generate(12, seed))
+        one = real(p, [], 60, light=True, scip_cuts=True)
+        seen.clear()
+        two = _race(p, [], 60, 1, {"light": True, "scip_cuts": False})
+        runs = [(kw.get("scip_cuts"), kw.get("random_seed")) for kw in seen]
+        assert sorted(runs, key=str) == sorted([(True, None), (True, CUT_RACE_SEED)], key=str)
+        _assert_race_matches_one_run(p, one, two)
+
+
 def test_a_single_scip_run_keeps_its_cuts_on_large_problems_with_optional_nodes(monkeypatch):
     # Without a race, SCIP's own cuts are on for problems with spare slots
     # above exact.solver.SLOT_SCIP_CUTS_ABOVE nodes (off below, as without
