@@ -313,9 +313,10 @@ SLOT_SCIP_CUTS_ABOVE = 250
 RACE_PSCOST_UP_TO = 400
 #: Above this many nodes both runs of a race keep SCIP's cuts and the second
 #: gets the random seed CUT_RACE_SEED (None: the cuts flipped, as below).
-#: There the run without cuts never won: in 7 races of 2,002-4,002 nodes
-#: (generated n=1000 seeds 1-3 and n=2000 seed 3) it ended each with the
-#: lower bound, 101.579872 against 101.587185 after 810 s at n=2000.
+#: There the run without cuts never won: in the 6 races of 2,002-4,002
+#: nodes that ended (generated n=1000 seeds 1-3, n=2000 seed 3) it ended
+#: each with the lower bound, 101.579872 against 101.587185 after 810 s at
+#: n=2000 (a seventh was stopped unfinished after 2,070 s).
 #: SCIP's time on one problem is heavy-tailed in its seed: certification of
 #: generated n=1000 without a limit, the race as it was / with the seeds
 #: (alternated, 2026-12-21): seed 1 24.1 / 11.9 s (the second seed won),
