@@ -289,18 +289,13 @@ def test_raced_scip_runs_give_the_same_optimum(monkeypatch, pscost_up_to):
     from jra_jax import generate
     from jra_jax.exact import solver as solver_module
     from jra_jax.exact.model import reconnection_problem
-    from jra_jax.exact.solver import _race
-
     monkeypatch.setattr(solver_module, "RACE_PSCOST_UP_TO", pscost_up_to)
     seen, real = _spy_on_scip(monkeypatch)
     for seed in (3, 8):
         p = reconnection_problem(generate(12, seed))  # the whole instance, no hint: SCIP has work
-        one = real(p, [], 60, light=True, scip_cuts=False)
-        seen.clear()
-        two = _race(p, [], 60, 1, {"light": True, "scip_cuts": False})
-        runs = sorted(((kw.get("scip_cuts"), kw.get("branching")) for kw in seen), key=str)
+        seen_runs = _race_against_one_run(p, seen, real, scip_cuts=False)
+        runs = sorted(((kw.get("scip_cuts"), kw.get("branching")) for kw in seen_runs), key=str)
         assert runs == [(False, None), (True, "pscost" if p.n_nodes <= pscost_up_to else None)]
-        _assert_race_matches_one_run(p, one, two)
 
 
 def test_both_runs_of_a_race_share_one_clock_and_keep_its_margin(monkeypatch):
@@ -329,19 +324,15 @@ def test_raced_runs_on_a_tray_differ_in_seed_and_give_the_same_optimum(monkeypat
     # With optional nodes both runs keep SCIP's cuts and the second gets
     # another seed (exact.solver.SLOT_RACE_SEED): the same optimum as one run.
     from jra_jax.exact.model import reconnection_problem
-    from jra_jax.exact.solver import SLOT_RACE_SEED, _race
+    from jra_jax.exact.solver import SLOT_RACE_SEED
     from jra_jax.instance import generate_tray
 
     seen, real = _spy_on_scip(monkeypatch)
     for seed in (1, 2):
         p = reconnection_problem(generate_tray(10, 3, 4, seed))
         assert p.optional is not None
-        one = real(p, [], 60, light=True, scip_cuts=True)
-        seen.clear()
-        two = _race(p, [], 60, 1, {"light": True, "scip_cuts": False})
-        runs = [(kw.get("scip_cuts"), kw.get("random_seed")) for kw in seen]
+        runs = [(kw.get("scip_cuts"), kw.get("random_seed")) for kw in _race_against_one_run(p, seen, real)]
         assert sorted(runs, key=str) == sorted([(True, None), (True, SLOT_RACE_SEED)], key=str)
-        _assert_race_matches_one_run(p, one, two)
 
 
 def test_raced_runs_on_a_large_problem_both_keep_scips_cuts_and_differ_in_seed(monkeypatch):
@@ -350,19 +341,15 @@ def test_raced_runs_on_a_large_problem_both_keep_scips_cuts_and_differ_in_seed(m
     from jra_jax import generate
     from jra_jax.exact import solver as solver_module
     from jra_jax.exact.model import reconnection_problem
-    from jra_jax.exact.solver import CUT_RACE_SEED, _race
+    from jra_jax.exact.solver import CUT_RACE_SEED
 
     monkeypatch.setattr(solver_module, "CUT_RACE_SEED_ABOVE", 0)
     monkeypatch.setattr(solver_module, "RACE_PSCOST_UP_TO", 0)
     seen, real = _spy_on_scip(monkeypatch)
     for seed in (3, 8):
         p = reconnection_problem(generate(12, seed))
-        one = real(p, [], 60, light=True, scip_cuts=True)
-        seen.clear()
-        two = _race(p, [], 60, 1, {"light": True, "scip_cuts": False})
-        runs = [(kw.get("scip_cuts"), kw.get("random_seed")) for kw in seen]
+        runs = [(kw.get("scip_cuts"), kw.get("random_seed")) for kw in _race_against_one_run(p, seen, real)]
         assert sorted(runs, key=str) == sorted([(True, None), (True, CUT_RACE_SEED)], key=str)
-        _assert_race_matches_one_run(p, one, two)
 
 
 def test_a_single_scip_run_keeps_its_cuts_on_large_problems_with_optional_nodes(monkeypatch):
@@ -403,6 +390,18 @@ def _spy_on_scip(monkeypatch):
 
     monkeypatch.setattr(lazy_module, "solve_lazy", spy)
     return seen, real
+
+
+def _race_against_one_run(p, seen, real, scip_cuts: bool = True) -> list[dict]:
+    """Race ``p`` (settings: light, SCIP's cuts off) and solve it in one run (light, ``scip_cuts``) with ``real``;
+    assert the two agree and return the keyword arguments of the race's runs (from ``seen``, :func:`_spy_on_scip`)."""
+    from jra_jax.exact.solver import _race
+
+    one = real(p, [], 60, light=True, scip_cuts=scip_cuts)
+    seen.clear()
+    two = _race(p, [], 60, 1, {"light": True, "scip_cuts": False})
+    _assert_race_matches_one_run(p, one, two)
+    return list(seen)
 
 
 def _assert_race_matches_one_run(p, one, two):
