@@ -376,7 +376,9 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
     one settled cell comes before the first pass instead. A default
     schedule's last pass that would be one whole-instance cell, with too
     little time for it (:data:`WHOLE_LAST_PASS_SECONDS_PER_ITEM`), runs as
-    the pass before it on shifted grids.
+    the pass before it on shifted grids; with settled cells after it and
+    little time (:data:`ONE_SHIFT_SECONDS_PER_ITEM`), the first pass runs
+    on one grid.
     """
     from .lp_ppr import (CELL_SHARE_OF_LEFT, CELL_TIME_LIMIT, DIRECTED_WHOLE_CELL_SHARE, SETTLED_KS, cell_pool,
                          lp_ppr_pass)
@@ -413,6 +415,9 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
         for r, (k, per_cell, shifts) in enumerate(passes, first):
             if ctx.stop() or proven(tour):
                 break
+            if ONE_SHIFT_SECONDS_PER_ITEM is not None and settle and r == first and default \
+                    and _less_left(ctx, ONE_SHIFT_SECONDS_PER_ITEM * instance.n):
+                shifts = shifts[:1]  # the settled cells that follow get the second grid's time
             if ctx.comb_bound_due and r == last and r > first:
                 ctx.comb_bound_due = False
                 _comb_bound_stage(instance, ctx, tour)
@@ -507,6 +512,22 @@ SETTLED_FIRST_THREE_OPT = True
 #: +0.0056 %. At 60 s the whole cell starts with 5-25 s left and stays.
 WHOLE_LAST_PASS_SECONDS_PER_ITEM = 0.005
 SHIFTED_GRID = (0.25, 0.75)
+
+
+#: With less than this many seconds per item left when the default
+#: schedule's first pass starts, and settled cells after it, the pass runs
+#: on its unshifted grid only. The second grid's cells mostly catch what
+#: crosses the first grid's borders, and the settled cell, which holds every
+#: node the LP leaves open wherever it lies, catches that too, with their
+#: time. Mean deviation with both grids / one, variants alternated per
+#: instance in one process (2026-12-21): shared n=300 1000-1019 at 1 s
+#: +0.0188 / +0.0135 % (two rounds; 38 / 40 of 40 within 0.05 %) and
+#: +0.0137 / +0.0117 % (three rounds); typed n=300 (3 types) 1000-1009 at
+#: 1 s +0.0160 / +0.0012 % (two rounds); shared n=200 1000-1019 at 0.5 s
+#: +0.0361 / +0.0294 % (two rounds). Not more: n=300 at 2 s with one grid
+#: below 0.01 s per item, +0.0079 / +0.0085 % (a tie); generated n=1000
+#: seeds 1-3 at 10 s likewise, +0.0036 / +0.0174 % (three rounds).
+ONE_SHIFT_SECONDS_PER_ITEM: float | None = 0.005
 
 
 def _settled_first_due(instance: Instance, ctx: SolveContext) -> bool:

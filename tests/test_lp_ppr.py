@@ -10,7 +10,8 @@ from jra_jax.lp_ppr import grid, grid_cells, lp_ppr_pass, priced_neighbours, tra
 from jra_jax.merge import initial_tour
 from jra_jax.options import SETTLED_FIRST_K, SETTLED_FIRST_SECONDS_PER_ITEM
 from jra_jax.options import parse_schedule as _schedule
-from jra_jax.solve import POLISH_K, SHIFTED_GRID, SHORT_BOUND_SHARE, WHOLE_LAST_PASS_SECONDS_PER_ITEM, solve
+from jra_jax.solve import (ONE_SHIFT_SECONDS_PER_ITEM, POLISH_K, SHIFTED_GRID, SHORT_BOUND_SHARE,
+                           WHOLE_LAST_PASS_SECONDS_PER_ITEM, solve)
 from jra_jax.stop import StoppingCriterion
 
 from conftest import brute_force_optimum
@@ -389,6 +390,19 @@ def test_with_little_time_left_the_whole_instance_pass_is_a_shifted_grid_instead
                   settled=False)
     assert "lp_ppr_3" in roomy.stats and "lp_ppr_shifted" not in roomy.stats
     assert all(roomy.stats[key]["shifts"] == [0.0, 0.5] for key in roomy.stats if key.startswith("lp_ppr_"))
+
+
+def test_with_settled_cells_after_it_and_little_time_left_the_first_pass_runs_on_one_grid():
+    inst = generate(120, 4)
+    limit = ONE_SHIFT_SECONDS_PER_ITEM * inst.n
+    shifts = {}
+    for name, left, settled in [("short", 0.9 * limit, True), ("roomy", 1.1 * limit, True),
+                                ("no settled cells", 0.9 * limit, False)]:
+        res = solve(inst, "auto", stop=_Left(left), route="certify", settled=settled)
+        validate(res.tour, inst)
+        assert res.lower_bound <= res.cost + 1e-9
+        shifts[name] = res.stats["lp_ppr_1"]["shifts"]
+    assert shifts == {"short": [0.0], "roomy": [0.0, 0.5], "no settled cells": [0.0, 0.5]}
 
 
 def test_a_tour_too_unsettled_for_the_first_settled_cell_gets_the_3_opt_first(monkeypatch):
