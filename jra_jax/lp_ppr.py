@@ -153,6 +153,19 @@ def unsettled_nodes(instance: Instance, tour: Tour, support: np.ndarray, support
     return np.flatnonzero(count < 2)
 
 
+def never_settled(instance: Instance, support: np.ndarray, support_x: np.ndarray, tol: float = 1e-3) -> np.ndarray:
+    """The nodes that no tour settles (:func:`unsettled_nodes`): fewer than two of their LP support edges at 1.
+
+    A property of the LP point alone. Where it covers most nodes (carry-cost
+    instances, whose LP runs chains both ways at 0.5: 77-83 % at n=200,
+    against 21-37 % on uniform n=300 and 5-12 % typed), no settled cell runs.
+    """
+    m, mp = instance.m, instance.mp
+    whole = np.asarray(support, np.int64).reshape(-1, 3)[np.asarray(support_x) >= 1 - tol]
+    count = np.concatenate([np.bincount(whole[:, 1], minlength=m), np.bincount(whole[:, 2], minlength=mp)])
+    return np.flatnonzero(count < 2)
+
+
 def tour_windows(tour: Tour, per_cell: float, shift: float = 0.0) -> tuple[list[np.ndarray], np.ndarray]:
     """V_S of consecutive runs of about ``per_cell`` pairs along the tour, for instances without coordinates.
 

@@ -416,7 +416,7 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
             if ctx.stop() or proven(tour):
                 break
             if ONE_SHIFT_SECONDS_PER_ITEM is not None and settle and r == first and default \
-                    and _less_left(ctx, ONE_SHIFT_SECONDS_PER_ITEM * instance.n):
+                    and _less_left(ctx, ONE_SHIFT_SECONDS_PER_ITEM * instance.n) and _settles(instance, bound):
                 shifts = shifts[:1]  # the settled cells that follow get the second grid's time
             if ctx.comb_bound_due and r == last and r > first:
                 ctx.comb_bound_due = False
@@ -526,7 +526,10 @@ SHIFTED_GRID = (0.25, 0.75)
 #: 1 s +0.0160 / +0.0012 % (two rounds); shared n=200 1000-1019 at 0.5 s
 #: +0.0361 / +0.0294 % (two rounds). Not more: n=300 at 2 s with one grid
 #: below 0.01 s per item, +0.0079 / +0.0085 % (a tie); generated n=1000
-#: seeds 1-3 at 10 s likewise, +0.0036 / +0.0174 % (three rounds).
+#: seeds 1-3 at 10 s likewise, +0.0036 / +0.0174 % (three rounds). Only
+#: where settled cells can run (:func:`_settles`): carry-cost n=200 at 3 s,
+#: whose LP no tour settles on 77-83 % of the nodes, went +0.9336 → +1.1558 %
+#: with one grid (two rounds).
 ONE_SHIFT_SECONDS_PER_ITEM: float | None = 0.005
 
 
@@ -543,6 +546,15 @@ def _less_left(ctx: SolveContext, seconds: float) -> bool:
     """Whether the solve has a time limit and less than ``seconds`` of it is left."""
     left = ctx.stop.time_limit()
     return left is not None and left < seconds
+
+
+def _settles(instance: Instance, bound) -> bool:
+    """Whether settled cells can run on the bound's LP point: at most
+    :data:`~jra_jax.lp_ppr.SETTLED_MAX_SHARE` of the nodes are ones no tour settles."""
+    from .lp_ppr import SETTLED_MAX_SHARE, never_settled
+
+    never = never_settled(instance, bound.support, bound.support_x)
+    return len(never) <= SETTLED_MAX_SHARE * (instance.m + instance.mp)
 
 
 def _unsettled(instance: Instance, tour: Tour, bound) -> np.ndarray | None:

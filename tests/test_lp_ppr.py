@@ -6,7 +6,8 @@ import pytest
 from jra_jax import generate, kopt, validate
 from jra_jax.bounds import subtour_bound
 from jra_jax.errors import InputError
-from jra_jax.lp_ppr import grid, grid_cells, lp_ppr_pass, priced_neighbours, transplant
+from jra_jax.instance import with_carry_factor
+from jra_jax.lp_ppr import grid, grid_cells, lp_ppr_pass, never_settled, priced_neighbours, transplant
 from jra_jax.merge import initial_tour
 from jra_jax.options import SETTLED_FIRST_K, SETTLED_FIRST_SECONDS_PER_ITEM
 from jra_jax.options import parse_schedule as _schedule
@@ -403,6 +404,19 @@ def test_with_settled_cells_after_it_and_little_time_left_the_first_pass_runs_on
         assert res.lower_bound <= res.cost + 1e-9
         shifts[name] = res.stats["lp_ppr_1"]["shifts"]
     assert shifts == {"short": [0.0], "roomy": [0.0, 0.5], "no settled cells": [0.0, 0.5]}
+    # Carry-cost: an LP that no tour settles on 93 % of the nodes; no settled cell would take over.
+    carry = with_carry_factor(generate(120, 5), 1.5)
+    res = solve(carry, "auto", stop=_Left(0.9 * limit), route="certify", settled=True)
+    validate(res.tour, carry)
+    assert res.stats["lp_ppr_1"]["shifts"] == [0.0, 0.5]
+
+
+def test_never_settled_nodes_have_fewer_than_two_lp_edges_at_one():
+    inst = generate(3, 1)  # m = 4: items 0..3, placeholder columns 0..3 (nodes 4..7)
+    support = np.array([[0, 0, 0], [0, 0, 1], [0, 1, 1], [0, 1, 2], [0, 2, 2], [0, 2, 3], [0, 3, 3], [0, 3, 0]])
+    x = np.array([1.0, 1.0, 0.5, 0.5, 0.5, 0.5, 1.0, 1.0])
+    assert never_settled(inst, support, x).tolist() == [1, 2, 5, 6, 7]
+    assert never_settled(inst, support, np.ones(8)).tolist() == []
 
 
 def test_a_tour_too_unsettled_for_the_first_settled_cell_gets_the_3_opt_first(monkeypatch):
