@@ -12,7 +12,7 @@ from jra_jax.merge import initial_tour
 from jra_jax.options import SETTLED_FIRST_K, SETTLED_FIRST_SECONDS_PER_ITEM
 from jra_jax.options import parse_schedule as _schedule
 from jra_jax.solve import (ONE_SHIFT_SECONDS_PER_ITEM, POLISH_K, SHIFTED_GRID, SHORT_BOUND_SHARE,
-                           WHOLE_LAST_PASS_SECONDS_PER_ITEM, solve)
+                           WHOLE_LAST_PASS_SECONDS_PER_ITEM, _settles, solve)
 from jra_jax.stop import StoppingCriterion
 
 from conftest import brute_force_optimum
@@ -404,11 +404,14 @@ def test_with_settled_cells_after_it_and_little_time_left_the_first_pass_runs_on
         assert res.lower_bound <= res.cost + 1e-9
         shifts[name] = res.stats["lp_ppr_1"]["shifts"]
     assert shifts == {"short": [0.0], "roomy": [0.0, 0.5], "no settled cells": [0.0, 0.5]}
-    # Carry-cost: an LP that no tour settles on 93 % of the nodes; no settled cell would take over.
-    carry = with_carry_factor(generate(120, 5), 1.5)
-    res = solve(carry, "auto", stop=_Left(0.9 * limit), route="certify", settled=True)
-    validate(res.tour, carry)
-    assert res.stats["lp_ppr_1"]["shifts"] == [0.0, 0.5]
+
+
+def test_the_one_grid_rule_waits_for_an_lp_that_settled_cells_can_use():
+    # Carry-cost: the LP runs chains both ways at 0.5, and no tour settles 93 % of the nodes.
+    for inst, settles in [(generate(120, 4), True), (with_carry_factor(generate(120, 5), 1.5), False)]:
+        tour = initial_tour(inst).tour
+        b = subtour_bound(inst, tour)
+        assert _settles(inst, b) is settles
 
 
 def test_never_settled_nodes_have_fewer_than_two_lp_edges_at_one():
