@@ -146,11 +146,10 @@ def unsettled_nodes(instance: Instance, tour: Tour, support: np.ndarray, support
     between two settled nodes and reconnects the rest.
     """
     m, mp = tour.m, instance.mp
-    whole = np.asarray(support, np.int64)[np.asarray(support_x) >= 1 - tol]
+    whole = _whole_pairs(support, support_x, tol)
     e = tour.kind_edges(instance.kinds)
     e = e[np.isin(_pair_codes(e, m, mp), _pair_codes(whole, m, mp))] if len(whole) else e[:0]
-    count = np.concatenate([np.bincount(e[:, 1], minlength=m), np.bincount(e[:, 2], minlength=mp)])
-    return np.flatnonzero(count < 2)
+    return np.flatnonzero(_pairs_at_nodes(e, m, mp) < 2)
 
 
 def never_settled(instance: Instance, support: np.ndarray, support_x: np.ndarray, tol: float = 1e-3) -> np.ndarray:
@@ -160,10 +159,18 @@ def never_settled(instance: Instance, support: np.ndarray, support_x: np.ndarray
     instances, whose LP runs chains both ways at 0.5: 77-83 % at n=200,
     against 21-37 % on uniform n=300 and 5-12 % typed), no settled cell runs.
     """
-    m, mp = instance.m, instance.mp
-    whole = np.asarray(support, np.int64).reshape(-1, 3)[np.asarray(support_x) >= 1 - tol]
-    count = np.concatenate([np.bincount(whole[:, 1], minlength=m), np.bincount(whole[:, 2], minlength=mp)])
-    return np.flatnonzero(count < 2)
+    whole = _whole_pairs(support, support_x, tol)
+    return np.flatnonzero(_pairs_at_nodes(whole, instance.m, instance.mp) < 2)
+
+
+def _whole_pairs(support: np.ndarray, support_x: np.ndarray, tol: float) -> np.ndarray:
+    """The (kind, item, column) rows of the LP support at x ≥ 1 − ``tol``."""
+    return np.asarray(support, np.int64).reshape(-1, 3)[np.asarray(support_x) >= 1 - tol]
+
+
+def _pairs_at_nodes(pairs: np.ndarray, m: int, mp: int) -> np.ndarray:
+    """(m + mp,) how many of the (kind, item, column) rows ``pairs`` meet each node."""
+    return np.concatenate([np.bincount(pairs[:, 1], minlength=m), np.bincount(pairs[:, 2], minlength=mp)])
 
 
 def tour_windows(tour: Tour, per_cell: float, shift: float = 0.0) -> tuple[list[np.ndarray], np.ndarray]:

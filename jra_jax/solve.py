@@ -415,7 +415,8 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
         for r, (k, per_cell, shifts) in enumerate(passes, first):
             if ctx.stop() or proven(tour):
                 break
-            if ONE_SHIFT_SECONDS_PER_ITEM is not None and settle and r == first and default \
+            # (settle is only ever on with the default schedule.)
+            if ONE_SHIFT_SECONDS_PER_ITEM is not None and settle and r == first \
                     and _less_left(ctx, ONE_SHIFT_SECONDS_PER_ITEM * instance.n) and _settles(instance, bound):
                 shifts = shifts[:1]  # the settled cells that follow get the second grid's time
             if ctx.comb_bound_due and r == last and r > first:
