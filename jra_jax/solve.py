@@ -47,6 +47,9 @@ class SolveContext:
     stats: dict = field(default_factory=dict)
     #: A comb bound for the reported bound is due before LP-PPR's last pass (:func:`_comb_bound_stage`).
     comb_bound_due: bool = False
+    #: The heuristic's tour when LP rounding replaced it (:func:`_lp_tour_stage`): the settled-first
+    #: cell also frees the nodes it leaves unsettled (a rounded tour agrees with the LP by construction).
+    unrounded: "Tour | None" = None
     #: Called with each stage as it ends and the seconds since the solve began (``solve(progress=...)``).
     progress: "Callable[[Stage, float], None] | None" = None
     began: float = field(default_factory=time.perf_counter)
@@ -311,6 +314,41 @@ AUTO_PATH_ROUNDS = PATH_ROUNDS
 SHORT_BOUND_SHARE: float | None = 0.3
 
 
+#: After the bound, a tour rounded from its LP point (:mod:`jra_jax.rounding`), then 2-opt and or-opt,
+#: replaces the tour when cheaper. Measured in :func:`_lp_tour_stage`.
+LP_ROUNDING = True
+LP_ROUNDING_TWO_OPT_UP_TO_PAIRS: int | None = None
+
+
+def _lp_tour_stage(instance: Instance, ctx: SolveContext, tour: Tour, bound) -> Tour:
+    """LP rounding (:func:`~jra_jax.rounding.lp_rounding`) with 2-opt and or-opt; the cheaper of it and ``tour``.
+
+    The bound's pairs at 1 are mostly the optimum's, where the merge's
+    tour after local search is 0.4-1.5 % above it (n=100). When the LP
+    point is itself a tour it is the LP's optimum, and the solve ends proven.
+    """
+    from .moves import two_opt_tour
+    from .rounding import lp_rounding
+
+    if not LP_ROUNDING or ctx.stop():
+        return tour
+    t0 = time.perf_counter()
+    lp = lp_rounding(instance, bound.support, bound.support_x)
+    if lp is None:
+        return tour
+    moves = 0
+    if LP_ROUNDING_TWO_OPT_UP_TO_PAIRS is None or instance.m <= LP_ROUNDING_TWO_OPT_UP_TO_PAIRS:
+        lp, moves = two_opt_tour(instance, lp, stop=ctx.stop)
+    ctx.stats["lp_rounding"] = {"cost": lp.cost(instance), "two_opt_moves": moves}
+    if lp.cost(instance) >= tour.cost(instance):
+        return tour
+    if meets(lp.cost(instance), ctx.lower_bound):
+        ctx.status = OPTIMAL
+    ctx.unrounded = tour
+    ctx.stage("LP rounding", instance, lp, t0)
+    return lp
+
+
 def _bound_stage(instance: Instance, tour: Tour, ctx: SolveContext):
     """Subtour LP bound; returns the pairs that survive reduced-cost fixing against ``tour`` and the bound."""
     from .bounds import subtour_bound
@@ -405,13 +443,15 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
     pool = cell_pool(opt.workers, opt.parallel) if opt.workers > 1 else None
     try:
         if settle_first and not proven(tour):
-            if SETTLED_FIRST_THREE_OPT and _unsettled(instance, tour, bound) is None and polishes(instance):
+            if SETTLED_FIRST_THREE_OPT and _unsettled(instance, tour, bound, ctx.unrounded) is None \
+                    and polishes(instance):
                 from .kopt import ready_for
 
                 if ready_for(instance.m, POLISH_K, start=False, directed=instance.is_directed):
                     tour = _three_opt_stage(instance, ctx, tour, "3-opt", "settle_three_opt", k=POLISH_K,
                                             rank=np.min(rc, axis=0))
-            tour = _settled_stages(instance, ctx, tour, bound, rc, proven, (SETTLED_FIRST_K,), settled_at, pool)
+            tour = _settled_stages(instance, ctx, tour, bound, rc, proven, (SETTLED_FIRST_K,), settled_at, pool,
+                                   also=ctx.unrounded)
         for r, (k, per_cell, shifts) in enumerate(passes, first):
             if ctx.stop() or proven(tour):
                 break
@@ -558,12 +598,14 @@ def _settles(instance: Instance, bound) -> bool:
     return len(never) <= SETTLED_MAX_SHARE * (instance.m + instance.mp)
 
 
-def _unsettled(instance: Instance, tour: Tour, bound) -> np.ndarray | None:
-    """The nodes ``tour`` leaves unsettled in the bound's LP point, or None when they are more than a
+def _unsettled(instance: Instance, tour: Tour, bound, also: Tour | None = None) -> np.ndarray | None:
+    """The nodes ``tour`` (or ``also``) leaves unsettled in the bound's LP point, or None when they are more than a
     settled cell takes (:data:`~jra_jax.lp_ppr.SETTLED_MAX_SHARE` of all: the whole instance in all but name)."""
     from .lp_ppr import SETTLED_MAX_SHARE, unsettled_nodes
 
     free = unsettled_nodes(instance, tour, bound.support, bound.support_x)
+    if also is not None:
+        free = np.union1d(free, unsettled_nodes(instance, also, bound.support, bound.support_x))
     return None if len(free) > SETTLED_MAX_SHARE * (instance.m + instance.mp) else free
 
 
@@ -574,7 +616,7 @@ def _far_above_bound(ctx: SolveContext, instance: Instance, tour: Tour, share: f
 
 
 def _settled_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, rc: np.ndarray, proven,
-                    ks: tuple[int, ...], done: dict[int, float], pool=None) -> Tour:
+                    ks: tuple[int, ...], done: dict[int, float], pool=None, also: Tour | None = None) -> Tour:
     """One cell of every node the LP has not settled, at each k of ``ks`` in turn (k priced pairs per node).
 
     A node is settled when both its tour edges are at 1 in the bound's LP
@@ -592,6 +634,14 @@ def _settled_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, rc
     (:func:`~jra_jax.lp_ppr.unsettled_pieces`), solved in ``pool`` two at a
     time. ``done`` maps each k to the cost its cells left; a k whose cells
     left this very tour is not solved again (and ``done`` is updated).
+
+    ``also``, a second tour, frees the nodes it leaves unsettled too: the
+    settled-first cell gets the heuristic's tour when LP rounding replaced
+    it, since a rounded tour settles most nodes by construction. n=100
+    experiments 1000-1019 at 0.1 s, two rounds, in one process: +0.2452 %
+    (9/40 within 0.05 %) without it, +0.1972 % (16/40) with it, +0.2745 %
+    (18/40) without rounding. Not after LP-PPR's first pass (n ≥ 150),
+    where n=300 at 1 s gave +0.0528 % with it and +0.0346 % without.
     """
     from .lp_ppr import (SETTLED_ONE_CELL_MAX, SETTLED_PIECE_CAP, SETTLED_SPLIT_ABOVE,
                          SETTLED_SPLIT_SECONDS_PER_NODE, SETTLED_SPLIT_SHARE, lp_ppr_cells, priced_neighbours,
@@ -605,7 +655,7 @@ def _settled_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, rc
         if done.get(k) == tour.cost(instance):
             continue
         t0 = time.perf_counter()
-        free = _unsettled(instance, tour, bound)
+        free = _unsettled(instance, tour, bound, also)
         if free is None or len(free) == 0:
             break
         left = ctx.stop.time_limit()
@@ -680,6 +730,7 @@ def _auto_method(instance: Instance, ctx: SolveContext) -> Tour:
     if ctx.stop() or not _exact_layer_ready(ctx):
         return tour
     survivors, bound = _bound_stage(instance, tour, ctx)
+    tour = _lp_tour_stage(instance, ctx, tour, bound)
     if FAR_OR_OPT and _far_above_bound(ctx, instance, tour, WIDE_GAP_FIRST) and not instance.is_directed \
             and not instance.spares and instance.m <= SYMMETRIC_OR_OPT_UP_TO_PAIRS and not ctx.stop():
         # Survivors against the dearer tour are a superset of those against the new one: still valid.
@@ -754,7 +805,7 @@ def _exact_route(instance: Instance, ctx: SolveContext) -> Tour:
         return tour
     ctx.stats["exact_slice"] = f"not proven in {slice_:.1f} s; bound, LP-PPR and certification followed"
     survivors, bound = _bound_stage(instance, tour, ctx)
-    return _prove(instance, ctx, tour, bound, survivors)
+    return _prove(instance, ctx, _lp_tour_stage(instance, ctx, tour, bound), bound, survivors)
 
 
 def auto_merge_near(instance: Instance) -> int | None:
@@ -1004,7 +1055,8 @@ def _with_spares(instance: Instance, ctx: SolveContext, method: str, support: bo
     best = first_tour(instance, **_merge_clock(ctx))
     ctx.stage("merge (all placeholders)", instance, best, t0)
     _, bound = _bound_stage(instance, best, ctx)
-    if ctx.stop():
+    best = _lp_tour_stage(instance, ctx, best, bound)
+    if ctx.stop() or ctx.status == OPTIMAL:
         return best
     keep = instance.user_columns[bound.spare_value < 1 - 1e-6] if bound.spare_value is not None else None
     supported = support and keep is not None and len(keep) < instance.p

@@ -334,6 +334,7 @@ def test_the_final_three_opt_runs_only_under_a_limit_with_its_kernel_compiled(mo
     assert _polish_reserve(inst, SolveContext(stop=NoLimit(), options=None)) == 0.0  # type: ignore[arg-type]
     # An LP-PPR that finds nothing leaves the tour to the 3-opt stage.
     monkeypatch.setattr(solve_module, "_lp_ppr_stages", lambda instance, ctx, tour, *a, **k: tour)
+    monkeypatch.setattr(solve_module, "LP_ROUNDING", False)  # its tour is this instance's optimum
     res = solve(inst, route="certify", stop=MaxRuntime(2.0))
     validate(res.tour, inst)
     names = [st.name for st in res.stages]

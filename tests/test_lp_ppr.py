@@ -343,7 +343,8 @@ def test_a_short_limit_below_the_settled_size_puts_one_settled_cell_before_the_g
     on = solve(inst, "auto", stop=_Left(short), route="certify")
     names = [st.name for st in on.stages]
     validate(on.tour, inst)
-    assert names[names.index("bound") + 1] == f"LP-settled k={SETTLED_FIRST_K}"
+    after = [name for name in names[names.index("bound") + 1:] if name != "LP rounding"]
+    assert after[0] == f"LP-settled k={SETTLED_FIRST_K}"
     assert sum(name.startswith("LP-settled") for name in names) == 1  # none after the first pass below 150 items
     costs = [st.cost for st in on.stages[names.index("bound"):]]
     assert all(b <= a + 1e-9 for a, b in zip(costs, costs[1:]))

@@ -241,7 +241,11 @@ def test_certification_with_path_rows_keeps_the_optimum(n, seed, monkeypatch):
 
 @pytest.mark.parametrize("n, seed", [(16, 4), (20, 1), (20, 3)])
 def test_certification_with_forest_rows_keeps_the_symmetric_optimum(n, seed, monkeypatch):
+    import sys
+
     _paths_at_every_size(monkeypatch)
+    # Certification is the subject: LP rounding would prove some of these before it.
+    monkeypatch.setattr(sys.modules["jra_jax.solve"], "LP_ROUNDING", False)
     res = certified_like_exact(generate(n, seed))
     assert res.stats["bound_path_rows"] > 0 and "certify" in [st.name for st in res.stages]
 

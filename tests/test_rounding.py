@@ -1,0 +1,88 @@
+"""LP rounding (jra_jax.rounding): a tour from the bound's LP point."""
+
+import numpy as np
+import pytest
+
+from jra_jax import generate
+from jra_jax.bounds import subtour_bound
+from jra_jax.instance import generate_tray
+from jra_jax.rounding import lp_rounding
+from jra_jax.solve import solve
+from jra_jax.stop import MaxRuntime
+from jra_jax.tour import validate
+
+
+def _pairs(tour):
+    return {tuple(r) for r in tour.edges().tolist()}
+
+
+def test_an_integral_lp_point_comes_back_as_its_own_tour():
+    inst = generate(40, 2)
+    tour = solve(inst, "merge").tour
+    out = lp_rounding(inst, tour.kind_edges(1), np.ones(2 * inst.m))
+    assert out is not None and _pairs(out) == _pairs(tour)
+
+
+@pytest.mark.parametrize("n, seed", [(5, 1), (20, 3), (60, 4), (120, 5)])
+def test_the_rounded_tour_is_valid_and_keeps_every_lp_pair_at_one(n, seed):
+    inst = generate(n, seed)
+    b = subtour_bound(inst, solve(inst, "merge").tour)
+    out = lp_rounding(inst, b.support, b.support_x)
+    assert out is not None
+    validate(out, inst)
+    # At the LP's optimum the pairs at 1 form paths (a cycle of them would
+    # violate a subtour row), and the greedy takes them all first.
+    ones = {tuple(r) for r in np.asarray(b.support)[np.asarray(b.support_x) >= 1 - 1e-6][:, 1:].tolist()}
+    assert ones <= _pairs(out)
+    assert out.cost(inst) >= b.value - 1e-9
+
+
+def test_any_fractional_point_gives_a_valid_tour():
+    rng = np.random.default_rng(0)
+    inst = generate(30, 7)
+    m = inst.m
+    for _ in range(20):
+        q = int(rng.integers(1, 4 * m))
+        support = np.stack([np.zeros(q, np.int64), rng.integers(0, m, q), rng.integers(0, m, q)], 1)
+        support = np.unique(support, axis=0)
+        out = lp_rounding(inst, support, rng.random(len(support)))
+        assert out is not None
+        validate(out, inst)
+
+
+def test_sparse_joins_give_a_valid_tour_or_none(monkeypatch):
+    import jra_jax.rounding as rounding
+
+    monkeypatch.setattr(rounding, "DENSE_ENDS_UP_TO", 0)  # each free item's ENDS_K cheapest free columns only
+    rng = np.random.default_rng(1)
+    inst = generate(40, 8)
+    b = subtour_bound(inst, solve(inst, "merge").tour)
+    out = lp_rounding(inst, b.support, b.support_x)
+    assert out is not None  # the LP leaves few ends, near one another
+    validate(out, inst)
+    monkeypatch.setattr(rounding, "ENDS_K", 1)
+    for _ in range(10):
+        q = int(rng.integers(1, 2 * inst.m))
+        support = np.unique(np.stack([np.zeros(q, np.int64), rng.integers(0, inst.m, q),
+                                      rng.integers(0, inst.m, q)], 1), axis=0)
+        out = lp_rounding(inst, support, rng.random(len(support)))
+        if out is not None:
+            validate(out, inst)
+
+
+def test_two_kinds_and_spare_placeholders_are_left_alone():
+    typed = generate(20, 1, types=3)
+    tray = generate_tray(10, 3, 4, seed=1)
+    for inst in (typed, tray):
+        assert inst.kinds == 2 or inst.spares
+        tour = solve(inst, "merge").tour
+        assert lp_rounding(inst, tour.kind_edges(inst.kinds), np.ones(2 * inst.m)) is None
+
+
+def test_a_rounded_tour_that_meets_the_bound_ends_the_solve_proven():
+    inst = generate(61, 3)  # its LP point rounds to the optimum
+    res = solve(inst, route="certify", stop=MaxRuntime(5.0))
+    validate(res.tour, inst)
+    assert res.status == "optimal" and res.stages[-1].name == "LP rounding"
+    assert res.lower_bound <= res.cost + 1e-9
+    assert res.cost == pytest.approx(solve(inst, "exact").cost, rel=1e-9)
