@@ -340,9 +340,15 @@ def _lp_tour_stage(instance: Instance, ctx: SolveContext, tour: Tour, bound) -> 
     if LP_ROUNDING_TWO_OPT_UP_TO_PAIRS is None or instance.m <= LP_ROUNDING_TWO_OPT_UP_TO_PAIRS:
         lp, moves = two_opt_tour(instance, lp, stop=ctx.stop)
     ctx.stats["lp_rounding"] = {"cost": lp.cost(instance), "two_opt_moves": moves}
-    if lp.cost(instance) >= tour.cost(instance):
+    proven = meets(lp.cost(instance), ctx.lower_bound)
+    # Without a limit only a proof is taken: LP-PPR's cells add no pair
+    # beyond the priced ones and the tour's own, and from the rounded tour
+    # they lost pairs the heuristic's tour had given them (n=300 experiment
+    # 1004: the last pass ended 0.04 % above the optimum, and certification
+    # took 8.4 s instead of 3.0 s).
+    if lp.cost(instance) >= tour.cost(instance) or not (proven or ctx.stop.time_limit() is not None):
         return tour
-    if meets(lp.cost(instance), ctx.lower_bound):
+    if proven:
         ctx.status = OPTIMAL
     ctx.unrounded = tour
     ctx.stage("LP rounding", instance, lp, t0)
