@@ -6,9 +6,13 @@ Most of the subtour LP's support sits at x = 1 (n=100 experiments
 paths they form by the cheapest pairs between path ends, as the greedy edge
 heuristic for the TSP does. Every pair joins an item and a placeholder, so
 any set of node-disjoint paths closed into one cycle alternates: the greedy
-needs no parity rule. After 2-opt and or-opt, n=100 experiments 1000-1019
-were +0.13 % above the optimum on average, where the merge with the same
-local search was +0.63 %.
+needs no parity rule. From the LP point of a converged bound, after 2-opt,
+n=100 experiments 1000-1019 were +0.133 % above the optimum on average and
+n=300 experiments 1000-1009 +0.310 %, where the merge's tour after 2-opt was
++0.649 % and +0.770 % (+0.628 % and +0.755 % with or-opt as well). Joining
+path ends by their reduced costs instead of their costs gave +0.195 % at
+n=100. The joins are greedy, so the last ones can be long: at n=2000 the
+rounded tour after 2-opt was 0.22 % dearer than the merge's.
 """
 
 from __future__ import annotations

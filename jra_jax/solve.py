@@ -314,31 +314,36 @@ AUTO_PATH_ROUNDS = PATH_ROUNDS
 SHORT_BOUND_SHARE: float | None = 0.3
 
 
-#: After the bound, a tour rounded from its LP point (:mod:`jra_jax.rounding`), then 2-opt and or-opt,
-#: replaces the tour when cheaper. Measured in :func:`_lp_tour_stage`.
+#: After the bound, a tour rounded from its LP point (:mod:`jra_jax.rounding`), then 2-opt,
+#: replaces the tour when cheaper (:func:`_lp_tour_stage`). Alternated per instance in one process:
+#: n=50 seeds 1-20 at 0.05 s +0.3492 → +0.2108 %; n=100 experiments 1000-1019 at 0.1 s +0.2698 →
+#: +0.1549 % (15 → 19 of 40 within 0.05 %); n=300 at 1 s +0.0895 → +0.0563 %; generated n=1000
+#: seeds 1-3 at 10 s +0.0270 → +0.0103 %. Without its 2-opt, n=300 at 1 s: +0.0863 against +0.0627 %.
 LP_ROUNDING = True
-LP_ROUNDING_TWO_OPT_UP_TO_PAIRS: int | None = None
+#: ...up to this many pairs. The joins between path ends are greedy, and the last ones are long: at
+#: n=2000 (seed 1) the rounded tour after 2-opt was 0.22 % dearer than the merge's, and its 2-opt took
+#: 1.3 s (n=1000: 0.01 % cheaper, 0.25 s); n=2000 seeds 1-3 at 60 s gave the same tours either way.
+LP_ROUNDING_UP_TO_PAIRS = 1001
 
 
 def _lp_tour_stage(instance: Instance, ctx: SolveContext, tour: Tour, bound) -> Tour:
-    """LP rounding (:func:`~jra_jax.rounding.lp_rounding`) with 2-opt and or-opt; the cheaper of it and ``tour``.
+    """LP rounding (:func:`~jra_jax.rounding.lp_rounding`) and 2-opt; the cheaper of it and ``tour``.
 
     The bound's pairs at 1 are mostly the optimum's, where the merge's
     tour after local search is 0.4-1.5 % above it (n=100). When the LP
-    point is itself a tour it is the LP's optimum, and the solve ends proven.
+    point is itself a tour it is the LP's optimum, and the solve ends
+    proven (n=100 experiments 1007 and 1008 at 0.1 s: in 27 ms).
     """
     from .moves import two_opt_tour
     from .rounding import lp_rounding
 
-    if not LP_ROUNDING or ctx.stop():
+    if not LP_ROUNDING or instance.m > LP_ROUNDING_UP_TO_PAIRS or ctx.stop():
         return tour
     t0 = time.perf_counter()
     lp = lp_rounding(instance, bound.support, bound.support_x)
     if lp is None:
         return tour
-    moves = 0
-    if LP_ROUNDING_TWO_OPT_UP_TO_PAIRS is None or instance.m <= LP_ROUNDING_TWO_OPT_UP_TO_PAIRS:
-        lp, moves = two_opt_tour(instance, lp, stop=ctx.stop)
+    lp, moves = two_opt_tour(instance, lp, stop=ctx.stop)
     ctx.stats["lp_rounding"] = {"cost": lp.cost(instance), "two_opt_moves": moves}
     proven = meets(lp.cost(instance), ctx.lower_bound)
     # Without a limit only a proof is taken: LP-PPR's cells add no pair
