@@ -2,42 +2,49 @@
 
 Most of the subtour LP's support sits at x = 1 (n=100 experiments
 1000-1019: 70-100 % of its pairs), and those pairs are mostly the optimum's.
-:func:`lp_rounding` keeps them, greedily, highest x first, then joins the
-paths they form by the cheapest pairs between path ends, as the greedy edge
-heuristic for the TSP does. Every pair joins an item and a placeholder, so
-any set of node-disjoint paths closed into one cycle alternates: the greedy
-needs no parity rule. From the LP point of a converged bound, after 2-opt,
-n=100 experiments 1000-1019 were +0.133 % above the optimum on average and
-n=300 experiments 1000-1009 +0.310 %, where the merge's tour after 2-opt was
-+0.649 % and +0.770 % (+0.628 % and +0.755 % with or-opt as well). Joining
-path ends by their reduced costs instead of their costs gave +0.195 % at
-n=100. The joins are greedy, so the last ones can be long: at n=2000 the
-rounded tour after 2-opt was 0.22 % dearer than the merge's.
+:func:`lp_rounding` keeps them, highest x first, while they form
+node-disjoint paths; then one assignment joins the paths' free ends (the
+paper's two-way assignment, on the slots the paths leave free), and the
+merge's exchanges join the cycles that leaves, as Algorithm 1 does from
+scratch. Every pair joins an item and a placeholder, so every cycle
+alternates: no parity rule is needed.
+
+From a converged LP, after 2-opt, the mean deviation from the optimum
+(the merge's tour after 2-opt in brackets): n=100 experiments 1000-1009
++0.056 % (+0.580 %), n=300 1000-1009 +0.181 % (+0.770 %), generated
+n=1000 seeds 1-3 +0.169 % (+0.686 %), n=2000 +0.150 % (+0.575 %). Joining
+the ends greedily instead, cheapest pair first (the greedy edge heuristic),
+gave +0.194 / +0.310 / +0.375 / +0.563 %: its last joins are long.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from scipy.optimize import linear_sum_assignment
+
 from .errors import TourError
 from .instance import Instance
+from .merge import _near_slots, greedy_merge_numpy, label_cycles
+from .options import MERGE_NEAR_ABOVE_PAIRS, MERGE_NEAR_K
 from .tour import Tour
 
-#: Free path ends of one side joined through their this-many cheapest pairs
-#: at a time, when all pairs between the ends would be more than
-#: :data:`DENSE_ENDS_UP_TO` (n=10000 leaves thousands of ends).
-ENDS_K = 16
-DENSE_ENDS_UP_TO = 1_000_000
+#: The paths' free ends are joined by one assignment over their free degree
+#: slots (a node with no pair yet has two) up to this many slots; above,
+#: no tour is rounded (the dense assignment would be slots² costs).
+ASSIGN_UP_TO_SLOTS = 4000
+#: Cost of joining two nodes the paths already join (a double pair).
+_TAKEN = 1e9
 
 
 class _Paths:
     """Node-disjoint paths under construction: degrees and a union-find of the path each node lies on."""
 
-    def __init__(self, m: int, mp: int):
+    def __init__(self, m: int):
         self.m = m
         self.deg_I = np.zeros(m, np.int64)
-        self.deg_P = np.zeros(mp, np.int64)
-        self.parent = list(range(m + mp))
+        self.deg_P = np.zeros(m, np.int64)
+        self.parent = list(range(2 * m))
         self.edges: list[tuple[int, int]] = []
 
     def _find(self, a: int) -> int:
@@ -47,12 +54,12 @@ class _Paths:
             a = parent[a]
         return a
 
-    def add(self, i: int, j: int, closing: bool = False) -> bool:
-        """Pair (item i, column j) if both have a free end and it joins two paths (or ``closing``, the last)."""
+    def add(self, i: int, j: int) -> bool:
+        """Pair (item i, column j) if both have a free end and it joins two paths."""
         if self.deg_I[i] >= 2 or self.deg_P[j] >= 2:
             return False
         a, b = self._find(i), self._find(self.m + j)
-        if a == b and not closing:
+        if a == b:
             return False
         self.parent[a] = b
         self.deg_I[i] += 1
@@ -61,29 +68,45 @@ class _Paths:
         return True
 
 
-def _end_pairs(costs: np.ndarray, items: np.ndarray, places: np.ndarray) -> np.ndarray:
-    """(q, 2) (item, column) pairs between free ends, cheapest first (all of them, or each item's ENDS_K cheapest)."""
-    sub = costs[np.ix_(items, places)]
-    if sub.size > DENSE_ENDS_UP_TO:
-        k = min(ENDS_K, len(places))
-        cols = np.argpartition(sub, k - 1, axis=1)[:, :k]
-        rows = np.repeat(np.arange(len(items)), k)
-        flat = np.unique(rows * len(places) + cols.ravel())
-    else:
-        flat = np.arange(sub.size)
-    flat = flat[np.argsort(sub.ravel()[flat], kind="stable")]
-    return np.stack([items[flat // len(places)], places[flat % len(places)]], 1)
+def _joins(instance: Instance, paths: _Paths) -> Tour | None:
+    """Close the paths into one tour: the cheapest assignment of free item slots to free column slots, then
+    the merge's exchanges between the cycles it leaves (:func:`~jra_jax.merge.greedy_merge_numpy`)."""
+    m = instance.m
+    costs = instance.arc_costs[0]
+    rows = np.repeat(np.arange(m), 2 - paths.deg_I)
+    cols = np.repeat(np.arange(m), 2 - paths.deg_P)
+    if len(rows) > ASSIGN_UP_TO_SLOTS:
+        return None
+    sub = costs[np.ix_(rows, cols)]
+    taken = np.zeros((m, m), bool)
+    e = np.array(paths.edges)
+    taken[e[:, 0], e[:, 1]] = True
+    sub = np.where(taken[np.ix_(rows, cols)], _TAKEN, sub)
+    r, c = linear_sum_assignment(sub)
+    edges = np.concatenate([e, np.stack([rows[r], cols[c]], 1)]) if len(r) else e
+    ei, ep = edges[:, 0].copy(), edges[:, 1].copy()
+    movable = np.ones(len(ei), bool)
+    # The paths' own pairs may be exchanged too: keeping them fixed left the
+    # tours after 2-opt at +0.185 / +0.263 / +0.260 % (n=100 / 300 / 1000)
+    # against +0.056 / +0.170 / +0.148 %.
+    movable[0] = False  # the fixed pair, added first
+    near = _near_slots(instance, ei, ep, MERGE_NEAR_K) if m > MERGE_NEAR_ABOVE_PAIRS else None
+    ei, ep, _, _ = greedy_merge_numpy(costs, ei, ep, label_cycles(ei, ep, m), movable, near)
+    try:  # a double pair left by the assignment fails here
+        return Tour.from_edges(m, np.stack([ei, ep], 1))
+    except TourError:
+        return None
 
 
 def lp_rounding(instance: Instance, support: np.ndarray, support_x: np.ndarray) -> Tour | None:
-    """A tour from an LP point: its pairs by decreasing x, then the cheapest joins of the paths they leave.
+    """A tour from an LP point: its pairs by decreasing x while they form paths, then the paths joined.
 
     Parameters
     ----------
     instance : Instance
         One kind of pair (K = 1: symmetric, untyped, nothing forbidden) and
         no spare placeholders; otherwise None is returned (an unvisited slot
-        or a carry arc's direction needs rules this greedy does not have).
+        or a carry arc's direction needs rules this does not have).
     support, support_x : (q, 3) int and (q,) float arrays
         The LP's (kind, item, column) pairs with x > 0 and their x, as
         :class:`~jra_jax.bounds.LowerBound` keeps them.
@@ -91,35 +114,19 @@ def lp_rounding(instance: Instance, support: np.ndarray, support_x: np.ndarray) 
     Returns
     -------
     Tour or None
-        When the LP point is a tour, it is that tour. None when a round of
-        joins between path ends adds nothing, which only the sparse joins
-        (more than :data:`DENSE_ENDS_UP_TO` end pairs) can leave.
+        When the LP point is a tour, it is that tour. None above
+        :data:`ASSIGN_UP_TO_SLOTS` free slots, or when the assignment
+        doubles a pair that no exchange undoes.
     """
     if instance.kinds != 1 or instance.spares:
         return None
-    m, mp = instance.m, instance.mp
+    m = instance.m
     n = m - 1
     costs = instance.arc_costs[0]
     pairs = np.asarray(support, np.int64).reshape(-1, 3)[:, 1:]
     x = np.asarray(support_x, np.float64)
-    paths = _Paths(m, mp)
+    paths = _Paths(m)
     paths.add(n, n)
     for i, j in pairs[np.lexsort((costs[pairs[:, 0], pairs[:, 1]], -x))].tolist():
         paths.add(i, j)
-    # Joins only ever pair two free ends, so each round looks at those alone.
-    while len(paths.edges) < 2 * m - 1:
-        before = len(paths.edges)
-        items, places = np.flatnonzero(paths.deg_I < 2), np.flatnonzero(paths.deg_P < 2)
-        for i, j in _end_pairs(costs, items, places).tolist():
-            paths.add(i, j)
-            if len(paths.edges) == 2 * m - 1:
-                break
-        if len(paths.edges) == before:
-            return None
-    # One path through every node is left: its two ends, an item and a column, close it.
-    (i,), (j,) = np.flatnonzero(paths.deg_I < 2), np.flatnonzero(paths.deg_P < 2)
-    paths.add(int(i), int(j), closing=True)
-    try:
-        return Tour.from_edges(m, np.array(paths.edges), places=mp)
-    except TourError:
-        return None
+    return _joins(instance, paths)

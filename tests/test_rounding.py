@@ -24,16 +24,12 @@ def test_an_integral_lp_point_comes_back_as_its_own_tour():
 
 
 @pytest.mark.parametrize("n, seed", [(5, 1), (20, 3), (60, 4), (120, 5)])
-def test_the_rounded_tour_is_valid_and_keeps_every_lp_pair_at_one(n, seed):
+def test_the_rounded_tour_is_valid_and_above_the_bound(n, seed):
     inst = generate(n, seed)
     b = subtour_bound(inst, solve(inst, "merge").tour)
     out = lp_rounding(inst, b.support, b.support_x)
     assert out is not None
     validate(out, inst)
-    # At the LP's optimum the pairs at 1 form paths (a cycle of them would
-    # violate a subtour row), and the greedy takes them all first.
-    ones = {tuple(r) for r in np.asarray(b.support)[np.asarray(b.support_x) >= 1 - 1e-6][:, 1:].tolist()}
-    assert ones <= _pairs(out)
     assert out.cost(inst) >= b.value - 1e-9
 
 
@@ -50,24 +46,25 @@ def test_any_fractional_point_gives_a_valid_tour():
         validate(out, inst)
 
 
-def test_sparse_joins_give_a_valid_tour_or_none(monkeypatch):
+def test_too_many_free_slots_give_none(monkeypatch):
     import jra_jax.rounding as rounding
 
-    monkeypatch.setattr(rounding, "DENSE_ENDS_UP_TO", 0)  # each free item's ENDS_K cheapest free columns only
-    rng = np.random.default_rng(1)
-    inst = generate(40, 8)
-    b = subtour_bound(inst, solve(inst, "merge").tour)
-    out = lp_rounding(inst, b.support, b.support_x)
-    assert out is not None  # the LP leaves few ends, near one another
+    inst = generate(30, 7)
+    support = np.array([[0, inst.n, inst.n]])  # the fixed pair alone: every other node has two free slots
+    assert lp_rounding(inst, support, np.ones(1)) is not None
+    monkeypatch.setattr(rounding, "ASSIGN_UP_TO_SLOTS", 2 * inst.m - 3)
+    assert lp_rounding(inst, support, np.ones(1)) is None
+
+
+@pytest.mark.parametrize("n", [3, 8, 25])
+def test_from_the_fixed_pair_alone_it_is_the_merge_of_an_assignment(n):
+    # With nothing from the LP but the fixed pair, the joins are the paper's
+    # two-way assignment and cycle merging in all but the order of ties.
+    inst = generate(n, 11)
+    out = lp_rounding(inst, np.array([[0, n, n]]), np.ones(1))
+    assert out is not None
     validate(out, inst)
-    monkeypatch.setattr(rounding, "ENDS_K", 1)
-    for _ in range(10):
-        q = int(rng.integers(1, 2 * inst.m))
-        support = np.unique(np.stack([np.zeros(q, np.int64), rng.integers(0, inst.m, q),
-                                      rng.integers(0, inst.m, q)], 1), axis=0)
-        out = lp_rounding(inst, support, rng.random(len(support)))
-        if out is not None:
-            validate(out, inst)
+    assert out.cost(inst) <= 1.2 * solve(inst, "merge", two_opt=False).cost
 
 
 def test_two_kinds_and_spare_placeholders_are_left_alone():
