@@ -315,14 +315,16 @@ SHORT_BOUND_SHARE: float | None = 0.3
 
 
 #: After the bound, a tour rounded from its LP point (:mod:`jra_jax.rounding`), then 2-opt,
-#: replaces the tour when cheaper (:func:`_lp_tour_stage`). Alternated per instance in one process:
-#: n=50 seeds 1-20 at 0.05 s +0.3492 → +0.2108 %; n=100 experiments 1000-1019 at 0.1 s +0.2698 →
-#: +0.1549 % (15 → 19 of 40 within 0.05 %); n=300 at 1 s +0.0895 → +0.0563 %; generated n=1000
-#: seeds 1-3 at 10 s +0.0270 → +0.0103 %. Without its 2-opt, n=300 at 1 s: +0.0863 against +0.0627 %.
+#: replaces the tour when cheaper (:func:`_lp_tour_stage`). Alternated per instance in one process
+#: (2026-12-22, 02:0x UTC, a fast machine), off / on: n=50 seeds 1-20 at 0.05 s +0.1286 → +0.0689 %;
+#: n=100 experiments 1000-1019 at 0.1 s +0.0796 → +0.0184 %; n=300 at 1 s +0.0128 → +0.0095 %;
+#: generated n=1000 seeds 1-3 at 10 s +0.0060 → +0.0014 %. (With greedy joins of the path ends, an
+#: hour earlier on a slow machine: +0.3492 → +0.2108, +0.2698 → +0.1549, +0.0895 → +0.0563 and
+#: +0.0270 → +0.0103 %.) Without its 2-opt, n=300 at 1 s: +0.0863 against +0.0627 %.
 LP_ROUNDING = True
-#: ...up to this many pairs. The joins between path ends are greedy, and the last ones are long: at
-#: n=2000 (seed 1) the rounded tour after 2-opt was 0.22 % dearer than the merge's, and its 2-opt took
-#: 1.3 s (n=1000: 0.01 % cheaper, 0.25 s); n=2000 seeds 1-3 at 60 s gave the same tours either way.
+#: ...up to this many pairs: n=2000 seeds 1-3 at 60 s gave +0.0067 % without and +0.0060 % with
+#: it (seed 1 +0.0078 → +0.0081, seed 2 +0.0123 → +0.0097 %), a tie for 0.3-0.5 s of assignment,
+#: merge and 2-opt; larger sizes are not measured.
 LP_ROUNDING_UP_TO_PAIRS = 1001
 
 

@@ -430,7 +430,8 @@ def test_a_tour_too_unsettled_for_the_first_settled_cell_gets_the_3_opt_first(mo
     res = solve(inst, "auto", stop=_Left(SETTLED_FIRST_SECONDS_PER_ITEM * inst.n * 0.9), route="certify")
     validate(res.tour, inst)
     names = [st.name for st in res.stages]
-    assert names[names.index("bound") + 1] == "3-opt"
+    after = [name for name in names[names.index("bound") + 1:] if name != "LP rounding"]
+    assert after[0] == "3-opt"
     costs = [st.cost for st in res.stages[names.index("bound"):]]
     assert all(b <= a + 1e-9 for a, b in zip(costs, costs[1:]))
 
