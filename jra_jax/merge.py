@@ -172,7 +172,7 @@ def _merge_inputs(instance: Instance, near: int | None):
         near = MERGE_NEAR_K
     args = (np.asarray(instance.costs, np.float64), ei, ep, label, movable)
     if near:
-        args += (np.asarray(_near_slots(instance, ei, ep, int(near)), np.int64),)
+        args += (np.asarray(near_slots(instance, ei, ep, int(near)), np.int64),)
     name = "greedy_merge_near" if near else "greedy_merge"
 
     def kernel():  # the jitted function, imported (with JAX) only when it runs or compiles
@@ -235,7 +235,7 @@ def greedy_merge_numpy(costs: np.ndarray, ei: np.ndarray, ep: np.ndarray, label:
     return ei, ep, log, k
 
 
-def _near_slots(instance: Instance, ei: np.ndarray, ep: np.ndarray, k: int) -> np.ndarray:
+def near_slots(instance: Instance, ei: np.ndarray, ep: np.ndarray, k: int) -> np.ndarray:
     """(E, k) for each edge slot a, other slots nearby: by item position, or by cost without coordinates.
 
     With coordinates the neighbours are the slots whose items lie nearest to

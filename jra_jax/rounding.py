@@ -20,12 +20,11 @@ gave +0.194 / +0.310 / +0.375 / +0.563 %: its last joins are long.
 from __future__ import annotations
 
 import numpy as np
-
 from scipy.optimize import linear_sum_assignment
 
 from .errors import TourError
 from .instance import Instance
-from .merge import _near_slots, greedy_merge_numpy, label_cycles
+from .merge import near_slots, greedy_merge_numpy, label_cycles
 from .options import MERGE_NEAR_ABOVE_PAIRS, MERGE_NEAR_K
 from .tour import Tour
 
@@ -90,7 +89,7 @@ def _joins(instance: Instance, paths: _Paths) -> Tour | None:
     # tours after 2-opt at +0.185 / +0.263 / +0.260 % (n=100 / 300 / 1000)
     # against +0.056 / +0.170 / +0.148 %.
     movable[0] = False  # the fixed pair, added first
-    near = _near_slots(instance, ei, ep, MERGE_NEAR_K) if m > MERGE_NEAR_ABOVE_PAIRS else None
+    near = near_slots(instance, ei, ep, MERGE_NEAR_K) if m > MERGE_NEAR_ABOVE_PAIRS else None
     ei, ep, _, _ = greedy_merge_numpy(costs, ei, ep, label_cycles(ei, ep, m), movable, near)
     try:  # a double pair left by the assignment fails here
         return Tour.from_edges(m, np.stack([ei, ep], 1))

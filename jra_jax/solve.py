@@ -47,7 +47,7 @@ class SolveContext:
     stats: dict = field(default_factory=dict)
     #: A comb bound for the reported bound is due before LP-PPR's last pass (:func:`_comb_bound_stage`).
     comb_bound_due: bool = False
-    #: The heuristic's tour when LP rounding replaced it (:func:`_lp_tour_stage`): the settled-first
+    #: The heuristic's tour when LP rounding replaced it (:func:`_lp_rounding_stage`): the settled-first
     #: cell also frees the nodes it leaves unsettled (a rounded tour agrees with the LP by construction).
     unrounded: "Tour | None" = None
     #: Called with each stage as it ends and the seconds since the solve began (``solve(progress=...)``).
@@ -315,7 +315,7 @@ SHORT_BOUND_SHARE: float | None = 0.3
 
 
 #: After the bound, a tour rounded from its LP point (:mod:`jra_jax.rounding`), then 2-opt,
-#: replaces the tour when cheaper (:func:`_lp_tour_stage`). Alternated per instance in one process
+#: replaces the tour when cheaper (:func:`_lp_rounding_stage`). Alternated per instance in one process
 #: (2026-12-22, 02:0x UTC, a fast machine), off / on: n=50 seeds 1-20 at 0.05 s +0.1286 → +0.0689 %;
 #: n=100 experiments 1000-1019 at 0.1 s +0.0796 → +0.0184 %; n=300 at 1 s +0.0128 → +0.0095 %;
 #: generated n=1000 seeds 1-3 at 10 s +0.0060 → +0.0014 %. (With greedy joins of the path ends, an
@@ -328,7 +328,7 @@ LP_ROUNDING = True
 LP_ROUNDING_UP_TO_PAIRS = 1001
 
 
-def _lp_tour_stage(instance: Instance, ctx: SolveContext, tour: Tour, bound) -> Tour:
+def _lp_rounding_stage(instance: Instance, ctx: SolveContext, tour: Tour, bound) -> Tour:
     """LP rounding (:func:`~jra_jax.rounding.lp_rounding`) and 2-opt; the cheaper of it and ``tour``.
 
     The bound's pairs at 1 are mostly the optimum's, where the merge's
@@ -651,7 +651,8 @@ def _settled_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, rc
     ``also``, a second tour, frees the nodes it leaves unsettled too: the
     settled-first cell gets the heuristic's tour when LP rounding replaced
     it, since a rounded tour settles most nodes by construction. n=100
-    experiments 1000-1019 at 0.1 s, two rounds, in one process: +0.2452 %
+    experiments 1000-1019 at 0.1 s, two rounds, in one process (LP rounding
+    with greedy joins, its first version): +0.2452 %
     (9/40 within 0.05 %) without it, +0.1972 % (16/40) with it, +0.2745 %
     (18/40) without rounding. Not after LP-PPR's first pass (n ≥ 150),
     where n=300 at 1 s gave +0.0528 % with it and +0.0346 % without.
@@ -743,7 +744,7 @@ def _auto_method(instance: Instance, ctx: SolveContext) -> Tour:
     if ctx.stop() or not _exact_layer_ready(ctx):
         return tour
     survivors, bound = _bound_stage(instance, tour, ctx)
-    tour = _lp_tour_stage(instance, ctx, tour, bound)
+    tour = _lp_rounding_stage(instance, ctx, tour, bound)
     if FAR_OR_OPT and _far_above_bound(ctx, instance, tour, WIDE_GAP_FIRST) and not instance.is_directed \
             and not instance.spares and instance.m <= SYMMETRIC_OR_OPT_UP_TO_PAIRS and not ctx.stop():
         # Survivors against the dearer tour are a superset of those against the new one: still valid.
@@ -818,7 +819,7 @@ def _exact_route(instance: Instance, ctx: SolveContext) -> Tour:
         return tour
     ctx.stats["exact_slice"] = f"not proven in {slice_:.1f} s; bound, LP-PPR and certification followed"
     survivors, bound = _bound_stage(instance, tour, ctx)
-    return _prove(instance, ctx, _lp_tour_stage(instance, ctx, tour, bound), bound, survivors)
+    return _prove(instance, ctx, _lp_rounding_stage(instance, ctx, tour, bound), bound, survivors)
 
 
 def auto_merge_near(instance: Instance) -> int | None:
@@ -1068,8 +1069,7 @@ def _with_spares(instance: Instance, ctx: SolveContext, method: str, support: bo
     best = first_tour(instance, **_merge_clock(ctx))
     ctx.stage("merge (all placeholders)", instance, best, t0)
     _, bound = _bound_stage(instance, best, ctx)
-    best = _lp_tour_stage(instance, ctx, best, bound)
-    if ctx.stop() or ctx.status == OPTIMAL:
+    if ctx.stop():
         return best
     keep = instance.user_columns[bound.spare_value < 1 - 1e-6] if bound.spare_value is not None else None
     supported = support and keep is not None and len(keep) < instance.p

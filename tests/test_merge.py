@@ -237,7 +237,7 @@ def test_the_numpy_merge_makes_the_kernels_exchanges(near):
     import jax.numpy as jnp
 
     from jra_jax.kernels import greedy_merge, greedy_merge_near
-    from jra_jax.merge import _near_slots, greedy_merge_numpy, label_cycles, two_way_assignment
+    from jra_jax.merge import near_slots, greedy_merge_numpy, label_cycles, two_way_assignment
 
     for seed in range(4):
         inst = generate(40 + 7 * seed, seed)
@@ -250,7 +250,7 @@ def test_the_numpy_merge_makes_the_kernels_exchanges(near):
         movable[m - 1] = False
         args = (costs, ei, ep, label, movable)
         if near:
-            nb = np.asarray(_near_slots(inst, ei, ep, near), np.int64)
+            nb = np.asarray(near_slots(inst, ei, ep, near), np.int64)
             want = greedy_merge_near(*(jnp.asarray(a) for a in args), jnp.asarray(nb))
             got = greedy_merge_numpy(*args, near=nb)
         else:
