@@ -456,7 +456,13 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
     pool = cell_pool(opt.workers, opt.parallel) if opt.workers > 1 else None
     try:
         if settle_first and not proven(tour):
-            if SETTLED_FIRST_THREE_OPT and _unsettled(instance, tour, bound, ctx.unrounded) is None \
+            also = ctx.unrounded
+            # ...unless the union is too many for one cell: then the rounded tour's own. Alternated,
+            # n=50 seeds 1-20 at 0.05 s +0.0383 → +0.0250 % (34 → 37 of 40 within 0.05 %), n=100
+            # experiments 1000-1019 at 0.1 s +0.0383 → +0.0349 % (27 → 31 of 40).
+            if also is not None and _unsettled(instance, tour, bound, also) is None:
+                also = None
+            if SETTLED_FIRST_THREE_OPT and _unsettled(instance, tour, bound, also) is None \
                     and polishes(instance):
                 from .kopt import ready_for
 
@@ -464,7 +470,7 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
                     tour = _three_opt_stage(instance, ctx, tour, "3-opt", "settle_three_opt", k=POLISH_K,
                                             rank=np.min(rc, axis=0))
             tour = _settled_stages(instance, ctx, tour, bound, rc, proven, (SETTLED_FIRST_K,), settled_at, pool,
-                                   also=ctx.unrounded)
+                                   also=also)
         for r, (k, per_cell, shifts) in enumerate(passes, first):
             if ctx.stop() or proven(tour):
                 break

@@ -425,13 +425,14 @@ def test_never_settled_nodes_have_fewer_than_two_lp_edges_at_one():
 
 def test_a_tour_too_unsettled_for_the_first_settled_cell_gets_the_3_opt_first(monkeypatch):
     monkeypatch.setattr(sys.modules["jra_jax.solve"], "SHORT_BOUND_SHARE", None)  # as above
+    # The heuristic's own tour: a rounded one settles most nodes.
+    monkeypatch.setattr(sys.modules["jra_jax.solve"], "LP_ROUNDING", False)
     inst = generate(120, 3)  # over SETTLED_MAX_SHARE unsettled after the 2-opt
     kopt.prepare(inst.m, POLISH_K).result()
     res = solve(inst, "auto", stop=_Left(SETTLED_FIRST_SECONDS_PER_ITEM * inst.n * 0.9), route="certify")
     validate(res.tour, inst)
     names = [st.name for st in res.stages]
-    after = [name for name in names[names.index("bound") + 1:] if name != "LP rounding"]
-    assert after[0] == "3-opt"
+    assert names[names.index("bound") + 1] == "3-opt"
     costs = [st.cost for st in res.stages[names.index("bound"):]]
     assert all(b <= a + 1e-9 for a, b in zip(costs, costs[1:]))
 

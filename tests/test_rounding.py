@@ -83,3 +83,19 @@ def test_a_rounded_tour_that_meets_the_bound_ends_the_solve_proven():
     assert res.status == "optimal" and res.stages[-1].name == "LP rounding"
     assert res.lower_bound <= res.cost + 1e-9
     assert res.cost == pytest.approx(solve(inst, "exact").cost, rel=1e-9)
+
+
+def test_the_settled_cell_frees_what_either_tour_leaves_unsettled():
+    from jra_jax.lp_ppr import unsettled_nodes
+    from jra_jax.solve import _unsettled
+
+    inst = generate(120, 4)
+    heuristic = solve(inst, "merge").tour
+    b = subtour_bound(inst, heuristic)
+    rounded = lp_rounding(inst, b.support, b.support_x)
+    own = unsettled_nodes(inst, rounded, b.support, b.support_x)
+    other = unsettled_nodes(inst, heuristic, b.support, b.support_x)
+    assert len(own) < len(other)  # the rounded tour agrees with the LP on more nodes
+    both = _unsettled(inst, rounded, b, also=heuristic)
+    assert both is not None and set(both) == set(own) | set(other)
+    assert set(_unsettled(inst, rounded, b)) == set(own)
