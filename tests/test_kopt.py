@@ -106,14 +106,34 @@ def test_local_search_and_kicks_never_worsen_and_keep_tours_valid(family):
 
 
 def test_the_time_limit_holds_while_the_kernels_compile():
-    # A size no other test compiles: the limit must fire during compilation.
+    # The limit must fire while the 3-opt's kernels compile. In a fresh
+    # process with the compilation cache off, so that they do compile: in
+    # the suite's own process a compile left running by an earlier test once
+    # held the interpreter and the solve took 0.502 s (alone: 0.21 s).
     # (merge and 2-opt compile first, outside the timed solve.)
-    inst = generate(77, seed=5)
-    base = solve(inst, "merge")
-    res = solve(inst, "merge", ils=True, stop=MaxRuntime(0.2))
-    validate(res.tour, inst)
-    assert res.seconds < 0.2 + 0.3
-    assert res.cost <= base.cost + 1e-9
+    import json
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import json\n"
+        "from jra_jax.instance import generate\n"
+        "from jra_jax.solve import solve\n"
+        "from jra_jax.stop import MaxRuntime\n"
+        "from jra_jax.tour import validate\n"
+        "inst = generate(77, seed=5)\n"
+        "base = solve(inst, 'merge')\n"
+        "res = solve(inst, 'merge', ils=True, stop=MaxRuntime(0.2))\n"
+        "validate(res.tour, inst)\n"
+        "print(json.dumps([res.seconds, res.cost, base.cost]))\n"
+    )
+    env = dict(os.environ, JRA_JAX_CACHE="off")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, env=env)
+    assert out.returncode == 0, out.stderr
+    seconds, cost, base = json.loads(out.stdout.strip().splitlines()[-1])
+    assert seconds < 0.2 + 0.3
+    assert cost <= base + 1e-9
 
 
 def test_double_bridge_keeps_every_carry_arc():
