@@ -20,6 +20,7 @@ gave +0.194 / +0.310 / +0.375 / +0.563 %: its last joins are long.
 from __future__ import annotations
 
 import numpy as np
+from scipy.cluster.hierarchy import DisjointSet
 from scipy.optimize import linear_sum_assignment
 
 from .errors import TourError
@@ -37,30 +38,19 @@ _TAKEN = 1e9
 
 
 class _Paths:
-    """Node-disjoint paths under construction: degrees and a union-find of the path each node lies on."""
+    """Node-disjoint paths under construction: degrees, and which path each node lies on."""
 
     def __init__(self, m: int):
         self.m = m
         self.deg_I = np.zeros(m, np.int64)
         self.deg_P = np.zeros(m, np.int64)
-        self.parent = list(range(2 * m))
+        self.paths = DisjointSet(range(2 * m))
         self.edges: list[tuple[int, int]] = []
-
-    def _find(self, a: int) -> int:
-        parent = self.parent
-        while parent[a] != a:
-            parent[a] = parent[parent[a]]
-            a = parent[a]
-        return a
 
     def add(self, i: int, j: int) -> bool:
         """Pair (item i, column j) if both have a free end and it joins two paths."""
-        if self.deg_I[i] >= 2 or self.deg_P[j] >= 2:
+        if self.deg_I[i] >= 2 or self.deg_P[j] >= 2 or not self.paths.merge(i, self.m + j):
             return False
-        a, b = self._find(i), self._find(self.m + j)
-        if a == b:
-            return False
-        self.parent[a] = b
         self.deg_I[i] += 1
         self.deg_P[j] += 1
         self.edges.append((i, j))

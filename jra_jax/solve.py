@@ -346,14 +346,15 @@ def _lp_rounding_stage(instance: Instance, ctx: SolveContext, tour: Tour, bound)
     if lp is None:
         return tour
     lp, moves = two_opt_tour(instance, lp, stop=ctx.stop)
-    ctx.stats["lp_rounding"] = {"cost": lp.cost(instance), "two_opt_moves": moves}
-    proven = meets(lp.cost(instance), ctx.lower_bound)
+    cost = lp.cost(instance)
+    ctx.stats["lp_rounding"] = {"cost": cost, "two_opt_moves": moves}
+    proven = meets(cost, ctx.lower_bound)
     # Without a limit only a proof is taken: LP-PPR's cells add no pair
     # beyond the priced ones and the tour's own, and from the rounded tour
     # they lost pairs the heuristic's tour had given them (n=300 experiment
     # 1004: the last pass ended 0.04 % above the optimum, and certification
     # took 8.4 s instead of 3.0 s).
-    if lp.cost(instance) >= tour.cost(instance) or not (proven or ctx.stop.time_limit() is not None):
+    if cost >= tour.cost(instance) or not (proven or ctx.stop.time_limit() is not None):
         return tour
     if proven:
         ctx.status = OPTIMAL
@@ -457,13 +458,14 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
     try:
         if settle_first and not proven(tour):
             also = ctx.unrounded
+            free = _unsettled(instance, tour, bound, also)
             # ...unless the union is too many for one cell: then the rounded tour's own. Alternated,
             # n=50 seeds 1-20 at 0.05 s +0.0383 → +0.0250 % (34 → 37 of 40 within 0.05 %), n=100
             # experiments 1000-1019 at 0.1 s +0.0383 → +0.0349 % (27 → 31 of 40).
-            if also is not None and _unsettled(instance, tour, bound, also) is None:
+            if free is None and also is not None:
                 also = None
-            if SETTLED_FIRST_THREE_OPT and _unsettled(instance, tour, bound, also) is None \
-                    and polishes(instance):
+                free = _unsettled(instance, tour, bound)
+            if SETTLED_FIRST_THREE_OPT and free is None and polishes(instance):
                 from .kopt import ready_for
 
                 if ready_for(instance.m, POLISH_K, start=False, directed=instance.is_directed):
