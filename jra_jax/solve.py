@@ -13,6 +13,7 @@ tour. (There is no ``seed``: no stage makes a random choice.)
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Callable
@@ -448,6 +449,7 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
             settle_first = _settled_first_due(instance, ctx)
     last = first + len(passes) - 1
     settled_at: dict[int, float] = {}  # k -> the cost of the tour its settled cells left
+    offsets: dict[int, set[float]] = {}  # grid side g -> the offsets its passes ran on
     if not passes:
         return tour
     rc = bound.reduced_costs(instance)
@@ -494,6 +496,12 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
                 k, per_cell, _ = passes[r - first - 1]
                 shifts = SHIFTED_GRID
                 ctx.stats["lp_ppr_shifted"] = r
+            side = _grid_side(instance, per_cell)
+            if default and RESHIFT_SAME_GRID and instance.has_coordinates and side > 1:
+                moved = _fresh_shifts(shifts, offsets.setdefault(side, set()))
+                if moved != shifts:
+                    shifts = moved
+                    ctx.stats.setdefault("lp_ppr_reshifted", []).append(r)
             t0, before = time.perf_counter(), tour
             later_gap = WIDE_GAP if instance.is_directed else WIDE_GAP_SYMMETRIC
             if _far_above_bound(ctx, instance, tour, WIDE_GAP_FIRST if r == first else later_gap):
@@ -574,6 +582,43 @@ SETTLED_FIRST_THREE_OPT = True
 #: +0.0056 %. At 60 s the whole cell starts with 5-25 s left and stays.
 WHOLE_LAST_PASS_SECONDS_PER_ITEM = 0.005
 SHIFTED_GRID = (0.25, 0.75)
+
+#: A default-schedule pass on a grid of as many cells as an earlier pass's
+#: (n=1000: 4@250 and 6@600 are both 2 x 2) runs on offsets no earlier pass
+#: of that grid ran on (:func:`_fresh_shifts`), so that its borders are not
+#: the ones the earlier pass could not cross. n=1000 seed 2 at 60 s ended
+#: +0.0006 % above the optimum on a non-sequential 5-exchange in two pieces
+#: 0.2 apart, cut by both grids' borders (x = 0.25, y = 0.5), that the
+#: settled cells could not make (two of its pairs are at 1 in the LP) and
+#: the whole-instance cell had no time for. Alternated per instance in one
+#: process (2026-12-22): generated n=1000 at 60 s, seeds 1-3 two rounds
+#: +0.0002 → +0.0000 % (seed 2 at 0 in both), seeds 4-9 better on one and
+#: equal on five; at 10 s seeds 4-11 better on five and equal on three,
+#: seeds 1-3 (three rounds) +0.0009 → +0.0016 % (seed 2 worse); shared n=200
+#: at 0.5 s +0.0083 → +0.0089 % (1019 only) and without a limit 25.1 / 25.7 s
+#: in all, 20/20 certified in both.
+RESHIFT_SAME_GRID = True
+#: The grid offsets, in cells, that :func:`_fresh_shifts` chooses from, in order.
+GRID_OFFSETS: tuple[tuple[float, float], ...] = ((0.0, 0.5), SHIFTED_GRID, (0.125, 0.625), (0.375, 0.875))
+
+
+def _grid_side(instance: Instance, per_cell: float) -> int:
+    """g of :func:`jra_jax.lp_ppr.grid` for ``per_cell`` items per cell."""
+    return max(1, math.ceil(math.sqrt(instance.n / per_cell)))
+
+
+def _fresh_shifts(shifts: tuple[float, ...], used: set[float]) -> tuple[float, ...]:
+    """``shifts``, or the first of :data:`GRID_OFFSETS` (as many) none of which is in ``used``; adds them to ``used``.
+
+    Falls back to ``shifts`` when every offset set meets ``used``.
+    """
+    if used & set(shifts):
+        for offsets in GRID_OFFSETS:
+            if not used & set(offsets):
+                shifts = offsets[:len(shifts)]
+                break
+    used.update(shifts)
+    return shifts
 
 
 #: With less than this many seconds per item left when the default

@@ -11,8 +11,8 @@ from jra_jax.lp_ppr import grid, grid_cells, lp_ppr_pass, never_settled, priced_
 from jra_jax.merge import initial_tour
 from jra_jax.options import SETTLED_FIRST_K, SETTLED_FIRST_SECONDS_PER_ITEM
 from jra_jax.options import parse_schedule as _schedule
-from jra_jax.solve import (ONE_SHIFT_SECONDS_PER_ITEM, POLISH_K, SHIFTED_GRID, SHORT_BOUND_SHARE,
-                           WHOLE_LAST_PASS_SECONDS_PER_ITEM, _settles, solve)
+from jra_jax.solve import (GRID_OFFSETS, ONE_SHIFT_SECONDS_PER_ITEM, POLISH_K, SHIFTED_GRID, SHORT_BOUND_SHARE,
+                           WHOLE_LAST_PASS_SECONDS_PER_ITEM, _fresh_shifts, _grid_side, _settles, solve)
 from jra_jax.stop import StoppingCriterion
 
 from conftest import brute_force_optimum
@@ -386,12 +386,26 @@ def test_with_little_time_left_the_whole_instance_pass_is_a_shifted_grid_instead
     short = solve(inst, "auto", stop=_Left(0.9 * WHOLE_LAST_PASS_SECONDS_PER_ITEM * inst.n), route="certify",
                   settled=False)
     validate(short.tour, inst)
-    last = short.stats[f"lp_ppr_{short.stats['lp_ppr_shifted']}"]
-    assert (last["per_cell"], last["shifts"]) == (100, list(SHIFTED_GRID))  # SCHEDULE_MID's pass before 4@300
+    r = short.stats["lp_ppr_shifted"]
+    last = short.stats[f"lp_ppr_{r}"]
+    assert last["per_cell"] == 100  # SCHEDULE_MID's pass before 4@300...
+    # ...on offsets that neither it nor 4@50 (the same 2 x 2 grid at n=120) ran on
+    assert not set(last["shifts"]) & {x for q in range(1, r) for x in short.stats[f"lp_ppr_{q}"]["shifts"]}
     roomy = solve(inst, "auto", stop=_Left(1.1 * WHOLE_LAST_PASS_SECONDS_PER_ITEM * inst.n), route="certify",
                   settled=False)
     assert "lp_ppr_3" in roomy.stats and "lp_ppr_shifted" not in roomy.stats
-    assert all(roomy.stats[key]["shifts"] == [0.0, 0.5] for key in roomy.stats if key.startswith("lp_ppr_"))
+    assert [roomy.stats[f"lp_ppr_{r}"]["shifts"] for r in (1, 2, 3)] == [[0.0, 0.5], list(SHIFTED_GRID), [0.0, 0.5]]
+
+
+def test_a_pass_on_the_grid_of_an_earlier_one_moves_its_borders():
+    used: set[float] = set()
+    assert _fresh_shifts((0.0, 0.5), used) == (0.0, 0.5)
+    assert _fresh_shifts((0.0, 0.5), used) == SHIFTED_GRID
+    assert _fresh_shifts((0.0,), used) == (GRID_OFFSETS[2][0],)  # one grid: the first offset not yet run
+    assert used == {0.0, 0.5, *SHIFTED_GRID, GRID_OFFSETS[2][0]}
+    every = {x for offsets in GRID_OFFSETS for x in offsets}
+    assert _fresh_shifts((0.0, 0.5), every) == (0.0, 0.5)  # nothing fresh left: as asked
+    assert _grid_side(generate(1000, 1), 250) == _grid_side(generate(1000, 1), 600) == 2
 
 
 def test_with_settled_cells_after_it_and_little_time_left_the_first_pass_runs_on_one_grid():
