@@ -10,7 +10,7 @@ from jra_jax import Instance
 from jra_jax.instance import generate, generate_tray, with_carry_factor
 from jra_jax.pathcuts import arcs, maximal_path_covers, maximal_path_forests, separate
 from jra_jax.solve import solve
-from jra_jax.tour import Tour, validate
+from jra_jax.tour import Tour
 
 from conftest import certified_like_exact
 
