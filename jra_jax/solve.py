@@ -681,6 +681,18 @@ def _far_above_bound(ctx: SolveContext, instance: Instance, tour: Tour, share: f
     return ctx.lower_bound is not None and cost - ctx.lower_bound > share * cost
 
 
+#: A later k of one call of :func:`_settled_stages` (SETTLED_KS's 4 after
+#: its 3) runs only with at least this many seconds per unsettled node left.
+#: Generated n=2000 at 60 s: its one cell of 900-1,250 nodes took 12-30 s of
+#: the time left (seed 2: all of it, unproven), and without it seeds 1-3
+#: went +0.0051 → −0.0004 % (one round alternated, against `auto`'s 240 s
+#: tours; 0.024-0.051 s per node were left). The later k made no difference
+#: where this skips it: shared n=300 at 1 s +0.0084 / +0.0089 % (two rounds,
+#: 1000-1019), generated n=1000 seeds 1-3 at 10 s and 60 s identical. Long
+#: runs (n=2000 at 600 s: 0.4 s per node) keep it, unmeasured without it.
+SETTLED_LATER_SECONDS_PER_NODE = 0.1
+
+
 def _settled_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, rc: np.ndarray, proven,
                     ks: tuple[int, ...], done: dict[int, float], pool=None, also: Tour | None = None) -> Tour:
     """One cell of every node the LP has not settled, at each k of ``ks`` in turn (k priced pairs per node).
@@ -716,7 +728,7 @@ def _settled_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, rc
     from .ppr import ppr
 
     opt: AutoOptions = ctx.options  # type: ignore[assignment]
-    for k in ks:
+    for i, k in enumerate(ks):
         if ctx.stop() or proven(tour):
             break
         if done.get(k) == tour.cost(instance):
@@ -726,6 +738,9 @@ def _settled_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, rc
         if free is None or len(free) == 0:
             break
         left = ctx.stop.time_limit()
+        if i > 0 and left is not None and left < SETTLED_LATER_SECONDS_PER_NODE * len(free):
+            ctx.stats["lp_settled_skipped"] = int(k)
+            break
         short = left is not None and left < SETTLED_SPLIT_SECONDS_PER_NODE * len(free)
         if len(free) > SETTLED_SPLIT_ABOVE and (short or len(free) > SETTLED_ONE_CELL_MAX):
             cells, where = unsettled_pieces(instance, tour, bound.support, bound.support_x, free, SETTLED_PIECE_CAP)

@@ -545,3 +545,22 @@ def test_a_whole_instance_cell_takes_the_bounds_rows_and_stays_exact(monkeypatch
     validate(new, inst)
     assert new.cost(inst) == pytest.approx(exact.cost, rel=1e-9)
     assert len(rows) == 1 and rows[0] > 0
+
+
+def test_the_later_settled_k_waits_for_enough_time_per_unsettled_node(monkeypatch):
+    import jra_jax.lp_ppr as lp_ppr_module
+    import jra_jax.solve as solve_module
+    from jra_jax.stop import MaxRuntime
+
+    inst = generate(60, 3)
+    runs = {}
+    for per_node in (0.0, 1e6):
+        monkeypatch.setattr(solve_module, "SETTLED_LATER_SECONDS_PER_NODE", per_node)
+        res = solve(inst, "auto", stop=MaxRuntime(60), route="certify", lp_ppr="4@15,4@60", settled=True)
+        validate(res.tour, inst)
+        assert res.status == "optimal"
+        runs[per_node] = res
+    ks = [s["k"] for s in runs[0.0].stats["lp_settled"]]
+    assert ks[:2] == list(lp_ppr_module.SETTLED_KS) and "lp_settled_skipped" not in runs[0.0].stats
+    assert runs[1e6].stats["lp_settled_skipped"] == lp_ppr_module.SETTLED_KS[1]
+    assert [s["k"] for s in runs[1e6].stats["lp_settled"]][0] == lp_ppr_module.SETTLED_KS[0]
