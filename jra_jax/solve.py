@@ -711,7 +711,8 @@ def _settled_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, rc
     left or more than :data:`~jra_jax.lp_ppr.SETTLED_ONE_CELL_MAX` of them, the cell is split into the unsettled nodes' connected pieces
     (:func:`~jra_jax.lp_ppr.unsettled_pieces`), solved in ``pool`` two at a
     time. ``done`` maps each k to the cost its cells left; a k whose cells
-    left this very tour is not solved again (and ``done`` is updated).
+    left this very tour is not solved again (and ``done`` is updated). A k
+    after the first of ``ks`` waits for :data:`SETTLED_LATER_SECONDS_PER_NODE`.
 
     ``also``, a second tour, frees the nodes it leaves unsettled too: the
     settled-first cell gets the heuristic's tour when LP rounding replaced
