@@ -205,6 +205,11 @@ def grid_cells(instance: Instance, per_cell: float, shift: float = 0.0) -> list[
     return grid(instance, per_cell, shift)[0]
 
 
+def grid_side(n: int, per_cell: float) -> int:
+    """g of :func:`grid`'s g × g grid for n items and about ``per_cell`` items per cell."""
+    return max(1, math.ceil(math.sqrt(n / per_cell)))
+
+
 def grid(instance: Instance, per_cell: float, shift: float = 0.0) -> tuple[list[np.ndarray], np.ndarray]:
     """V_S of each cell of a g × g grid over the bounding box, g = ⌈√(n / per_cell)⌉.
 
@@ -216,7 +221,7 @@ def grid(instance: Instance, per_cell: float, shift: float = 0.0) -> tuple[list[
     if not per_cell > 0:
         raise InputError(f"items per cell must be positive, got {per_cell!r}")
     points = np.concatenate([instance.item_xy, instance.place_xy])
-    g = max(1, math.ceil(math.sqrt(instance.n / per_cell)))
+    g = grid_side(instance.n, per_cell)
     lo, hi = points.min(0), points.max(0)
     size = np.maximum(hi - lo, 1e-12) / g
     # Cell index of every point; the last cell is closed so the top edge belongs to it.

@@ -13,7 +13,6 @@ tour. (There is no ``seed``: no stage makes a random choice.)
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
 from dataclasses import dataclass, field
 from typing import Callable
@@ -434,7 +433,7 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
     on one grid.
     """
     from .lp_ppr import (CELL_SHARE_OF_LEFT, CELL_TIME_LIMIT, DIRECTED_WHOLE_CELL_SHARE, SETTLED_KS, cell_pool,
-                         lp_ppr_pass)
+                         grid_side, lp_ppr_pass)
 
     opt: AutoOptions = ctx.options  # type: ignore[assignment]
     settle = settle_first = False
@@ -496,8 +495,9 @@ def _lp_ppr_stages(instance: Instance, ctx: SolveContext, tour: Tour, bound, pro
                 k, per_cell, _ = passes[r - first - 1]
                 shifts = SHIFTED_GRID
                 ctx.stats["lp_ppr_shifted"] = r
-            side = _grid_side(instance, per_cell)
-            if default and RESHIFT_SAME_GRID and instance.has_coordinates and side > 1:
+            side = grid_side(instance.n, per_cell)
+            # Measured on symmetric instances only (K = 1); directed ones keep their grids.
+            if default and RESHIFT_SAME_GRID and instance.has_coordinates and not instance.is_directed and side > 1:
                 moved = _fresh_shifts(shifts, offsets.setdefault(side, set()))
                 if moved != shifts:
                     shifts = moved
@@ -583,9 +583,9 @@ SETTLED_FIRST_THREE_OPT = True
 WHOLE_LAST_PASS_SECONDS_PER_ITEM = 0.005
 SHIFTED_GRID = (0.25, 0.75)
 
-#: A default-schedule pass on a grid of as many cells as an earlier pass's
-#: (n=1000: 4@250 and 6@600 are both 2 x 2) runs on offsets no earlier pass
-#: of that grid ran on (:func:`_fresh_shifts`), so that its borders are not
+#: On a symmetric instance, a default-schedule pass on a grid of as many
+#: cells as an earlier pass's (n=1000: 4@250 and 6@600 are both 2 x 2) runs
+#: on offsets no earlier pass of that grid ran on (:func:`_fresh_shifts`), so that its borders are not
 #: the ones the earlier pass could not cross. n=1000 seed 2 at 60 s ended
 #: +0.0006 % above the optimum on a non-sequential 5-exchange in two pieces
 #: 0.2 apart, cut by both grids' borders (x = 0.25, y = 0.5), that the
@@ -600,11 +600,6 @@ SHIFTED_GRID = (0.25, 0.75)
 RESHIFT_SAME_GRID = True
 #: The grid offsets, in cells, that :func:`_fresh_shifts` chooses from, in order.
 GRID_OFFSETS: tuple[tuple[float, float], ...] = ((0.0, 0.5), SHIFTED_GRID, (0.125, 0.625), (0.375, 0.875))
-
-
-def _grid_side(instance: Instance, per_cell: float) -> int:
-    """g of :func:`jra_jax.lp_ppr.grid` for ``per_cell`` items per cell."""
-    return max(1, math.ceil(math.sqrt(instance.n / per_cell)))
 
 
 def _fresh_shifts(shifts: tuple[float, ...], used: set[float]) -> tuple[float, ...]:

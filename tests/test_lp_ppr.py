@@ -7,12 +7,12 @@ from jra_jax import generate, kopt, validate
 from jra_jax.bounds import subtour_bound
 from jra_jax.errors import InputError
 from jra_jax.instance import with_carry_factor
-from jra_jax.lp_ppr import grid, grid_cells, lp_ppr_pass, never_settled, priced_neighbours, transplant
+from jra_jax.lp_ppr import grid, grid_cells, grid_side, lp_ppr_pass, never_settled, priced_neighbours, transplant
 from jra_jax.merge import initial_tour
 from jra_jax.options import SETTLED_FIRST_K, SETTLED_FIRST_SECONDS_PER_ITEM
 from jra_jax.options import parse_schedule as _schedule
 from jra_jax.solve import (GRID_OFFSETS, ONE_SHIFT_SECONDS_PER_ITEM, POLISH_K, SHIFTED_GRID, SHORT_BOUND_SHARE,
-                           WHOLE_LAST_PASS_SECONDS_PER_ITEM, _fresh_shifts, _grid_side, _settles, solve)
+                           WHOLE_LAST_PASS_SECONDS_PER_ITEM, _fresh_shifts, _settles, solve)
 from jra_jax.stop import StoppingCriterion
 
 from conftest import brute_force_optimum
@@ -405,7 +405,8 @@ def test_a_pass_on_the_grid_of_an_earlier_one_moves_its_borders():
     assert used == {0.0, 0.5, *SHIFTED_GRID, GRID_OFFSETS[2][0]}
     every = {x for offsets in GRID_OFFSETS for x in offsets}
     assert _fresh_shifts((0.0, 0.5), every) == (0.0, 0.5)  # nothing fresh left: as asked
-    assert _grid_side(generate(1000, 1), 250) == _grid_side(generate(1000, 1), 600) == 2
+    assert grid_side(1000, 250) == grid_side(1000, 600) == 2
+    assert len(grid(generate(1000, 1), 250)[1]) == 2 * 2
 
 
 def test_with_settled_cells_after_it_and_little_time_left_the_first_pass_runs_on_one_grid():
