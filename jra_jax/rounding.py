@@ -67,10 +67,14 @@ def _joins(instance: Instance, paths: _Paths) -> Tour | None:
     if len(rows) > ASSIGN_UP_TO_SLOTS:
         return None
     sub = costs[np.ix_(rows, cols)]
-    taken = np.zeros((m, m), bool)
+    # A node the paths already pair has one free slot, so each pair between
+    # two such nodes is one cell of ``sub``: mark those without an (m, m) mask.
+    slot_I, slot_P = np.full(m, -1), np.full(m, -1)
+    slot_I[rows], slot_P[cols] = np.arange(len(rows)), np.arange(len(cols))
     e = np.array(paths.edges)
-    taken[e[:, 0], e[:, 1]] = True
-    sub = np.where(taken[np.ix_(rows, cols)], _TAKEN, sub)
+    a, b = slot_I[e[:, 0]], slot_P[e[:, 1]]
+    both = (a >= 0) & (b >= 0)
+    sub[a[both], b[both]] = _TAKEN
     r, c = linear_sum_assignment(sub)
     edges = np.concatenate([e, np.stack([rows[r], cols[c]], 1)]) if len(r) else e
     ei, ep = edges[:, 0].copy(), edges[:, 1].copy()
