@@ -585,8 +585,9 @@ SHIFTED_GRID = (0.25, 0.75)
 
 #: On a symmetric instance, a default-schedule pass on a grid of as many
 #: cells as an earlier pass's (n=1000: 4@250 and 6@600 are both 2 x 2) runs
-#: on offsets no earlier pass of that grid ran on (:func:`_fresh_shifts`), so that its borders are not
-#: the ones the earlier pass could not cross. n=1000 seed 2 at 60 s ended
+#: on offsets no earlier pass of that grid ran on (:func:`_fresh_shifts`),
+#: so that its borders are not the ones the earlier pass could not cross.
+#: n=1000 seed 2 at 60 s ended
 #: +0.0006 % above the optimum on a non-sequential 5-exchange in two pieces
 #: 0.2 apart, cut by both grids' borders (x = 0.25, y = 0.5), that the
 #: settled cells could not make (two of its pairs are at 1 in the LP) and
